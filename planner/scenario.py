@@ -1,0 +1,498 @@
+"""The scenario: nodes, channel, radio and airframe limits, and the mission horizon.
+
+A scenario is loaded from a preset name (``paper``, ``zeng2017``; MODEL.md "Presets") or from a
+TOML file, and validated completely before any work starts: every bad field raises
+:class:`ScenarioError` naming the field, the value and the rule.
+
+TOML layout (every key carries its unit; a key with another unit is rejected as unknown)::
+
+    preset = "paper"            # optional: start from a preset, override what follows
+    name = "my-scenario"
+
+    [nodes]
+    user_m = [0.0, 0.0]         # east, north of the scenario origin [m]
+    bs_m = [650.0, 170.0]       # base station [m]; omit (with bs = false) for a UAV source
+    bs = true                   # false: the UAV is the data source (no BS link, no causality)
+
+    [[adversary]]               # zero or more uncertainty disks
+    center_m = [-200.0, 0.0]
+    radius_m = 60.0
+
+    [channel]
+    bandwidth_Hz = 1e6
+    noise_dBm = -110.0
+    beta0_dB = -60.0            # channel power gain at 1 m
+
+    [power]
+    uav_peak_W = 1.0
+    uav_avg_W = 0.5
+    bs_peak_W = 4.0
+    bs_avg_W = 1.0
+
+    [uav]
+    altitude_m = 100.0
+    c1_kg_per_m = 9.26e-4       # P = c1 v^3 + ...  [W s^3 / m^3 = kg / m]
+    c2_kg_m3_per_s4 = 2250.0    # ... + c2 / v (1 + a^2/g^2)  [W m / s = kg m^3 / s^4]
+    v_min_mps = 3.0
+    v_max_mps = 100.0
+    a_max_mps2 = 5.0
+    mass_kg = 10.0
+    g_mps2 = 9.81
+
+    [mission]
+    horizon_s = 120.0
+    slots = 200
+    periodic = true             # closed loop: q[N+1] = q[1], v[N+1] = v[1]
+    start_m = [650.0, 170.0]    # where the loop starts and ends (default: over the BS)
+
+    [home]                      # geodetic origin of the east-north frame, for MAVLink export
+    lat_deg = 47.397742
+    lon_deg = 8.545594
+    alt_m = 488.0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "Disk",
+    "Home",
+    "Scenario",
+    "ScenarioError",
+    "PRESETS",
+    "load_scenario",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "scenario_to_toml",
+]
+
+
+class ScenarioError(ValueError):
+    """A scenario field breaks a rule; the message names the field, the value and the rule."""
+
+
+@dataclass(frozen=True)
+class Disk:
+    """An adversary's uncertainty disk: it lies somewhere within ``radius_m`` of ``center_m``."""
+
+    center_m: tuple[float, float]
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class Home:
+    """Geodetic position of the scenario origin (east = north = up = 0).
+
+    The default is a field near Zurich at sea-level-corrected ground height, chosen because
+    JSBSim's gravity there (latitude about 47.4 deg) is 9.81 m/s^2 (MODEL.md: gravity depends on
+    latitude).
+    """
+
+    lat_deg: float = 47.397742
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A fully resolved scenario, SI units throughout (MODEL.md "Conventions").
+
+    Positions are (east, north) in metres of the scenario origin. ``bs_m`` is ``None`` when the
+    UAV itself is the data source (Zeng & Zhang's single-user setting): then there is no BS link
+    and no information-causality constraint.
+    """
+
+    name: str
+    user_m: tuple[float, float]
+    bs_m: tuple[float, float] | None
+    adversaries: tuple[Disk, ...]
+    bandwidth_Hz: float
+    noise_dBm: float
+    beta0_dB: float
+    uav_peak_W: float
+    uav_avg_W: float
+    bs_peak_W: float
+    bs_avg_W: float
+    altitude_m: float
+    c1_kg_per_m: float
+    c2_kg_m3_per_s4: float
+    v_min_mps: float
+    v_max_mps: float
+    a_max_mps2: float
+    mass_kg: float
+    g_mps2: float
+    horizon_s: float
+    slots: int
+    periodic: bool
+    start_m: tuple[float, float]
+    home: Home = field(default_factory=Home)
+
+    # -- derived quantities ------------------------------------------------------------------
+    @property
+    def dt_s(self) -> float:
+        """Slot length ``dt = T / N`` [s]."""
+        return self.horizon_s / self.slots
+
+    @property
+    def noise_W(self) -> float:
+        """Noise power ``sigma^2`` [W]."""
+        return 10.0 ** (self.noise_dBm / 10.0) * 1e-3
+
+    @property
+    def beta0(self) -> float:
+        """Channel power gain at the 1 m reference distance [linear]."""
+        return 10.0 ** (self.beta0_dB / 10.0)
+
+    @property
+    def gamma_m2_per_W(self) -> float:
+        """Reference SNR ``gamma = beta0 / sigma^2`` [m^2 / W] (MODEL.md)."""
+        return self.beta0 / self.noise_W
+
+    @property
+    def has_bs(self) -> bool:
+        return self.bs_m is not None
+
+    def with_changes(self, **changes: Any) -> "Scenario":
+        """A validated copy with some fields replaced (e.g. ``adversaries=...``)."""
+        new = dataclasses.replace(self, **changes)
+        validate(new)
+        return new
+
+    def non_robust(self) -> "Scenario":
+        """The same scenario with every uncertainty radius set to 0 (the non-robust planner's view)."""
+        return self.with_changes(
+            adversaries=tuple(Disk(d.center_m, 0.0) for d in self.adversaries),
+            name=f"{self.name}-non-robust",
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# TOML schema: section -> key -> (Scenario field, kind). Kinds: "float", "pos", "int", "bool", "str".
+_SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
+    "": {"name": ("name", "str")},
+    "nodes": {"user_m": ("user_m", "pos"), "bs_m": ("bs_m", "pos"), "bs": ("_bs", "bool")},
+    "channel": {
+        "bandwidth_Hz": ("bandwidth_Hz", "float"),
+        "noise_dBm": ("noise_dBm", "float"),
+        "beta0_dB": ("beta0_dB", "float"),
+    },
+    "power": {
+        "uav_peak_W": ("uav_peak_W", "float"),
+        "uav_avg_W": ("uav_avg_W", "float"),
+        "bs_peak_W": ("bs_peak_W", "float"),
+        "bs_avg_W": ("bs_avg_W", "float"),
+    },
+    "uav": {
+        "altitude_m": ("altitude_m", "float"),
+        "c1_kg_per_m": ("c1_kg_per_m", "float"),
+        "c2_kg_m3_per_s4": ("c2_kg_m3_per_s4", "float"),
+        "v_min_mps": ("v_min_mps", "float"),
+        "v_max_mps": ("v_max_mps", "float"),
+        "a_max_mps2": ("a_max_mps2", "float"),
+        "mass_kg": ("mass_kg", "float"),
+        "g_mps2": ("g_mps2", "float"),
+    },
+    "mission": {
+        "horizon_s": ("horizon_s", "float"),
+        "slots": ("slots", "int"),
+        "periodic": ("periodic", "bool"),
+        "start_m": ("start_m", "pos"),
+    },
+    "home": {"lat_deg": ("lat_deg", "float"), "lon_deg": ("lon_deg", "float"), "alt_m": ("alt_m", "float")},
+}
+_ADVERSARY_KEYS = {"center_m": "pos", "radius_m": "float"}
+
+_PAPER: dict[str, Any] = {
+    "name": "paper",
+    "nodes": {"user_m": [0.0, 0.0], "bs_m": [650.0, 170.0], "bs": True},
+    "adversary": [
+        {"center_m": [-200.0, 0.0], "radius_m": 60.0},
+        {"center_m": [0.0, 100.0], "radius_m": 30.0},
+    ],
+    "channel": {"bandwidth_Hz": 1e6, "noise_dBm": -110.0, "beta0_dB": -60.0},
+    "power": {"uav_peak_W": 1.0, "uav_avg_W": 0.5, "bs_peak_W": 4.0, "bs_avg_W": 1.0},
+    "uav": {
+        "altitude_m": 100.0,
+        "c1_kg_per_m": 9.26e-4,
+        "c2_kg_m3_per_s4": 2250.0,
+        "v_min_mps": 3.0,
+        "v_max_mps": 100.0,
+        "a_max_mps2": 5.0,
+        "mass_kg": 10.0,
+        "g_mps2": 9.81,
+    },
+    "mission": {"horizon_s": 120.0, "slots": 200, "periodic": True, "start_m": [650.0, 170.0]},
+    "home": {"lat_deg": 47.397742, "lon_deg": 8.545594, "alt_m": 488.0},
+}
+
+_ZENG2017: dict[str, Any] = {
+    "name": "zeng2017",
+    "nodes": {"user_m": [0.0, 0.0], "bs": False},
+    "adversary": [],
+    # 10 dBm transmit power, beta0 = -50 dB, noise -110 dBm: 30 dB SNR straight above the user.
+    "channel": {"bandwidth_Hz": 1e6, "noise_dBm": -110.0, "beta0_dB": -50.0},
+    "power": {"uav_peak_W": 0.01, "uav_avg_W": 0.01, "bs_peak_W": 0.0, "bs_avg_W": 0.0},
+    "uav": dict(_PAPER["uav"]),
+    "mission": {"horizon_s": 120.0, "slots": 200, "periodic": True, "start_m": [300.0, 0.0]},
+    "home": dict(_PAPER["home"]),
+}
+
+PRESETS: dict[str, dict[str, Any]] = {"paper": _PAPER, "zeng2017": _ZENG2017}
+
+
+# --------------------------------------------------------------------------------------------
+def _fail(field_name: str, value: Any, rule: str) -> ScenarioError:
+    return ScenarioError(f"scenario field '{field_name}' = {value!r}: {rule}")
+
+
+def _number(path: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _fail(path, value, "must be a number (units are in the key's name)")
+    x = float(value)
+    if not math.isfinite(x):
+        raise _fail(path, value, "must be finite (no NaN or infinity)")
+    return x
+
+
+def _convert(path: str, kind: str, value: Any) -> Any:
+    if kind == "float":
+        return _number(path, value)
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _fail(path, value, "must be a whole number")
+        return int(value)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise _fail(path, value, "must be true or false")
+        return value
+    if kind == "str":
+        if not isinstance(value, str) or not value:
+            raise _fail(path, value, "must be a non-empty string")
+        return value
+    if kind == "pos":
+        if not isinstance(value, (list, tuple)) or len(value) != 2:
+            raise _fail(path, value, "must be a pair [east_m, north_m]")
+        return (_number(path, value[0]), _number(path, value[1]))
+    raise AssertionError(kind)
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = {**out[key], **value}
+        else:
+            out[key] = value
+    return out
+
+
+def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+    """Build and validate a scenario from the TOML layout (see the module docstring).
+
+    A ``preset`` key starts from that preset; every other key overrides it. Unknown sections
+    or keys (including a known quantity in another unit, e.g. ``altitude_ft``) are rejected.
+    """
+    data = dict(data)
+    preset = data.pop("preset", None)
+    if preset is not None:
+        if preset not in PRESETS:
+            raise _fail("preset", preset, f"must be one of {sorted(PRESETS)}")
+        data = _merge(PRESETS[preset], data)
+
+    fields: dict[str, Any] = {}
+    home: dict[str, float] = {}
+    for key, value in data.items():
+        if key == "adversary":
+            continue
+        if key in _SCHEMA[""]:
+            fname, kind = _SCHEMA[""][key]
+            fields[fname] = _convert(key, kind, value)
+            continue
+        if key not in _SCHEMA or not isinstance(value, dict):
+            raise _fail(key, value, f"unknown key; known sections are {sorted(k for k in _SCHEMA if k)} and [[adversary]]")
+        for sub, subvalue in value.items():
+            path = f"{key}.{sub}"
+            if sub not in _SCHEMA[key]:
+                raise _fail(path, subvalue, f"unknown key; [{key}] takes {sorted(_SCHEMA[key])} (units are part of the name)")
+            fname, kind = _SCHEMA[key][sub]
+            target = home if key == "home" else fields
+            target[fname] = _convert(path, kind, subvalue)
+
+    adversaries = []
+    raw_adv = data.get("adversary", [])
+    if not isinstance(raw_adv, list):
+        raise _fail("adversary", raw_adv, "must be an array of tables [[adversary]]")
+    for i, adv in enumerate(raw_adv):
+        if not isinstance(adv, dict):
+            raise _fail(f"adversary[{i}]", adv, "must be a table with center_m and radius_m")
+        for sub in adv:
+            if sub not in _ADVERSARY_KEYS:
+                raise _fail(f"adversary[{i}].{sub}", adv[sub], f"unknown key; an adversary takes {sorted(_ADVERSARY_KEYS)}")
+        for sub in _ADVERSARY_KEYS:
+            if sub not in adv:
+                raise _fail(f"adversary[{i}].{sub}", None, "is required")
+        adversaries.append(
+            Disk(_convert(f"adversary[{i}].center_m", "pos", adv["center_m"]), _number(f"adversary[{i}].radius_m", adv["radius_m"]))
+        )
+
+    has_bs = fields.pop("_bs", "bs_m" in fields)
+    if not has_bs:
+        fields["bs_m"] = None
+    elif "bs_m" not in fields:
+        raise _fail("nodes.bs_m", None, "is required when nodes.bs = true")
+    if "start_m" not in fields:
+        fields["start_m"] = fields["bs_m"] if fields.get("bs_m") is not None else fields.get("user_m")
+    fields["adversaries"] = tuple(adversaries)
+    fields["home"] = Home(**home)
+
+    missing = [f.name for f in dataclasses.fields(Scenario) if f.name not in fields and f.name != "home"]
+    if missing:
+        raise _fail(missing[0], None, "is required (no preset given to take it from)")
+    scenario = Scenario(**fields)
+    validate(scenario)
+    return scenario
+
+
+def validate(s: Scenario) -> None:
+    """Check every rule; raise :class:`ScenarioError` on the first broken one."""
+
+    def positive(name: str, value: float) -> None:
+        if not value > 0:
+            raise _fail(name, value, "must be > 0")
+
+    def non_negative(name: str, value: float) -> None:
+        if not value >= 0:
+            raise _fail(name, value, "must be >= 0 (no negative powers or radii)")
+
+    for name in ("bandwidth_Hz", "altitude_m", "c1_kg_per_m", "c2_kg_m3_per_s4", "v_min_mps",
+                 "v_max_mps", "a_max_mps2", "mass_kg", "g_mps2", "horizon_s"):
+        positive(name, getattr(s, name))
+    if s.slots < 3:
+        raise _fail("mission.slots", s.slots, "must be >= 3 (the BS sends in 1..N-1, the UAV forwards in 2..N)")
+    if s.v_min_mps > s.v_max_mps:
+        raise _fail("uav.v_min_mps", s.v_min_mps, f"must not exceed uav.v_max_mps = {s.v_max_mps}")
+    for name in ("uav_peak_W", "uav_avg_W", "bs_peak_W", "bs_avg_W"):
+        non_negative(f"power.{name}", getattr(s, name))
+    if s.uav_avg_W > s.uav_peak_W:
+        raise _fail("power.uav_avg_W", s.uav_avg_W, f"average must not exceed peak power.uav_peak_W = {s.uav_peak_W}")
+    if s.bs_avg_W > s.bs_peak_W:
+        raise _fail("power.bs_avg_W", s.bs_avg_W, f"average must not exceed peak power.bs_peak_W = {s.bs_peak_W}")
+    if s.uav_peak_W <= 0:
+        raise _fail("power.uav_peak_W", s.uav_peak_W, "must be > 0 (the UAV must be able to transmit)")
+    if s.has_bs and s.bs_peak_W <= 0:
+        raise _fail("power.bs_peak_W", s.bs_peak_W, "must be > 0 when there is a base station")
+    for i, d in enumerate(s.adversaries):
+        non_negative(f"adversary[{i}].radius_m", d.radius_m)
+        dist = math.dist(d.center_m, s.user_m)
+        if dist <= d.radius_m:
+            raise _fail(
+                f"adversary[{i}].radius_m", d.radius_m,
+                f"the disk covers the user (centre {dist:.1f} m from the user): no positive worst-case secrecy is possible",
+            )
+    if not (-90.0 <= s.home.lat_deg <= 90.0):
+        raise _fail("home.lat_deg", s.home.lat_deg, "must lie in [-90, 90]")
+    if not (-180.0 <= s.home.lon_deg <= 180.0):
+        raise _fail("home.lon_deg", s.home.lon_deg, "must lie in [-180, 180]")
+    # A loop that cannot be closed within the horizon at v_max is infeasible from the start.
+    for name, point in (("nodes.user_m", s.user_m), ("nodes.bs_m", s.bs_m)):
+        if point is not None and math.dist(point, s.start_m) > s.v_max_mps * s.horizon_s / 2:
+            raise _fail(name, point, f"is farther than v_max T / 2 = {s.v_max_mps * s.horizon_s / 2:.0f} m from mission.start_m; the UAV cannot reach it and return")
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a preset by name or a TOML file by path; validated (raises :class:`ScenarioError`)."""
+    text = str(name_or_path)
+    if text in PRESETS:
+        return scenario_from_dict({"preset": text})
+    path = Path(text)
+    if not path.is_file():
+        raise ScenarioError(f"scenario '{text}': neither a preset ({', '.join(sorted(PRESETS))}) nor a readable TOML file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"scenario file '{path}': not valid TOML: {exc}") from None
+    data.setdefault("name", path.stem)
+    return scenario_from_dict(data)
+
+
+def scenario_to_dict(s: Scenario) -> dict[str, Any]:
+    """The scenario in the TOML layout (the inverse of :func:`scenario_from_dict`)."""
+    nodes: dict[str, Any] = {"user_m": list(s.user_m), "bs": s.has_bs}
+    if s.bs_m is not None:
+        nodes["bs_m"] = list(s.bs_m)
+    return {
+        "name": s.name,
+        "nodes": nodes,
+        "adversary": [{"center_m": list(d.center_m), "radius_m": d.radius_m} for d in s.adversaries],
+        "channel": {"bandwidth_Hz": s.bandwidth_Hz, "noise_dBm": s.noise_dBm, "beta0_dB": s.beta0_dB},
+        "power": {"uav_peak_W": s.uav_peak_W, "uav_avg_W": s.uav_avg_W, "bs_peak_W": s.bs_peak_W, "bs_avg_W": s.bs_avg_W},
+        "uav": {k: getattr(s, k) for k in _SCHEMA["uav"]},
+        "mission": {"horizon_s": s.horizon_s, "slots": s.slots, "periodic": s.periodic, "start_m": list(s.start_m)},
+        "home": dataclasses.asdict(s.home),
+    }
+
+
+_UNIT_COMMENTS = {
+    "user_m": "user position, east/north [m]",
+    "bs_m": "base station position, east/north [m]",
+    "bs": "false: the UAV is the data source (no BS link, no causality)",
+    "center_m": "disk centre, east/north [m]",
+    "radius_m": "uncertainty radius [m]",
+    "bandwidth_Hz": "B [Hz]",
+    "noise_dBm": "sigma^2 [dBm]",
+    "beta0_dB": "channel power gain at 1 m [dB]",
+    "uav_peak_W": "UAV transmit power, peak [W]",
+    "uav_avg_W": "UAV transmit power, average over slots 2..N [W]",
+    "bs_peak_W": "BS transmit power, peak [W]",
+    "bs_avg_W": "BS transmit power, average over slots 1..N-1 [W]",
+    "altitude_m": "H, fixed flight altitude [m]",
+    "c1_kg_per_m": "c1 in P = c1 v^3 + c2/v (1 + a^2/g^2) [W s^3/m^3]",
+    "c2_kg_m3_per_s4": "c2 [W m/s]",
+    "v_min_mps": "minimum airspeed [m/s]",
+    "v_max_mps": "maximum airspeed [m/s]",
+    "a_max_mps2": "maximum acceleration [m/s^2]",
+    "mass_kg": "m, for the kinetic-energy term [kg]",
+    "g_mps2": "gravity [m/s^2]",
+    "horizon_s": "T [s]",
+    "slots": "N",
+    "periodic": "closed loop: q[N+1] = q[1], v[N+1] = v[1]",
+    "start_m": "loop start and end, east/north [m]",
+    "lat_deg": "latitude of the origin [deg]",
+    "lon_deg": "longitude of the origin [deg]",
+    "alt_m": "altitude of the origin above mean sea level [m]",
+}
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def scenario_to_toml(s: Scenario) -> str:
+    """The fully resolved scenario as TOML, every parameter with its unit in a comment."""
+    d = scenario_to_dict(s)
+    lines = ["# uavrelay scenario, fully resolved (SI units; see planner/scenario.py)", f"name = {_toml_value(d['name'])}", ""]
+
+    def table(header: str, items: dict[str, Any]) -> None:
+        lines.append(header)
+        for k, v in items.items():
+            lines.append(f"{k} = {_toml_value(v)}  # {_UNIT_COMMENTS.get(k, '')}")
+        lines.append("")
+
+    table("[nodes]", d["nodes"])
+    for adv in d["adversary"]:
+        table("[[adversary]]", adv)
+    for section in ("channel", "power", "uav", "mission", "home"):
+        table(f"[{section}]", d[section])
+    return "\n".join(lines)
