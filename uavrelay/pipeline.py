@@ -13,7 +13,11 @@ from planner.trajectory import IterationRecord, Trajectory
 
 from .summary import bound_entry, plan_entry, write_summary
 
-__all__ = ["ALGORITHMS", "DEFAULT_ALGORITHMS", "PlanRun", "run_plan", "Reporter"]
+__all__ = ["ALGORITHMS", "DEFAULT_ALGORITHMS", "PlanRun", "run_plan", "Reporter", "UnknownAlgorithmError"]
+
+
+class UnknownAlgorithmError(ValueError):
+    """An algorithm name that uavrelay does not know."""
 
 
 class Reporter:
@@ -90,7 +94,7 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
     """
     unknown = [a for a in algorithms if a not in ALGORITHMS]
     if unknown:
-        raise ValueError(f"unknown algorithm '{unknown[0]}': choose from {', '.join(ALGORITHMS)}")
+        raise UnknownAlgorithmError(f"unknown algorithm '{unknown[0]}': choose from {', '.join(ALGORITHMS)}")
     from planner.bound import ee_upper_bound
 
     rep = reporter or Reporter()
