@@ -84,10 +84,19 @@ def mission_energy_J(
 def floored_energy_J(
     v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float, c1: float, c2: float, g_mps2: float, mass_kg: float
 ) -> float:
-    """Energy with no recovery, ``E_floor = dt sum_n max(P(v[n], a[n]) + m a[n].v[n], 0)`` [J].
+    """Energy with no recovery, ``E_floor = dt sum_n max(P(v[n], a[n]) + m a[n].(v[n] + a[n] dt/2), 0)`` [J].
 
     The integral of :func:`mission_energy_J` lets the required thrust power go negative, which
     assumes the airframe gets back the kinetic energy it sheds; this is the prediction for an
     airframe that cannot (MODEL.md "What the energy model leaves out").
+
+    The kinetic power ``m a.v`` is averaged over the slot, in which the velocity runs linearly
+    from ``v[n]`` to ``v[n] + a[n] dt``: its slot energy ``m a.(v + a dt/2) dt`` is exactly the
+    change of kinetic energy, so without the floor the sum telescopes to ``mission_energy_J``'s
+    kinetic term. (``m a.v`` at the slot start would under-count each slot by ``m |a|^2 dt^2 / 2``,
+    e.g. 45 W on a 5 m/s^2 turn with dt = 0.6 s and m = 10 kg.)
     """
-    return float(dt_s * np.sum(np.maximum(required_power_W(v_mps, a_mps2, c1, c2, g_mps2, mass_kg), 0.0)))
+    v = np.asarray(v_mps, dtype=float)
+    a = np.asarray(a_mps2, dtype=float)
+    power = propulsion_power_W(v, a, c1, c2, g_mps2) + mass_kg * np.sum(a * (v + 0.5 * dt_s * a), axis=-1)
+    return float(dt_s * np.sum(np.maximum(power, 0.0)))
