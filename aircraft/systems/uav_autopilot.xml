@@ -1,0 +1,268 @@
+<?xml version="1.0"?>
+<!--
+  uav_autopilot: the inner loops of the uavrelay fixed-wings (shared by every airframe).
+  Outer guidance (where to fly, how fast, which bank) runs in Python at 20-50 Hz
+  (flight_sim/guidance.py); these loops run at the simulation rate (120 Hz) in JSBSim's units
+  (ft, ft/s, lbf, rad): no unit conversion happens in this file.
+
+  Contract
+    inputs set by the guidance:
+      ap/engaged              0: trim / manual, 1: these loops drive the actuators (uav_actuators.xml)
+      ap/vt-cmd-fps           airspeed command
+      ap/thrust-ff-lbs        feed-forward thrust: the drag model plus mass times the planned
+                              along-track acceleration; negative asks for braking
+      ap/h-cmd-ft             altitude command (above mean sea level)
+      ap/hdot-ff-fps          feed-forward climb rate
+      ap/alpha-ff-rad         angle of attack the lift model needs at this speed and bank
+      ap/roll-cmd-rad         bank command (the guidance already limits it for stall margin)
+    airframe constant read: uav/cd-brake-max (aircraft file), metrics/Sw-sqft, inertia/mass-slugs
+    overridable gains (ap/gain/*, defaults below), all of them with their units
+    outputs: ap/throttle-out-norm [0, 1], ap/brake-out-norm [0, 1], ap/elevator-out-norm,
+             ap/aileron-out-norm, ap/rudder-out-norm [-1, 1] (positive elevator is nose down,
+             positive aileron rolls right, positive rudder yaws right)
+
+  Channels
+    airspeed:  thrust_cmd = thrust_ff + m (kv e_v + ki_v integral(e_v)), then throttle tracks
+               thrust_cmd (PI on measured thrust, from the trimmed throttle), and the part of a
+               negative thrust_cmd the idling propeller cannot give goes to the speed brake:
+               brake = -thrust_cmd / (qbar S CD_brake_max).
+    altitude:  gamma_cmd = (hdot_ff + kh e_h + ki_h integral(e_h)) / V, pitch_cmd =
+               gamma_cmd + alpha_ff cos(phi); elevator = kth (theta - pitch_cmd) + ki_th
+               integral + kq (q - q_turn), q_turn = g tan(phi) sin(phi) / V.
+    bank:      aileron = kphi e_phi + ki_phi integral(e_phi) - kp p; rudder = kbeta beta - kr (r - r_turn).
+  Anti-windup: every integrator holds (pid trigger > 0) while its output is saturated in the
+  direction its input pushes.
+-->
+<system name="uav_autopilot">
+  <property value="0"> ap/vt-cmd-fps </property>
+  <property value="0"> ap/thrust-ff-lbs </property>
+  <property value="0"> ap/h-cmd-ft </property>
+  <property value="0"> ap/hdot-ff-fps </property>
+  <property value="0"> ap/alpha-ff-rad </property>
+  <property value="0"> ap/roll-cmd-rad </property>
+
+  <property value="1.0"> ap/gain/speed-kp-per-s </property>        <!-- accel per airspeed error [1/s] -->
+  <property value="0.2"> ap/gain/speed-ki-per-s2 </property>
+  <property value="0.03"> ap/gain/thrust-kp-per-lbf </property>   <!-- throttle per thrust error -->
+  <property value="0.6"> ap/gain/thrust-ki-per-lbf-s </property>
+  <property value="0.6"> ap/gain/alt-kh-per-s </property>          <!-- climb rate per altitude error [1/s] -->
+  <property value="0.05"> ap/gain/alt-ki-per-s2 </property>
+  <property value="0.25"> ap/gain/gamma-max-rad </property>
+  <property value="2.0"> ap/gain/pitch-kp-per-rad </property>      <!-- elevator per pitch error -->
+  <property value="1.0"> ap/gain/pitch-ki-per-rad-s </property>
+  <property value="0.3"> ap/gain/pitch-kq-s </property>            <!-- elevator per pitch rate [s] -->
+  <property value="1.5"> ap/gain/roll-kp-per-rad </property>
+  <property value="0.3"> ap/gain/roll-ki-per-rad-s </property>
+  <property value="0.15"> ap/gain/roll-kp-s </property>            <!-- aileron per roll rate [s] -->
+  <property value="1.5"> ap/gain/yaw-kbeta-per-rad </property>
+  <property value="0.3"> ap/gain/yaw-kr-s </property>
+
+  <channel name="airspeed">
+    <fcs_function name="ap/vt-error-fps">
+      <function> <difference> <property> ap/vt-cmd-fps </property> <property> velocities/vt-fps </property> </difference> </function>
+    </fcs_function>
+    <fcs_function name="ap/speed-windup">
+      <description> 1 while the throttle is full and the aircraft is slow, or the brake full and it is fast </description>
+      <function>
+        <or>
+          <and> <ge> <property> ap/throttle-out-norm </property> <value> 0.999 </value> </ge> <gt> <property> ap/vt-error-fps </property> <value> 0 </value> </gt> </and>
+          <and> <ge> <property> ap/brake-out-norm </property> <value> 0.999 </value> </ge> <lt> <property> ap/vt-error-fps </property> <value> 0 </value> </lt> </and>
+          <eq> <property> ap/engaged </property> <value> 0 </value> </eq>
+        </or>
+      </function>
+    </fcs_function>
+    <pid name="ap/speed-integral-fps">
+      <input> ap/vt-error-fps </input>
+      <kp> 0 </kp> <ki> ap/gain/speed-ki-per-s2 </ki> <kd> 0 </kd>
+      <trigger> ap/speed-windup </trigger>
+      <clipto> <min> -10 </min> <max> 10 </max> </clipto>
+    </pid>
+    <fcs_function name="ap/thrust-cmd-lbs">
+      <function>
+        <sum>
+          <property> ap/thrust-ff-lbs </property>
+          <product>
+            <property> inertia/mass-slugs </property>
+            <sum>
+              <product> <property> ap/gain/speed-kp-per-s </property> <property> ap/vt-error-fps </property> </product>
+              <property> ap/speed-integral-fps </property>
+            </sum>
+          </product>
+        </sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/thrust-error-lbs">
+      <function>
+        <difference>
+          <max> <property> ap/thrust-cmd-lbs </property> <value> 0 </value> </max>
+          <property> propulsion/engine[0]/thrust-lbs </property>
+        </difference>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/throttle-windup">
+      <function>
+        <or>
+          <and> <ge> <property> ap/throttle-out-norm </property> <value> 0.999 </value> </ge> <gt> <property> ap/thrust-error-lbs </property> <value> 0 </value> </gt> </and>
+          <and> <le> <property> ap/throttle-out-norm </property> <value> 0.001 </value> </le> <lt> <property> ap/thrust-error-lbs </property> <value> 0 </value> </lt> </and>
+          <eq> <property> ap/engaged </property> <value> 0 </value> </eq>
+        </or>
+      </function>
+    </fcs_function>
+    <pid name="ap/throttle-integral-norm">
+      <input> ap/thrust-error-lbs </input>
+      <kp> 0 </kp> <ki> ap/gain/thrust-ki-per-lbf-s </ki> <kd> 0 </kd>
+      <trigger> ap/throttle-windup </trigger>
+      <clipto> <min> -1 </min> <max> 1 </max> </clipto>
+    </pid>
+    <fcs_function name="ap/throttle-out-norm">
+      <function>
+        <sum>
+          <property> fcs/throttle-cmd-norm[0] </property>
+          <property> ap/throttle-integral-norm </property>
+          <product> <property> ap/gain/thrust-kp-per-lbf </property> <property> ap/thrust-error-lbs </property> </product>
+        </sum>
+      </function>
+      <clipto> <min> 0 </min> <max> 1 </max> </clipto>
+    </fcs_function>
+    <fcs_function name="ap/brake-out-norm">
+      <function>
+        <quotient>
+          <max> <product> <value> -1 </value> <property> ap/thrust-cmd-lbs </property> </product> <value> 0 </value> </max>
+          <max>
+            <product> <property> aero/qbar-psf </property> <property> metrics/Sw-sqft </property> <property> uav/cd-brake-max </property> </product>
+            <value> 0.01 </value>
+          </max>
+        </quotient>
+      </function>
+      <clipto> <min> 0 </min> <max> 1 </max> </clipto>
+    </fcs_function>
+  </channel>
+
+  <channel name="altitude">
+    <fcs_function name="ap/h-error-ft">
+      <function> <difference> <property> ap/h-cmd-ft </property> <property> position/h-sl-ft </property> </difference> </function>
+    </fcs_function>
+    <fcs_function name="ap/alt-windup">
+      <function>
+        <or>
+          <ge> <abs> <property> ap/elevator-out-norm </property> </abs> <value> 0.999 </value> </ge>
+          <eq> <property> ap/engaged </property> <value> 0 </value> </eq>
+        </or>
+      </function>
+    </fcs_function>
+    <pid name="ap/alt-integral-fps">
+      <input> ap/h-error-ft </input>
+      <kp> 0 </kp> <ki> ap/gain/alt-ki-per-s2 </ki> <kd> 0 </kd>
+      <trigger> ap/alt-windup </trigger>
+      <clipto> <min> -10 </min> <max> 10 </max> </clipto>
+    </pid>
+    <fcs_function name="ap/gamma-cmd-rad">
+      <function>
+        <quotient>
+          <sum>
+            <property> ap/hdot-ff-fps </property>
+            <product> <property> ap/gain/alt-kh-per-s </property> <property> ap/h-error-ft </property> </product>
+            <property> ap/alt-integral-fps </property>
+          </sum>
+          <max> <property> velocities/vt-fps </property> <value> 10 </value> </max>
+        </quotient>
+      </function>
+      <clipto> <min> -ap/gain/gamma-max-rad </min> <max> ap/gain/gamma-max-rad </max> </clipto>
+    </fcs_function>
+    <fcs_function name="ap/pitch-cmd-rad">
+      <function>
+        <sum>
+          <property> ap/gamma-cmd-rad </property>
+          <product> <property> ap/alpha-ff-rad </property> <cos> <property> attitude/phi-rad </property> </cos> </product>
+        </sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/pitch-error-rad">
+      <function> <difference> <property> attitude/theta-rad </property> <property> ap/pitch-cmd-rad </property> </difference> </function>
+    </fcs_function>
+    <pid name="ap/pitch-integral-norm">
+      <input> ap/pitch-error-rad </input>
+      <kp> 0 </kp> <ki> ap/gain/pitch-ki-per-rad-s </ki> <kd> 0 </kd>
+      <trigger> ap/alt-windup </trigger>
+      <clipto> <min> -1 </min> <max> 1 </max> </clipto>
+    </pid>
+    <fcs_function name="ap/q-turn-rad_sec">
+      <function>
+        <quotient>
+          <product>
+            <property> accelerations/gravity-ft_sec2 </property>
+            <tan> <property> attitude/phi-rad </property> </tan>
+            <sin> <property> attitude/phi-rad </property> </sin>
+          </product>
+          <max> <property> velocities/vt-fps </property> <value> 10 </value> </max>
+        </quotient>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/elevator-out-norm">
+      <function>
+        <sum>
+          <product> <property> ap/gain/pitch-kp-per-rad </property> <property> ap/pitch-error-rad </property> </product>
+          <property> ap/pitch-integral-norm </property>
+          <product>
+            <property> ap/gain/pitch-kq-s </property>
+            <difference> <property> velocities/q-rad_sec </property> <property> ap/q-turn-rad_sec </property> </difference>
+          </product>
+        </sum>
+      </function>
+      <clipto> <min> -1 </min> <max> 1 </max> </clipto>
+    </fcs_function>
+  </channel>
+
+  <channel name="bank">
+    <fcs_function name="ap/roll-error-rad">
+      <function> <difference> <property> ap/roll-cmd-rad </property> <property> attitude/phi-rad </property> </difference> </function>
+    </fcs_function>
+    <fcs_function name="ap/roll-windup">
+      <function>
+        <or>
+          <ge> <abs> <property> ap/aileron-out-norm </property> </abs> <value> 0.999 </value> </ge>
+          <eq> <property> ap/engaged </property> <value> 0 </value> </eq>
+        </or>
+      </function>
+    </fcs_function>
+    <pid name="ap/roll-integral-norm">
+      <input> ap/roll-error-rad </input>
+      <kp> 0 </kp> <ki> ap/gain/roll-ki-per-rad-s </ki> <kd> 0 </kd>
+      <trigger> ap/roll-windup </trigger>
+      <clipto> <min> -0.5 </min> <max> 0.5 </max> </clipto>
+    </pid>
+    <fcs_function name="ap/aileron-out-norm">
+      <function>
+        <sum>
+          <product> <property> ap/gain/roll-kp-per-rad </property> <property> ap/roll-error-rad </property> </product>
+          <property> ap/roll-integral-norm </property>
+          <product> <value> -1 </value> <property> ap/gain/roll-kp-s </property> <property> velocities/p-rad_sec </property> </product>
+        </sum>
+      </function>
+      <clipto> <min> -1 </min> <max> 1 </max> </clipto>
+    </fcs_function>
+    <fcs_function name="ap/r-turn-rad_sec">
+      <function>
+        <quotient>
+          <product>
+            <property> accelerations/gravity-ft_sec2 </property>
+            <sin> <property> attitude/phi-rad </property> </sin>
+          </product>
+          <max> <property> velocities/vt-fps </property> <value> 10 </value> </max>
+        </quotient>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/rudder-out-norm">
+      <function>
+        <sum>
+          <product> <property> ap/gain/yaw-kbeta-per-rad </property> <property> aero/beta-rad </property> </product>
+          <product>
+            <value> -1 </value> <property> ap/gain/yaw-kr-s </property>
+            <difference> <property> velocities/r-rad_sec </property> <property> ap/r-turn-rad_sec </property> </difference>
+          </product>
+        </sum>
+      </function>
+      <clipto> <min> -1 </min> <max> 1 </max> </clipto>
+    </fcs_function>
+  </channel>
+</system>

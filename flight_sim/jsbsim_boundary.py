@@ -1,0 +1,361 @@
+"""The one boundary between uavrelay (SI units) and JSBSim (imperial units, property tree).
+
+Everything that touches JSBSim goes through this module:
+
+- unit conversion, with named constants (``FT_TO_M``, ``LBF_TO_N``, ...): nothing else in the
+  project converts JSBSim's feet, pounds or slugs;
+- :func:`create_fdm` builds an ``FGFDMExec`` rooted at a directory laid out like this
+  repository (``ROOT/aircraft/NAME/NAME.xml``, per-aircraft engines in
+  ``ROOT/aircraft/NAME/Engines/``, shared engines in ``ROOT/aircraft/engine/``, shared systems in
+  ``ROOT/aircraft/systems/``);
+- :class:`JSBSimModel` wraps it: property get/set through cached property nodes, where a write
+  to a property that does not exist raises (JSBSim would silently create it), initial conditions
+  at a geodetic home position, trim, gravity and density as JSBSim computes them, and the
+  airframe constants the guidance needs (:class:`AirframeParams`, read from the ``uav/*``
+  properties each aircraft file declares);
+- :func:`run_in_worker` runs a function that uses JSBSim in a separate process, so that a
+  broken model (one that will not load, raises at run time, or aborts the process when the
+  simulator object is destroyed, as JSBSim 1.3.3 does after an exception inside an XML function)
+  becomes a :class:`FlightModelError` in the caller instead of killing it.
+
+An airframe usable by ``flight_sim`` declares these properties in its aircraft file (values in
+the units of their names; dimensionless otherwise): ``uav/cd0``, ``uav/k-induced``, ``uav/cl0``,
+``uav/cl-alpha-per-rad``, ``uav/cl-max``, ``uav/alpha-stall-rad``, ``uav/cd-brake-max``,
+``uav/motor-kv-rpm-per-volt``, ``uav/motor-resistance-ohm``, ``uav/motor-noload-current-A``,
+``uav/motor-max-volts``, and includes ``<system file="uav_autopilot"/>``,
+``<system file="uav_actuators"/>`` and ``<system file="uav_energy_meter"/>``; its speed-brake
+drag force is ``aero/force/D_brake``.
+
+Gravity: JSBSim's ``accelerations/gravity-ft_sec2`` is the gravitational attraction of its WGS84
+model (9.822 m/s^2 at the default home, latitude 47.4 deg, 588 m); the weight an airframe must
+lift in the Earth-fixed frame also loses the centrifugal part of the Earth's rotation
+(``omega^2 r cos^2(lat)`` along the vertical), which gives 9.807 m/s^2 there.
+:meth:`JSBSimModel.effective_gravity_mps2` returns that value; use it for weight and potential
+energy (MODEL.md: gravity depends on latitude).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import tempfile
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import jsbsim
+
+__all__ = [
+    "FT_TO_M",
+    "M_TO_FT",
+    "LBF_TO_N",
+    "N_TO_LBF",
+    "SLUG_TO_KG",
+    "SLUG_PER_FT3_TO_KG_PER_M3",
+    "FTLBF_TO_J",
+    "FTLBF_PER_S_TO_W",
+    "KTS_TO_MPS",
+    "PSF_TO_PA",
+    "EARTH_ROTATION_RAD_PER_S",
+    "REPO_ROOT",
+    "DEFAULT_DT_S",
+    "FlightModelError",
+    "AirframeParams",
+    "JSBSimModel",
+    "create_fdm",
+    "run_in_worker",
+]
+
+# -- units (exact definitions) ----------------------------------------------------------------
+FT_TO_M = 0.3048
+M_TO_FT = 1.0 / FT_TO_M
+LBF_TO_N = 4.4482216152605
+N_TO_LBF = 1.0 / LBF_TO_N
+SLUG_TO_KG = LBF_TO_N / FT_TO_M  # 1 slug = 1 lbf s^2 / ft = 14.5939 kg
+SLUG_PER_FT3_TO_KG_PER_M3 = SLUG_TO_KG / FT_TO_M**3
+FTLBF_TO_J = FT_TO_M * LBF_TO_N
+FTLBF_PER_S_TO_W = FTLBF_TO_J
+KTS_TO_MPS = 1852.0 / 3600.0
+PSF_TO_PA = LBF_TO_N / FT_TO_M**2
+EARTH_ROTATION_RAD_PER_S = 7.292115e-5  # WGS84, the value JSBSim uses
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DT_S = 1.0 / 120.0
+
+
+class FlightModelError(RuntimeError):
+    """A JSBSim model would not load, raised while running, or killed its worker process."""
+
+
+@dataclass(frozen=True)
+class AirframeParams:
+    """What the guidance knows about an airframe (from its ``uav/*`` properties and metrics).
+
+    ``CL = cl0 + cl_alpha_per_rad alpha`` up to ``cl_max``; drag polar ``CD = cd0 + k_induced CL^2``;
+    speed brake ``CD += cd_brake_max * brake``. Brushless motor constants: ``kv_rpm_per_volt``,
+    ``resistance_ohm``, ``noload_current_A``, ``max_volts``.
+    """
+
+    name: str
+    mass_kg: float
+    wing_area_m2: float
+    span_m: float
+    cd0: float
+    k_induced: float
+    cl0: float
+    cl_alpha_per_rad: float
+    cl_max: float
+    alpha_stall_rad: float
+    cd_brake_max: float
+    kv_rpm_per_volt: float
+    resistance_ohm: float
+    noload_current_A: float
+    max_volts: float
+
+    def stall_speed_mps(self, rho_kg_m3: float, g_mps2: float, load_factor: float = 1.0) -> float:
+        """``V_s = sqrt(2 n m g / (rho S CLmax))`` [m/s]."""
+        return math.sqrt(2.0 * load_factor * self.mass_kg * g_mps2 / (rho_kg_m3 * self.wing_area_m2 * self.cl_max))
+
+    def c1_c2(self, rho_kg_m3: float, g_mps2: float) -> tuple[float, float]:
+        """The drag polar as Zeng & Zhang's coefficients: ``c1 = rho S CD0 / 2``, ``c2 = 2 K W^2 / (rho S)``."""
+        w = self.mass_kg * g_mps2
+        return (0.5 * rho_kg_m3 * self.wing_area_m2 * self.cd0, 2.0 * self.k_induced * w**2 / (rho_kg_m3 * self.wing_area_m2))
+
+
+_PARAM_PROPERTIES = {
+    "cd0": "uav/cd0",
+    "k_induced": "uav/k-induced",
+    "cl0": "uav/cl0",
+    "cl_alpha_per_rad": "uav/cl-alpha-per-rad",
+    "cl_max": "uav/cl-max",
+    "alpha_stall_rad": "uav/alpha-stall-rad",
+    "cd_brake_max": "uav/cd-brake-max",
+    "kv_rpm_per_volt": "uav/motor-kv-rpm-per-volt",
+    "resistance_ohm": "uav/motor-resistance-ohm",
+    "noload_current_A": "uav/motor-noload-current-A",
+    "max_volts": "uav/motor-max-volts",
+}
+
+
+def create_fdm(aircraft: str, root: str | Path = REPO_ROOT, dt_s: float = DEFAULT_DT_S) -> "jsbsim.FGFDMExec":
+    """An ``FGFDMExec`` with ``aircraft`` loaded from ``root/aircraft/aircraft/aircraft.xml``.
+
+    JSBSim resolves paths relative to its root directory: aircraft in ``aircraft/``, engines in
+    ``aircraft/NAME/Engines/`` (searched first) or ``aircraft/engine/``, systems in
+    ``aircraft/NAME/Systems/`` or ``aircraft/systems/``. Raises :class:`FlightModelError` if
+    the file is missing or JSBSim refuses it. Console output is silenced (debug level 0).
+    """
+    root = Path(root).resolve()
+    xml = root / "aircraft" / aircraft / f"{aircraft}.xml"
+    if not xml.is_file():
+        raise FlightModelError(f"aircraft '{aircraft}': no model file {xml} (expected ROOT/aircraft/NAME/NAME.xml)")
+    os.environ.setdefault("JSBSIM_DEBUG", "0")  # no start-up banner
+    fdm = jsbsim.FGFDMExec(str(root))
+    fdm.set_debug_level(0)
+    fdm.set_aircraft_path("aircraft")
+    fdm.set_engine_path("aircraft/engine")
+    fdm.set_systems_path("aircraft/systems")
+    try:
+        ok = fdm.load_model(aircraft)
+    except jsbsim.BaseError as exc:
+        raise FlightModelError(f"aircraft '{aircraft}': JSBSim could not load {xml}: {exc}") from None
+    if not ok:
+        raise FlightModelError(f"aircraft '{aircraft}': JSBSim could not load {xml} (load_model returned False)")
+    fdm.set_dt(dt_s)
+    return fdm
+
+
+class JSBSimModel:
+    """A loaded airframe with SI accessors; used inside a worker process (see :func:`run_in_worker`).
+
+    ``get(prop)`` / ``set(prop, value)`` work in JSBSim's own units through cached property
+    nodes; ``set`` refuses a property that does not exist. The SI accessors convert.
+    """
+
+    def __init__(self, aircraft: str, root: str | Path = REPO_ROOT, dt_s: float = DEFAULT_DT_S) -> None:
+        self.aircraft = aircraft
+        self.dt_s = dt_s
+        self.fdm = create_fdm(aircraft, root, dt_s)
+        self._pm = self.fdm.get_property_manager()
+        self._nodes: dict[str, Any] = {}
+
+    # -- property tree ---------------------------------------------------------------------
+    def node(self, prop: str) -> Any:
+        """The property node of ``prop``; raises :class:`FlightModelError` if it does not exist."""
+        n = self._nodes.get(prop)
+        if n is None:
+            if not self._pm.hasNode(prop):
+                raise FlightModelError(f"aircraft '{self.aircraft}': property '{prop}' does not exist (misspelled, or not declared by the model)")
+            n = self._pm.get_node(prop)
+            self._nodes[prop] = n
+        return n
+
+    def get(self, prop: str) -> float:
+        """Value of an existing property, in JSBSim's unit (the one in its name)."""
+        return self.node(prop).get_double_value()
+
+    def set(self, prop: str, value: float) -> None:
+        """Write an existing property (JSBSim would create a misspelled one silently)."""
+        self.node(prop).set_double_value(float(value))
+
+    def has(self, prop: str) -> bool:
+        return bool(self._pm.hasNode(prop))
+
+    # -- initial conditions and trim -------------------------------------------------------
+    def set_initial_conditions(
+        self, lat_deg: float, lon_deg: float, alt_msl_m: float, airspeed_mps: float, heading_rad: float,
+        terrain_alt_m: float = 0.0,
+    ) -> None:
+        """Straight and level flight at a geodetic position, true airspeed and heading (no wind)."""
+        self.set("ic/lat-geod-deg", lat_deg)
+        self.set("ic/long-gc-deg", lon_deg)
+        self.set("ic/terrain-elevation-ft", terrain_alt_m * M_TO_FT)
+        self.set("ic/h-sl-ft", alt_msl_m * M_TO_FT)
+        self.set("ic/psi-true-deg", math.degrees(heading_rad))
+        self.set("ic/vt-fps", airspeed_mps * M_TO_FT)
+        self.set("ic/gamma-deg", 0.0)
+        self.set("ic/phi-deg", 0.0)
+        for wind in ("ic/vw-north-fps", "ic/vw-east-fps", "ic/vw-down-fps"):
+            self.set(wind, 0.0)
+
+    def run_ic(self) -> None:
+        if not self.fdm.run_ic():
+            raise FlightModelError(f"aircraft '{self.aircraft}': run_ic() failed")
+
+    def trim(self, mode: int = 1) -> None:
+        """JSBSim trim (``mode`` 1 = full, 0 = longitudinal); raises ``jsbsim.TrimFailureError``."""
+        self.fdm["simulation/do_simple_trim"] = mode
+
+    def start_engines(self) -> None:
+        self.fdm.get_propulsion().init_running(-1)
+
+    def set_wind_ned_mps(self, wind_ned_mps: tuple[float, float, float]) -> None:
+        """Steady wind (the direction it blows towards) in north-east-down [m/s].
+
+        Call after ``run_ic()`` and trim: both reset the wind to the initial-condition wind.
+        """
+        n, e, d = wind_ned_mps
+        self.set("atmosphere/wind-north-fps", n * M_TO_FT)
+        self.set("atmosphere/wind-east-fps", e * M_TO_FT)
+        self.set("atmosphere/wind-down-fps", d * M_TO_FT)
+
+    def set_turbulence(self, seed: int, wind_speed_at_20ft_mps: float, severity: int = 3) -> None:
+        """Dryden turbulence (MIL-F-8785C, JSBSim's ``turb-type`` 3) with a random seed.
+
+        ``severity`` is the probability-of-exceedance index (1 light .. 7 severe); the low-altitude
+        intensity follows the wind speed at 20 ft. Call after trim.
+        """
+        self.set("simulation/randomseed", float(seed))
+        self.set("atmosphere/turb-type", 3.0)
+        self.set("atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps", wind_speed_at_20ft_mps * M_TO_FT)
+        self.set("atmosphere/turbulence/milspec/severity", float(severity))
+
+    # -- physics as JSBSim computes it ------------------------------------------------------
+    def gravity_mps2(self) -> float:
+        """JSBSim's gravitational attraction here [m/s^2] (no centrifugal part)."""
+        return self.get("accelerations/gravity-ft_sec2") * FT_TO_M
+
+    def effective_gravity_mps2(self) -> float:
+        """Gravity minus the vertical centrifugal part of the Earth's rotation [m/s^2].
+
+        ``g_eff = g - omega^2 r cos^2(lat)``, r the distance from the Earth's centre; the weight
+        an airframe must lift in the Earth-fixed frame.
+        """
+        lat = math.radians(self.get("position/lat-geod-deg"))
+        r_m = self.get("position/radius-to-vehicle-ft") * FT_TO_M
+        return self.gravity_mps2() - EARTH_ROTATION_RAD_PER_S**2 * r_m * math.cos(lat) ** 2
+
+    def density_kg_m3(self) -> float:
+        return self.get("atmosphere/rho-slugs_ft3") * SLUG_PER_FT3_TO_KG_PER_M3
+
+    def mass_kg(self) -> float:
+        return self.get("inertia/mass-slugs") * SLUG_TO_KG
+
+    def airframe_params(self) -> AirframeParams:
+        """The ``uav/*`` constants and metrics of the loaded airframe (see the module docstring)."""
+        values = {field: self.get(prop) for field, prop in _PARAM_PROPERTIES.items()}
+        return AirframeParams(
+            name=self.aircraft,
+            mass_kg=self.mass_kg(),
+            wing_area_m2=self.get("metrics/Sw-sqft") * FT_TO_M**2,
+            span_m=self.get("metrics/bw-ft") * FT_TO_M,
+            **values,
+        )
+
+
+# -- worker processes -------------------------------------------------------------------------
+def _worker_main(conn: Any, fn: Callable[..., Any], args: tuple, kwargs: dict, log_path: str) -> None:
+    # JSBSim writes to the C++ streams: send them to a file the parent can quote on failure.
+    fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    try:
+        result = fn(*args, **kwargs)
+        message: tuple = ("ok", result)
+    except BaseException as exc:  # report everything: the parent decides what it means
+        message = ("error", type(exc).__name__, str(exc), traceback.format_exc(), isinstance(exc, (jsbsim.BaseError, FlightModelError)))
+    try:
+        conn.send(message)
+    except Exception as exc:  # an unpicklable result is a programming error; say so
+        conn.send(("error", type(exc).__name__, f"result could not be sent to the parent: {exc}", traceback.format_exc(), False))
+    conn.close()
+    # Skip interpreter shutdown: destroying an FGFDMExec after a run-time error aborts (1.3.3).
+    os._exit(0)
+
+
+def _tail(path: str, n_chars: int = 600) -> str:
+    try:
+        text = Path(path).read_text(errors="replace")
+    except OSError:
+        return ""
+    text = " | ".join(line.strip() for line in text.strip().splitlines() if line.strip())
+    return text[-n_chars:]
+
+
+def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, **kwargs: Any) -> Any:
+    """Run ``fn(*args, **kwargs)`` in a fresh process and return its (picklable) result.
+
+    ``fn`` must be importable (a module-level function). A JSBSim error, a worker that dies
+    (abort, segfault) or one that exceeds ``timeout_s`` raises :class:`FlightModelError` with the
+    worker's last console output; any other exception is re-raised as the same built-in type
+    (``ValueError``, ``TypeError``, ...) with the worker's traceback in the message.
+    """
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe(duplex=False)
+    fd, log_path = tempfile.mkstemp(prefix="uavrelay-jsbsim-", suffix=".log")
+    os.close(fd)
+    proc = ctx.Process(target=_worker_main, args=(child, fn, args, kwargs, log_path), daemon=True)
+    try:
+        proc.start()
+        child.close()
+        message = None
+        if parent.poll(timeout_s):
+            try:
+                message = parent.recv()
+            except EOFError:
+                message = None
+        proc.join(timeout=10.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+        if message is None:
+            code = proc.exitcode
+            how = f"was killed by signal {-code}" if code is not None and code < 0 else f"exited with status {code}"
+            if code is None or (code == 0 and not parent.closed):
+                how = f"did not answer within {timeout_s:.0f} s" if code is None else how
+            raise FlightModelError(f"JSBSim worker {how} without a result; last output: {_tail(log_path) or '(none)'}")
+        if message[0] == "ok":
+            return message[1]
+        _, name, text, tb, is_model_error = message
+        if is_model_error or name in ("RuntimeError", "BaseError", "TrimFailureError"):
+            raise FlightModelError(f"{name}: {text} (JSBSim output: {_tail(log_path, 300) or 'none'})")
+        exc_type = {"ValueError": ValueError, "TypeError": TypeError, "KeyError": KeyError,
+                    "IndexError": IndexError, "AttributeError": AttributeError, "ZeroDivisionError": ZeroDivisionError,
+                    "AssertionError": AssertionError, "NotImplementedError": NotImplementedError,
+                    "FileNotFoundError": FileNotFoundError}.get(name, RuntimeError)
+        raise exc_type(f"{name} in JSBSim worker: {text}\n{tb}")
+    finally:
+        parent.close()
+        Path(log_path).unlink(missing_ok=True)
