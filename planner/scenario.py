@@ -207,6 +207,8 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
     "home": {"lat_deg": ("lat_deg", "float"), "lon_deg": ("lon_deg", "float"), "alt_m": ("alt_m", "float")},
 }
 _ADVERSARY_KEYS = {"center_m": "pos", "radius_m": "float"}
+# Scenario field -> "section.key" as a TOML file spells it, for error messages.
+_QUALIFIED = {fname: (f"{sec}.{key}" if sec else key) for sec, keys in _SCHEMA.items() for key, (fname, _) in keys.items()}
 
 _PAPER: dict[str, Any] = {
     "name": "paper",
@@ -364,7 +366,19 @@ def validate(s: Scenario) -> None:
 
     def positive(name: str, value: float) -> None:
         if not value > 0:
-            raise _fail(name, value, "must be > 0")
+            raise _fail(_QUALIFIED.get(name, name), value, "must be > 0")
+
+    # Scenarios built in Python (with_changes, dataclasses.replace) skip the TOML parser's checks.
+    for f in dataclasses.fields(Scenario):
+        value = getattr(s, f.name)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise _fail(_QUALIFIED.get(f.name, f.name), value, "must be finite (no NaN or infinity)")
+    for name, point in (("user_m", s.user_m), ("bs_m", s.bs_m), ("start_m", s.start_m)):
+        if point is not None and not all(math.isfinite(x) for x in point):
+            raise _fail(_QUALIFIED[name], point, "must be finite (no NaN or infinity)")
+    for i, d in enumerate(s.adversaries):
+        if not all(math.isfinite(x) for x in (*d.center_m, d.radius_m)):
+            raise _fail(f"adversary[{i}]", d, "must be finite (no NaN or infinity)")
 
     def non_negative(name: str, value: float) -> None:
         if not value >= 0:
