@@ -1,0 +1,643 @@
+"""Rerun recordings of everything a run computed and flew (``DIR/recording.rrd``, CONTRACT.md).
+
+What the recording holds (rerun-sdk 0.41; world frame east, north, up in metres, right-handed with
+Z up: ``rr.ViewCoordinates.RIGHT_HAND_Z_UP``):
+
+=====================================  ==========================================================
+``/world/nodes/bs``, ``/world/nodes/user``     Points3D on the ground, labelled
+``/world/adversaries/K``               the uncertainty disk as a circle (LineStrips3D) at z = 0,
+                                       its centre as a point
+``/world/plans/NAME``                  every plan as a closed line strip at its altitude
+``/world/plans/NAME/uav``              the planned UAV pose over time (primary plan only):
+                                       Transform3D series, heading along v, bank from a_normal
+``/world/flights/NAME/path``           the flown path (east_m, north_m, up_m)
+``/world/flights/NAME/uav``            the flown pose (roll, pitch, yaw of the log)
+``/speed/plans/NAME``                  planned speed |v| [m/s]
+``/speed/flights/NAME/airspeed``       flown airspeed [m/s] (and ``groundspeed``)
+``/power/plans/NAME/{model,floored}``  the plan's modelled propulsion power [W]
+``/power/flights/NAME/...``            along the flight: ``model``, ``model_floored``,
+                                       ``model_identified`` (flight_sim.figures) and the measured
+                                       ``thrust``, ``drag``, ``shaft``, ``electrical``, ``brake`` [W]
+``/rates/NAME/{user,adversary,secrecy}``  per-slot rates of each plan [bit/s] (slot_rates)
+``/buffer/NAME``                       the UAV's causality buffer before each slot [bit]
+``/transmit_power/NAME/{uav,bs}``      planned transmit powers [W]
+``/tracking/NAME/track_error``         track error of each flight [m]
+``/bank/plans/NAME``, ``/bank/flights/NAME``  bank angle [deg]
+``/optimiser/NAME/{ee,lower_bound}``   Algorithm history per iteration [bit/J]
+``/optimiser/NAME/{energy,energy_bound}``   ... and the energies [J]
+``/summary``                           summary.json as a markdown TextDocument
+=====================================  ==========================================================
+
+Time series live on the ``sim_time`` timeline (simulated seconds, a duration), the optimiser's
+history on the ``iteration`` sequence timeline. Whole arrays go in with ``send_columns`` (one call
+per series; row-by-row logging is about 500 times slower). The default blueprint (the 3D view
+beside the time series, tabs for the optimiser and the summary) is saved into the same file. The
+file is written beside its target and renamed into place (atomic, CONTRACT.md).
+
+Reading back: :func:`read_recording` lists entity paths and row counts with ``rerun.chunk.RrdReader``
+(``rerun.dataframe`` is gone in 0.41), :func:`read_column` returns one component's values
+(positions come back as float32). :func:`view` opens the bundled viewer, or serves the web viewer
+bound to 127.0.0.1 only (the ``rerun`` CLI's ``--web-viewer --bind 127.0.0.1``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from planner.energy import propulsion_power_W, required_power_W
+from planner.evaluate import slot_rates
+from planner.scenario import Scenario
+from planner.trajectory import Trajectory
+
+__all__ = [
+    "RECORDING_FILE",
+    "SIM_TIME",
+    "ITERATION",
+    "RecordingError",
+    "EntityInfo",
+    "RecordingContents",
+    "write_recording",
+    "write_run_recording",
+    "load_run",
+    "read_recording",
+    "read_column",
+    "resolve_recording",
+    "rerun_executable",
+    "viewer_command",
+    "start_viewer",
+    "view",
+]
+
+RECORDING_FILE = "recording.rrd"
+SIM_TIME = "sim_time"
+ITERATION = "iteration"
+APPLICATION_ID = "uavrelay"
+
+_PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+            (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
+_DISK_SEGMENTS = 96
+_BODY_SCALE_M = 8.0  # the UAV marker is drawn this large so it shows at mission scale
+
+
+class RecordingError(ValueError):
+    """A recording cannot be written, found or opened; the message says which and why."""
+
+
+# -- small helpers -----------------------------------------------------------------------------
+def _rr():
+    import rerun as rr
+
+    return rr
+
+
+def _color(k: int) -> tuple[int, int, int]:
+    return _PALETTE[k % len(_PALETTE)]
+
+
+def _entity_name(name: str) -> str:
+    """An entity-path-safe part: letters, digits, ``_``, ``-`` (anything else becomes ``_``)."""
+    out = "".join(c if c.isalnum() or c in "_-" else "_" for c in str(name))
+    return out or "_"
+
+
+def _column(log: Any, name: str) -> np.ndarray | None:
+    names = list(log.column_names) if hasattr(log, "column_names") else list(log.keys())
+    if name not in names:
+        return None
+    col = log[name]
+    return np.asarray(col.to_numpy() if hasattr(col, "to_numpy") else col, dtype=float)
+
+
+def _series(rec: Any, entity: str, t_s: np.ndarray, values: np.ndarray, name: str, color: tuple[int, int, int],
+            timeline: str = SIM_TIME, width: float = 1.5) -> None:
+    """One scalar series: its static style and all its values in one ``send_columns`` call."""
+    rr = _rr()
+    values = np.asarray(values, dtype=float)
+    keep = np.isfinite(values)
+    rec.log(entity, rr.SeriesLines(names=name, colors=[color], widths=width), static=True)
+    if timeline == SIM_TIME:
+        index = rr.TimeColumn(SIM_TIME, duration=np.asarray(t_s, dtype=float)[keep])
+    else:
+        index = rr.TimeColumn(timeline, sequence=np.asarray(t_s, dtype=np.int64)[keep])
+    rec.send_columns(entity, indexes=[index], columns=rr.Scalars.columns(scalars=values[keep]))
+
+
+def _rotation_z(angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    z, o = np.zeros_like(angle), np.ones_like(angle)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def _rotation_y(angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    z, o = np.zeros_like(angle), np.ones_like(angle)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def _rotation_x(angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    z, o = np.zeros_like(angle), np.ones_like(angle)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def _quaternions_xyzw(rot: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(rot).as_quat()  # scalar-last (x, y, z, w), as Rerun takes them
+
+
+def body_attitude_enu(roll_rad: np.ndarray, pitch_rad: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
+    """Rotation matrices (M, 3, 3) from the body frame (x forward, y left, z up) to east-north-up.
+
+    Inputs are the aerospace Euler angles of the flight log (JSBSim: yaw = heading clockwise from
+    north, pitch nose up, roll right wing down): ``R = Rz(pi/2 - yaw) Ry(-pitch) Rx(roll)``.
+    """
+    return _rotation_z(np.pi / 2 - np.asarray(yaw_rad, float)) @ _rotation_y(-np.asarray(pitch_rad, float)) @ _rotation_x(np.asarray(roll_rad, float))
+
+
+def planned_bank_rad(traj: Trajectory) -> np.ndarray:
+    """Bank angle of a coordinated turn for the plan's normal acceleration, ``atan(-a_n / g)`` [rad].
+
+    ``a_n = (v x a)_z / |v|`` is positive in a left turn, which banks left (negative roll).
+    """
+    v, a = traj.v_mps, traj.a_mps2
+    a_n = (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / np.hypot(v[:, 0], v[:, 1])
+    return np.arctan(-a_n / traj.scenario.g_mps2)
+
+
+def _body_strips() -> list[np.ndarray]:
+    s = _BODY_SCALE_M
+    return [np.array([[-0.8, 0, 0], [1.0, 0, 0]]) * s,               # fuselage
+            np.array([[0.1, -1.2, 0], [0.1, 1.2, 0]]) * s,           # wing
+            np.array([[-0.8, -0.4, 0], [-0.8, 0.4, 0]]) * s,         # tailplane
+            np.array([[-0.8, 0, 0], [-0.8, 0, 0.4]]) * s]            # fin
+
+
+def _log_pose(rec: Any, entity: str, t_s: np.ndarray, xyz_m: np.ndarray, rot: np.ndarray, color: tuple[int, int, int]) -> None:
+    rr = _rr()
+    rec.log(f"{entity}/body", rr.LineStrips3D(_body_strips(), colors=[color], radii=0.6), static=True)
+    rec.send_columns(entity, indexes=[rr.TimeColumn(SIM_TIME, duration=np.asarray(t_s, float))],
+                     columns=rr.Transform3D.columns(translation=np.asarray(xyz_m, float), quaternion=_quaternions_xyzw(rot)))
+
+
+def _summary_markdown(summary: Mapping[str, Any]) -> str:
+    """summary.json as markdown: the plans' key figures, the bound, the flights, then the JSON."""
+    lines = ["# uavrelay run summary", ""]
+    plans = summary.get("plans") or {}
+    if plans:
+        lines += ["| plan | EE [kbit/J] | secrecy [Mbit] | energy [kJ] | avg speed [m/s] | avg power [W] | converged |",
+                  "|---|---:|---:|---:|---:|---:|---|"]
+        for name, p in plans.items():
+            def f(key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
+                v = p.get(key)
+                return format(v * scale, fmt) if isinstance(v, (int, float)) and not isinstance(v, bool) else "-"
+            lines.append(f"| {name} | {f('ee_bit_per_J', 1e-3)} | {f('secrecy_bits', 1e-6)} | {f('energy_J', 1e-3)} | "
+                         f"{f('avg_speed_mps', 1, '.2f')} | {f('avg_power_W', 1, '.2f')} | {p.get('converged', '-')} |")
+        lines.append("")
+    bound = summary.get("bound") or {}
+    if bound.get("ee_max_bit_per_J") is not None:
+        lines += [f"Bound: worst-case secrecy <= {bound.get('secrecy_se_max', float('nan')):.3f} bit/s/Hz, "
+                  f"EE <= {bound['ee_max_bit_per_J'] / 1e3:.3f} kbit/J.", ""]
+    flights = summary.get("flights") or ([summary["flight"]] if summary.get("flight") else [])
+    for fl in flights:
+        meas = (fl.get("measured_energy_J") or {}).get("thrust_power")
+        lines.append(f"- flight {fl.get('plan', '?')} / {fl.get('aircraft', '?')} / {fl.get('mode', '?')}: {fl.get('status', '?')}, "
+                     f"model {fl.get('model_energy_J')} J, measured thrust {meas} J, error {fl.get('energy_error_pct')} %")
+    lines += ["", "```json", json.dumps(summary, indent=1, default=str), "```"]
+    return "\n".join(lines)
+
+
+def _blueprint(has_flights: bool, has_history: bool) -> Any:
+    import rerun.blueprint as rrb
+
+    series = [rrb.TimeSeriesView(origin="/speed", name="speed [m/s]"),
+              rrb.TimeSeriesView(origin="/power", name="propulsion power [W]"),
+              rrb.TimeSeriesView(origin="/rates", name="rates [bit/s]"),
+              rrb.TimeSeriesView(origin="/buffer", name="causality buffer [bit]")]
+    if has_flights:
+        series.append(rrb.TimeSeriesView(origin="/tracking", name="track error [m]"))
+    series.append(rrb.TimeSeriesView(origin="/bank", name="bank angle [deg]"))
+    tabs = [rrb.Vertical(*series, name="time series")]
+    if has_history:
+        tabs.append(rrb.TimeSeriesView(origin="/optimiser", name="optimiser (iteration timeline)"))
+    tabs.append(rrb.TimeSeriesView(origin="/transmit_power", name="transmit power [W]"))
+    tabs.append(rrb.TextDocumentView(origin="/summary", name="summary"))
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Spatial3DView(origin="/world", name="scene (east, north, up; m)"), rrb.Tabs(*tabs),
+                       column_shares=[3, 2]),
+        rrb.TimePanel(timeline=SIM_TIME),
+        collapse_panels=False,
+    )
+
+
+# -- writing -----------------------------------------------------------------------------------
+def _log_scene(rec: Any, scenario: Scenario) -> None:
+    rr = _rr()
+    rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log("/world/nodes/user", rr.Points3D([[*scenario.user_m, 0.0]], radii=6.0, colors=[(44, 160, 44)], labels=["user"]), static=True)
+    if scenario.bs_m is not None:
+        rec.log("/world/nodes/bs", rr.Points3D([[*scenario.bs_m, 0.0]], radii=8.0, colors=[(20, 20, 20)], labels=["base station"]), static=True)
+    phi = np.linspace(0.0, 2.0 * np.pi, _DISK_SEGMENTS + 1)
+    for k, d in enumerate(scenario.adversaries):
+        ring = np.column_stack([d.center_m[0] + d.radius_m * np.cos(phi), d.center_m[1] + d.radius_m * np.sin(phi), np.zeros_like(phi)])
+        rec.log(f"/world/adversaries/{k}", rr.LineStrips3D([ring], radii=1.0, colors=[(214, 39, 40)],
+                                                           labels=[f"adversary {k + 1}: R = {d.radius_m:g} m"]), static=True)
+        rec.log(f"/world/adversaries/{k}/centre", rr.Points3D([[*d.center_m, 0.0]], radii=4.0, colors=[(214, 39, 40)]), static=True)
+
+
+def _log_plan(rec: Any, k: int, name: str, traj: Trajectory, primary: bool) -> None:
+    rr = _rr()
+    s = traj.scenario
+    e, color = _entity_name(name), _color(k)
+    q = traj.q_m
+    strip = np.vstack([q, q[:1]]) if s.periodic else q
+    xyz = np.column_stack([strip, np.full(len(strip), s.altitude_m)])
+    rec.log(f"/world/plans/{e}", rr.LineStrips3D([xyz], radii=1.0, colors=[color], labels=[name]), static=True)
+
+    t = traj.t_s
+    speed = np.hypot(traj.v_mps[:, 0], traj.v_mps[:, 1])
+    power = propulsion_power_W(traj.v_mps, traj.a_mps2, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
+    # Floored per slot as planner.energy.floored_energy_J integrates it: m a.(v + a dt/2) over the slot.
+    floored = np.maximum(required_power_W(traj.v_mps, traj.a_mps2, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
+                         + 0.5 * s.mass_kg * s.dt_s * np.sum(traj.a_mps2**2, axis=1), 0.0)
+    rates = slot_rates(s, traj.q_m, traj.p_b_W, traj.p_u_W)
+    bw = s.bandwidth_Hz
+    _series(rec, f"/speed/plans/{e}", t, speed, f"{name} planned", color)
+    _series(rec, f"/power/plans/{e}/model", t, power, f"{name} planned P(v,a)", color)
+    _series(rec, f"/power/plans/{e}/floored", t, floored, f"{name} planned, floored", color, width=0.8)
+    _series(rec, f"/rates/{e}/user", t, bw * rates.r_u, f"{name} user", color)
+    _series(rec, f"/rates/{e}/adversary", t, bw * rates.r_e, f"{name} worst adversary", color, width=0.8)
+    _series(rec, f"/rates/{e}/secrecy", t, bw * rates.secrecy, f"{name} secrecy", color, width=2.5)
+    if s.has_bs:
+        _series(rec, f"/buffer/{e}", t, bw * s.dt_s * rates.buffer, f"{name} buffer", color)
+        _series(rec, f"/transmit_power/{e}/bs", t, traj.p_b_W, f"{name} BS", color, width=0.8)
+    _series(rec, f"/transmit_power/{e}/uav", t, traj.p_u_W, f"{name} UAV", color)
+    bank = planned_bank_rad(traj)
+    _series(rec, f"/bank/plans/{e}", t, np.degrees(bank), f"{name} planned", color)
+    if traj.history:
+        it = np.array([h.iteration for h in traj.history])
+        for key, field, label in (("ee", "ee_bit_per_J", "exact EE [bit/J]"), ("lower_bound", "lower_bound", "lower bound [bit/J]"),
+                                  ("energy", "energy_J", "exact energy [J]"), ("energy_bound", "energy_bound_J", "energy bound [J]")):
+            vals = np.array([getattr(h, field) for h in traj.history], dtype=float)
+            if np.any(np.isfinite(vals)):
+                _series(rec, f"/optimiser/{e}/{key}", it, vals, f"{name} {label}", color, timeline=ITERATION)
+    if primary:
+        heading = np.arctan2(traj.v_mps[:, 1], traj.v_mps[:, 0])
+        rot = _rotation_z(heading) @ _rotation_x(bank)
+        _log_pose(rec, f"/world/plans/{e}/uav", t, np.column_stack([q, np.full(len(q), s.altitude_m)]), rot, color)
+
+
+def _flight_entry(summary: Mapping[str, Any] | None, name: str) -> Mapping[str, Any] | None:
+    """The summary entry of flight ``name``: ``flight`` for the primary, else the ``flights`` entry
+    whose ``name`` (or plan-aircraft-mode, joined by ``-`` or ``_``) matches."""
+    if not summary:
+        return None
+    if name == "flight":
+        return summary.get("flight")
+    for e in summary.get("flights") or []:
+        keys = {str(e.get("name"))}
+        parts = [str(e.get(k)) for k in ("plan", "aircraft", "mode") if e.get(k)]
+        keys |= {"-".join(parts), "_".join(parts)}
+        if name in keys:
+            return e
+    return None
+
+
+_MEASURED = (("thrust", "thrust_power_W"), ("drag", "drag_power_W"), ("shaft", "shaft_power_W"),
+             ("electrical", "electrical_power_W"), ("brake", "brake_power_W"))
+
+
+def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry: Mapping[str, Any] | None) -> None:
+    from flight_sim.figures import modelled_power_along_flight
+
+    rr = _rr()
+    e, color = _entity_name(name), _color(k + 5)
+    t = _column(log, "t_s")
+    if t is None or len(t) < 2:
+        raise RecordingError(f"flight '{name}': the log needs a 't_s' column with >= 2 rows (CONTRACT.md 'Flight log columns')")
+    east, north, up = (_column(log, c) for c in ("east_m", "north_m", "up_m"))
+    if east is None or north is None or up is None:
+        raise RecordingError(f"flight '{name}': the log lacks east_m, north_m or up_m (CONTRACT.md 'Flight log columns')")
+    xyz = np.column_stack([east, north, up])
+    label = f"flown: {name}" + (f" ({entry.get('plan')}, {entry.get('aircraft')})" if entry else "")
+    rec.log(f"/world/flights/{e}/path", rr.LineStrips3D([xyz], radii=0.7, colors=[color], labels=[label]), static=True)
+    roll, pitch, yaw = (_column(log, c) for c in ("roll_rad", "pitch_rad", "yaw_rad"))
+    if roll is not None and pitch is not None and yaw is not None:
+        _log_pose(rec, f"/world/flights/{e}/uav", t, xyz, body_attitude_enu(roll, pitch, yaw), color)
+        _series(rec, f"/bank/flights/{e}", t, np.degrees(roll), f"{name} flown roll", color)
+    for col, sub in (("airspeed_mps", "airspeed"), ("groundspeed_mps", "groundspeed")):
+        v = _column(log, col)
+        if v is not None:
+            _series(rec, f"/speed/flights/{e}/{sub}", t, v, f"{name} {sub}", color, width=1.5 if sub == "airspeed" else 0.8)
+    identified = (entry or {}).get("identified")
+    if _column(log, "ve_mps") is not None and _column(log, "vn_mps") is not None:
+        model = modelled_power_along_flight(log, scenario, identified)
+        _series(rec, f"/power/flights/{e}/model", t, model.paper_W, f"{name} model (paper c1 c2)", (60, 60, 60))
+        _series(rec, f"/power/flights/{e}/model_floored", t, model.floored_W, f"{name} model floored", (140, 140, 140))
+        if model.identified_W is not None:
+            _series(rec, f"/power/flights/{e}/model_identified", t, model.identified_W, f"{name} model identified", (148, 103, 189))
+    for k2, (sub, col) in enumerate(_MEASURED):
+        v = _column(log, col)
+        if v is not None:
+            _series(rec, f"/power/flights/{e}/{sub}", t, v, f"{name} measured {sub}", _color(k2 + 1))
+    err = _column(log, "track_error_m")
+    if err is not None:
+        _series(rec, f"/tracking/{e}/track_error", t, err, f"{name} track error", color)
+
+
+def _read_log(source: Any) -> Any:
+    if isinstance(source, (str, Path)):
+        import pyarrow.parquet as pq
+
+        try:
+            return pq.read_table(source)
+        except (OSError, ValueError) as exc:
+            raise RecordingError(f"flight log '{source}': cannot read it as Parquet ({exc})") from None
+    return source
+
+
+def write_recording(
+    rrd_path: str | Path,
+    scenario: Scenario,
+    plans: Mapping[str, Trajectory],
+    *,
+    flights: Mapping[str, Any] | None = None,
+    summary: Mapping[str, Any] | None = None,
+    primary: str = "algorithm1",
+    recording_id: str | None = None,
+) -> Path:
+    """Write the Rerun recording of a run to ``rrd_path`` (atomically) and return the path.
+
+    ``scenario``: the run's scenario (nodes and disks of the scene). ``plans``: name -> plan
+    (plans/NAME.json); the ``primary`` one (default ``algorithm1``, else the first) also gets a
+    planned pose series. ``flights``: name -> flight log, a pyarrow Table with CONTRACT.md's
+    columns or a path to its Parquet file (``flight`` for the primary flight, the file stem for
+    ``flights/NAME.parquet``); the summary entry of each supplies its identified c1, c2.
+    ``summary``: the summary.json dict, logged as a markdown document. No viewer is started.
+    """
+    rr = _rr()
+    target = Path(rrd_path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    primary_name = primary if primary in plans else next(iter(plans), None)
+    has_history = any(p.history for p in plans.values())
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
+    try:
+        rec.save(tmp, default_blueprint=_blueprint(bool(flights), has_history))
+        rec.send_recording_name(f"uavrelay {scenario.name}")
+        _log_scene(rec, scenario)
+        for k, (name, traj) in enumerate(plans.items()):
+            _log_plan(rec, k, name, traj, name == primary_name)
+        for k, (name, source) in enumerate((flights or {}).items()):
+            _log_flight(rec, k, name, _read_log(source), scenario, _flight_entry(summary, name))
+        if summary is not None:
+            rec.log("/summary", rr.TextDocument(_summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+        rec.flush()
+        rec.disconnect()
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def load_run(run_dir: str | Path) -> tuple[Scenario, dict[str, Trajectory], dict[str, Path], dict[str, Any] | None]:
+    """Everything a recording shows, from a run directory (CONTRACT.md "A run directory").
+
+    Returns (scenario, plans, flights, summary): ``scenario.toml`` (else the primary plan's
+    embedded scenario), every ``plans/NAME.json`` (else ``trajectory.json`` as ``algorithm1``),
+    ``flight.parquet`` as ``flight`` and each ``flights/NAME.parquet`` as ``NAME``, and
+    ``summary.json`` when present.
+    """
+    from planner.scenario import load_scenario
+
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise RecordingError(f"run directory '{d}': not found")
+    plans = {p.stem: Trajectory.load(p) for p in sorted((d / "plans").glob("*.json"))}
+    if not plans and (d / "trajectory.json").is_file():
+        plans["algorithm1"] = Trajectory.load(d / "trajectory.json")
+    if not plans:
+        raise RecordingError(f"run directory '{d}': holds no plans (plans/*.json or trajectory.json); run 'uavrelay plan' first")
+    if (d / "plans" / "algorithm1.json").is_file():
+        plans = {"algorithm1": plans.pop("algorithm1"), **plans}
+    scenario = load_scenario(d / "scenario.toml") if (d / "scenario.toml").is_file() else next(iter(plans.values())).scenario
+    flights: dict[str, Path] = {}
+    if (d / "flight.parquet").is_file():
+        flights["flight"] = d / "flight.parquet"
+    for p in sorted((d / "flights").glob("*.parquet")):
+        flights[p.stem] = p
+    summary = json.loads((d / "summary.json").read_text(encoding="utf-8")) if (d / "summary.json").is_file() else None
+    return scenario, plans, flights, summary
+
+
+def write_run_recording(run_dir: str | Path) -> Path:
+    """Write ``run_dir/recording.rrd`` from the run directory's files (:func:`load_run`)."""
+    scenario, plans, flights, summary = load_run(run_dir)
+    return write_recording(Path(run_dir) / RECORDING_FILE, scenario, plans, flights=flights, summary=summary)
+
+
+# -- reading back ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EntityInfo:
+    """One entity of a recording: rows on timelines and static rows (each summed over chunks),
+    the data components and the timelines."""
+
+    path: str
+    rows: int
+    static_rows: int
+    components: tuple[str, ...]
+    timelines: tuple[str, ...]
+
+    @property
+    def static(self) -> bool:
+        """Only static data (no row on any timeline)."""
+        return self.rows == 0
+
+
+@dataclass(frozen=True)
+class RecordingContents:
+    """What a ``.rrd`` file holds: the recording's entities and its blueprint's entity count."""
+
+    path: Path
+    application_id: str
+    recording_id: str
+    entities: dict[str, EntityInfo]
+    blueprint_entities: int
+
+    @property
+    def has_blueprint(self) -> bool:
+        return self.blueprint_entities > 0
+
+    def under(self, prefix: str) -> dict[str, EntityInfo]:
+        """Entities at or below ``prefix`` (e.g. ``/world/plans``)."""
+        p = prefix.rstrip("/")
+        return {k: v for k, v in self.entities.items() if k == p or k.startswith(p + "/")}
+
+
+def _reader(path: str | Path):
+    import rerun.chunk as rrc
+
+    p = Path(path)
+    if not p.is_file():
+        raise RecordingError(f"recording '{p}': not found")
+    try:
+        return rrc.RrdReader(p)
+    except Exception as exc:  # the bindings raise their own error types for a corrupt file
+        raise RecordingError(f"recording '{p}': not a readable .rrd file ({exc})") from None
+
+
+def read_recording(path: str | Path) -> RecordingContents:
+    """Entity paths, row counts, components and timelines of a recording (``rerun.chunk.RrdReader``)."""
+    reader = _reader(path)
+    recs = reader.recordings()
+    if not recs:
+        raise RecordingError(f"recording '{path}': holds no recording store")
+    acc: dict[str, dict[str, Any]] = {}
+    for chunk in reader.stream(store=recs[0]):
+        info = acc.setdefault(chunk.entity_path, {"rows": 0, "static_rows": 0, "components": set(), "timelines": set()})
+        info["static_rows" if chunk.is_static else "rows"] += chunk.num_rows
+        info["timelines"] |= set(chunk.timeline_names)
+        schema = chunk.to_record_batch().schema
+        for field in schema:
+            meta = field.metadata or {}
+            if meta.get(b"rerun:kind") == b"data":
+                info["components"].add(field.name)
+    blueprint_entities = sum(1 for b in reader.blueprints() for _ in reader.stream(store=b))
+    entities = {k: EntityInfo(k, v["rows"], v["static_rows"], tuple(sorted(v["components"])), tuple(sorted(v["timelines"])))
+                for k, v in sorted(acc.items())}
+    return RecordingContents(Path(path), recs[0].application_id, recs[0].recording_id, entities, blueprint_entities)
+
+
+def _flatten(arr: Any) -> tuple[np.ndarray, int]:
+    """Values of a (nested) list column, flattened to its primitive values, and the innermost fixed width."""
+    import pyarrow as pa
+
+    width = 1
+    while pa.types.is_list(arr.type) or pa.types.is_large_list(arr.type) or pa.types.is_fixed_size_list(arr.type):
+        if pa.types.is_fixed_size_list(arr.type):
+            width = arr.type.list_size
+        arr = arr.flatten()
+    return arr.to_numpy(zero_copy_only=False), width
+
+
+def read_column(path: str | Path, entity: str, component: str, timeline: str | None = None) -> tuple[np.ndarray | None, np.ndarray]:
+    """One component of one entity, every row, in index order: ``(index, values)``.
+
+    ``values`` holds every instance of every row, (K,) or (K, width) for fixed-size components
+    (positions: (K, 3) float32). ``index`` (rows,) is the ``timeline`` value of each row (seconds
+    for ``sim_time``, integers for ``iteration``) or None for static data / no timeline given.
+    """
+    import pyarrow as pa
+
+    reader = _reader(path)
+    key = "/" + entity.strip("/")
+    batches = [c.to_record_batch() for c in reader.stream() if c.entity_path == key]
+    batches = [b for b in batches if component in b.schema.names]
+    if not batches:
+        raise RecordingError(f"recording '{path}': entity '{key}' has no component '{component}'")
+    index_parts, value_parts, width = [], [], 1
+    for b in batches:
+        vals, width = _flatten(b.column(component))
+        value_parts.append(vals)
+        if timeline is not None and timeline in b.schema.names:
+            idx = b.column(timeline)
+            if pa.types.is_duration(idx.type):
+                index_parts.append(idx.cast(pa.int64()).to_numpy() / 1e9)
+            else:
+                index_parts.append(idx.cast(pa.int64()).to_numpy())
+    values = np.concatenate(value_parts)
+    if width > 1:
+        values = values.reshape(-1, width)
+    if not index_parts:
+        return None, values
+    index = np.concatenate(index_parts)
+    if len(index) == len(values):
+        order = np.argsort(index, kind="stable")
+        return index[order], values[order]
+    return index, values
+
+
+# -- viewing -----------------------------------------------------------------------------------
+def resolve_recording(target: str | Path) -> Path:
+    """``RUN_DIR`` -> ``RUN_DIR/recording.rrd``; a ``.rrd`` file -> itself; else :class:`RecordingError`."""
+    p = Path(target)
+    if p.is_dir():
+        rrd = p / RECORDING_FILE
+        if not rrd.is_file():
+            raise RecordingError(f"run directory '{p}': has no {RECORDING_FILE}; run 'uavrelay validate --out {p}' first")
+        return rrd
+    if p.is_file():
+        if p.suffix != ".rrd":
+            raise RecordingError(f"'{p}': not a Rerun recording (expected a run directory or a .rrd file)")
+        return p
+    raise RecordingError(f"'{p}': no such run directory or .rrd file")
+
+
+def rerun_executable() -> Path:
+    """The ``rerun`` viewer binary shipped with rerun-sdk (package ``rerun_cli``)."""
+    try:
+        import rerun_cli
+    except ImportError:
+        raise RecordingError("the Rerun viewer is not installed (package rerun_cli of rerun-sdk 0.41); pip install rerun-sdk") from None
+    exe = Path(rerun_cli.__file__).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
+    if not exe.is_file():
+        raise RecordingError(f"the Rerun viewer binary is missing: expected {exe}")
+    return exe
+
+
+def viewer_command(target: str | Path, *, web: bool = False, web_port: int = 9090, grpc_port: int = 9876) -> list[str]:
+    """The command line that opens a recording: the native viewer, or (``web``) the web viewer
+    served over HTTP on ``127.0.0.1:web_port`` with its data on ``127.0.0.1:grpc_port`` (never on
+    other interfaces: ``--bind 127.0.0.1``; rerun's own default is 0.0.0.0)."""
+    rrd = resolve_recording(target)
+    cmd = [str(rerun_executable()), str(rrd)]
+    if web:
+        cmd += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(int(web_port)), "--port", str(int(grpc_port))]
+    return cmd
+
+
+def start_viewer(target: str | Path, *, web: bool = False, web_port: int = 9090, grpc_port: int = 9876, **popen_kw: Any) -> subprocess.Popen:
+    """Start the viewer (see :func:`viewer_command`) and return its process without waiting.
+
+    The native viewer needs a display: on Linux without ``DISPLAY`` or ``WAYLAND_DISPLAY`` this
+    raises :class:`RecordingError` suggesting ``web=True``.
+    """
+    cmd = viewer_command(target, web=web, web_port=web_port, grpc_port=grpc_port)
+    if not web and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise RecordingError("no display for the native Rerun viewer (DISPLAY and WAYLAND_DISPLAY are unset); "
+                             "use --web to serve the web viewer on 127.0.0.1")
+    return subprocess.Popen(cmd, **popen_kw)
+
+
+def view(target: str | Path, *, web: bool = False, web_port: int = 9090, grpc_port: int = 9876) -> int:
+    """Open a run directory's (or a ``.rrd`` file's) recording and wait until the viewer exits.
+
+    ``web=False``: the bundled native viewer. ``web=True``: the web viewer at
+    ``http://127.0.0.1:web_port`` (loopback only), served until interrupted. Returns the
+    viewer's exit status (0 after Ctrl-C in web mode).
+    """
+    proc = start_viewer(target, web=web, web_port=web_port, grpc_port=grpc_port)
+    if web:
+        print(f"Rerun web viewer: http://127.0.0.1:{web_port} (Ctrl-C stops it)", file=sys.stderr)
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        return 0

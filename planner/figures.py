@@ -1,0 +1,387 @@
+"""The paper's figures, remade from what the planner computed (matplotlib, PNG, no flight data).
+
+Every figure is drawn from computed plans (:class:`planner.trajectory.Trajectory`) and judged by
+the one evaluator (planner.evaluate); nothing is read off the paper. The figures and the paper's
+counterparts (seed LaTeX, Section VI):
+
+=========================  ====================================================================
+``trajectories.png``       "The UAV optimal trajectory design": every plan, nodes and disks.
+``ee_vs_radius.png``       "Effect of the uncertain circular region ... on energy efficiency":
+                           robust (planned for R) against non-robust (planned for R = 0), both
+                           judged under the true worst case of radius R (MODEL.md item 10).
+``convergence_ee.png``     "Convergence of algorithms": exact EE and its convex lower bound per
+                           iteration of Algorithm 1 (``Trajectory.history``).
+``convergence_energy.png`` "Convergence of PEC minimization": exact energy against the
+                           planner's upper bound per iteration.
+``transmit_power.png``     "UAV transmit power for flight time", peak powers 1 W and 3 W.
+``secrecy_vs_radius.png``  "Effect of the uncertain circular region ... on WCSR": worst-case
+                           secrecy rate against the radius, robust and non-robust.
+=========================  ====================================================================
+
+The sweeps (radius, peak power) need one optimisation per point; :func:`run_plans` runs them in
+parallel worker processes (``concurrent.futures.ProcessPoolExecutor``), :func:`paper_figures`
+runs every one the figures need in one pool and writes all figures.
+
+Figures are drawn on matplotlib's Agg canvas through the object API (no pyplot, no global
+backend state, so they are safe in worker processes), 960 x 540 pixels, written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .evaluate import PlanMetrics, evaluate
+from .files import atomic_write_bytes
+from .scenario import Disk, Scenario
+from .trajectory import Trajectory
+
+__all__ = [
+    "FIGSIZE_IN",
+    "DPI",
+    "PAPER_RADII_M",
+    "PAPER_PEAK_POWERS_W",
+    "FIGURE_FILES",
+    "RadiusSweep",
+    "new_figure",
+    "save_figure",
+    "with_radius",
+    "run_plans",
+    "radius_sweep",
+    "plot_trajectories",
+    "plot_ee_vs_radius",
+    "plot_secrecy_vs_radius",
+    "plot_convergence",
+    "plot_energy_convergence",
+    "plot_transmit_power",
+    "run_figures",
+    "paper_figures",
+]
+
+#: Figure size [in] and resolution [dot/in]: every PNG is 960 x 540 pixels.
+FIGSIZE_IN = (9.6, 5.4)
+DPI = 100
+
+#: The paper's uncertainty radii (same radius for both adversaries; 0 is the non-robust case) [m].
+PAPER_RADII_M = (60.0, 45.0, 30.0, 0.0)
+#: The paper's UAV peak transmit powers for the transmit-power figure [W].
+PAPER_PEAK_POWERS_W = (1.0, 3.0)
+
+#: File name of each figure in a run's ``figures/`` directory.
+FIGURE_FILES = {
+    "trajectories": "trajectories.png",
+    "ee_vs_radius": "ee_vs_radius.png",
+    "convergence_ee": "convergence_ee.png",
+    "convergence_energy": "convergence_energy.png",
+    "transmit_power": "transmit_power.png",
+    "secrecy_vs_radius": "secrecy_vs_radius.png",
+}
+
+PlanFn = Callable[[Scenario], Trajectory]
+
+
+# -- drawing helpers ---------------------------------------------------------------------------
+def new_figure(nrows: int = 1, ncols: int = 1, **subplot_kw: Any):
+    """A (figure, axes) pair on an Agg canvas, :data:`FIGSIZE_IN` at :data:`DPI`, constrained layout."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=FIGSIZE_IN, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **subplot_kw)
+
+
+def save_figure(fig: Any, path: str | Path) -> Path:
+    """Render ``fig`` as PNG at :data:`DPI` and write it atomically (planner.files); returns the path."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    target = Path(path)
+    atomic_write_bytes(target, buf.getvalue())
+    return target
+
+
+def _draw_scene(ax: Any, scenario: Scenario) -> None:
+    """BS, user and adversary disks on an east/north axes [m]."""
+    from matplotlib.patches import Circle
+
+    for i, d in enumerate(scenario.adversaries):
+        ax.add_patch(Circle(d.center_m, d.radius_m, fc="tab:red", ec="tab:red", alpha=0.18, lw=1.0))
+        ax.plot(*d.center_m, "x", color="tab:red", ms=7, label="adversary (disk centre, radius)" if i == 0 else None)
+        ax.annotate(f"R = {d.radius_m:g} m", d.center_m, textcoords="offset points", xytext=(6, -12), fontsize=7, color="tab:red")
+    ax.plot(*scenario.user_m, "*", color="tab:green", ms=13, label="user")
+    if scenario.bs_m is not None:
+        ax.plot(*scenario.bs_m, "^", color="k", ms=10, label="base station")
+
+
+def _closed(q_m: np.ndarray, periodic: bool) -> np.ndarray:
+    return np.vstack([q_m, q_m[:1]]) if periodic else q_m
+
+
+# -- the sweeps --------------------------------------------------------------------------------
+def with_radius(scenario: Scenario, radius_m: float) -> Scenario:
+    """The scenario with every adversary's uncertainty radius set to ``radius_m`` [m].
+
+    The paper's radius figures use "the same radius for both adversaries"; ``radius_m = 0`` is the
+    non-robust planner's view (the estimated positions taken as exact).
+    """
+    return scenario.with_changes(
+        adversaries=tuple(Disk(d.center_m, float(radius_m)) for d in scenario.adversaries),
+        name=f"{scenario.name}-r{radius_m:g}",
+    )
+
+
+def run_plans(plan_fn: PlanFn, scenarios: Mapping[str, Scenario], jobs: int = 1,
+              progress: Callable[[str, Trajectory], None] | None = None) -> dict[str, Trajectory]:
+    """Plan every scenario, independent optimisations in ``jobs`` worker processes.
+
+    ``plan_fn(scenario) -> Trajectory`` must be picklable (a module-level function such as
+    ``planner.algorithms.algorithm1``) when ``jobs > 1``; ``jobs = 1`` plans in this process.
+    Workers are started with the ``spawn`` method (no forked solver or viewer threads).
+    ``progress(key, trajectory)`` is called as each plan finishes. Returns key -> plan, in the
+    order of ``scenarios``.
+    """
+    if jobs < 1:
+        raise ValueError(f"run_plans: jobs = {jobs}, expected >= 1")
+    done: dict[str, Trajectory] = {}
+    if jobs == 1 or len(scenarios) <= 1:
+        for key, sc in scenarios.items():
+            done[key] = plan_fn(sc)
+            if progress is not None:
+                progress(key, done[key])
+    else:
+        import pickle
+
+        try:
+            pickle.dumps(plan_fn)
+        except (pickle.PicklingError, AttributeError, TypeError) as exc:
+            raise ValueError(f"run_plans: plan_fn {plan_fn!r} cannot be sent to worker processes ({exc}); "
+                             "pass a module-level function or use jobs=1") from None
+        with ProcessPoolExecutor(max_workers=min(jobs, len(scenarios)), mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(plan_fn, sc): key for key, sc in scenarios.items()}
+            for fut in as_completed(futures):
+                key = futures[fut]
+                done[key] = fut.result()
+                if progress is not None:
+                    progress(key, done[key])
+    return {key: done[key] for key in scenarios}
+
+
+@dataclass(frozen=True)
+class RadiusSweep:
+    """Robust against non-robust plans over uncertainty radii, judged under the true worst case.
+
+    ``radii_m`` (K,) [m]; ``robust[k]`` is the plan made for radius ``radii_m[k]`` judged at that
+    radius, ``non_robust[k]`` the plan made for R = 0 judged at radius ``radii_m[k]``
+    (planner.evaluate with the true scenario, MODEL.md item 10).
+    """
+
+    radii_m: np.ndarray
+    robust: tuple[PlanMetrics, ...]
+    non_robust: tuple[PlanMetrics, ...]
+
+    def __post_init__(self) -> None:
+        k = len(self.radii_m)
+        if len(self.robust) != k or len(self.non_robust) != k:
+            raise ValueError(f"RadiusSweep: {k} radii but {len(self.robust)} robust and {len(self.non_robust)} non-robust results")
+
+    @staticmethod
+    def from_plans(scenario: Scenario, robust_plans: Mapping[float, Trajectory], non_robust_plan: Trajectory) -> "RadiusSweep":
+        """Judge each robust plan and the one non-robust plan at each radius of ``robust_plans``."""
+        radii = np.array(sorted(robust_plans, reverse=True), dtype=float)
+        truths = [with_radius(scenario, r) for r in radii]
+        return RadiusSweep(
+            radii_m=radii,
+            robust=tuple(evaluate(robust_plans[r], t) for r, t in zip(radii, truths)),
+            non_robust=tuple(evaluate(non_robust_plan, t) for t in truths),
+        )
+
+    def column(self, which: str, field: str) -> np.ndarray:
+        """One metric over the radii, ``which`` in {"robust", "non_robust"}, e.g. ``ee_bit_per_J``."""
+        return np.array([getattr(m, field) for m in getattr(self, which)], dtype=float)
+
+
+def _radius_key(r: float) -> str:
+    return f"radius_{r:g}m"
+
+
+def _peak_key(p: float) -> str:
+    return f"uav_peak_{p:g}W"
+
+
+def radius_sweep(scenario: Scenario, plan_fn: PlanFn, radii_m: Sequence[float] = PAPER_RADII_M, jobs: int = 1,
+                 progress: Callable[[str, Trajectory], None] | None = None) -> RadiusSweep:
+    """Plan for each radius (and for R = 0) in parallel and judge them (see :class:`RadiusSweep`)."""
+    radii = sorted({float(r) for r in radii_m} | {0.0}, reverse=True)
+    plans = run_plans(plan_fn, {_radius_key(r): with_radius(scenario, r) for r in radii}, jobs, progress)
+    by_r = {r: plans[_radius_key(r)] for r in radii}
+    return RadiusSweep.from_plans(scenario, {r: by_r[r] for r in map(float, radii_m)}, by_r[0.0])
+
+
+# -- figures -----------------------------------------------------------------------------------
+def plot_trajectories(scenario: Scenario, plans: Mapping[str, Trajectory], path: str | Path) -> Path:
+    """Every plan's horizontal path with the BS, the user and the adversary disks (east/north, m)."""
+    if not plans:
+        raise ValueError("plot_trajectories: no plans given")
+    fig, ax = new_figure()
+    _draw_scene(ax, scenario)
+    for name, traj in plans.items():
+        q = _closed(traj.q_m, traj.scenario.periodic)
+        (line,) = ax.plot(q[:, 0], q[:, 1], lw=1.4, label=name)
+        ax.plot(q[::10, 0], q[::10, 1], ".", color=line.get_color(), ms=3)  # every 10th slot: spacing shows speed
+        ax.plot(*q[0], "o", color=line.get_color(), ms=5, mfc="none")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_title(f"UAV trajectories at H = {scenario.altitude_m:g} m (dots every 10 slots, circle: start)")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def _plot_radius_metric(sweep: RadiusSweep, field: str, scale: float, ylabel: str, title: str, path: str | Path) -> Path:
+    fig, ax = new_figure()
+    r = sweep.radii_m
+    order = np.argsort(r)
+    ax.plot(r[order], sweep.column("robust", field)[order] * scale, "o-", label="robust: planned for radius R")
+    ax.plot(r[order], sweep.column("non_robust", field)[order] * scale, "s--", label="non-robust: planned for R = 0")
+    ax.set_xticks(r[order], [f"{x:g}" for x in r[order]])
+    ax.set_xlabel("uncertainty radius R of both adversaries [m]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def plot_ee_vs_radius(sweep: RadiusSweep, path: str | Path) -> Path:
+    """Worst-case EE [kbit/J] against the radius, robust and non-robust, judged at the true radius."""
+    return _plot_radius_metric(sweep, "ee_bit_per_J", 1e-3, "worst-case energy efficiency [kbit/J]",
+                               "EE under the true worst case against the uncertainty radius", path)
+
+
+def plot_secrecy_vs_radius(sweep: RadiusSweep, path: str | Path) -> Path:
+    """Average worst-case secrecy rate [kbit/s] against the radius, robust and non-robust."""
+    return _plot_radius_metric(sweep, "secrecy_rate_bps", 1e-3, "worst-case secrecy rate [kbit/s]",
+                               "Worst-case secrecy rate against the uncertainty radius", path)
+
+
+def _history(traj: Trajectory, fields: Sequence[str]) -> tuple[np.ndarray, list[np.ndarray]]:
+    if not traj.history:
+        raise ValueError(f"plan '{traj.algorithm}' has no iteration history (Trajectory.history is empty): nothing to plot")
+    it = np.array([h.iteration for h in traj.history], dtype=float)
+    cols = [np.array([getattr(h, f) for h in traj.history], dtype=float) for f in fields]
+    return it, cols
+
+
+def plot_convergence(traj: Trajectory, path: str | Path) -> Path:
+    """Exact EE and its convex lower bound per iteration [kbit/J] (Trajectory.history)."""
+    it, (ee, lb) = _history(traj, ("ee_bit_per_J", "lower_bound"))
+    fig, ax = new_figure()
+    ax.plot(it, ee * 1e-3, "o-", label="exact EE (evaluator, true worst case)")
+    ax.plot(it, lb * 1e-3, "s--", label="lower bound (the convex surrogate's value)")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("energy efficiency [kbit/J]")
+    ax.set_title(f"Convergence of {traj.algorithm}")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def plot_energy_convergence(traj: Trajectory, path: str | Path) -> Path:
+    """Exact propulsion energy against the planner's upper bound per iteration [kJ]."""
+    it, (e, eb) = _history(traj, ("energy_J", "energy_bound_J"))
+    if not np.any(np.isfinite(e)):
+        raise ValueError(f"plan '{traj.algorithm}': its history records no energies (energy_J is missing): nothing to plot")
+    fig, ax = new_figure()
+    ax.plot(it, e * 1e-3, "o-", label="exact energy, Zeng & Zhang eq. (7)")
+    ax.plot(it, eb * 1e-3, "s--", label="upper bound the planner minimises (|a|^2 term)")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("propulsion energy [kJ]")
+    ax.set_title(f"Convergence of the energy of {traj.algorithm}")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def plot_transmit_power(plans: Mapping[str, Trajectory], path: str | Path) -> Path:
+    """UAV (and BS) transmit power over the flight time, one panel per plan (label -> plan) [W]."""
+    if not plans:
+        raise ValueError("plot_transmit_power: no plans given")
+    fig, axes = new_figure(1, len(plans), sharey=False, squeeze=False)
+    for ax, (label, traj) in zip(axes[0], plans.items()):
+        s = traj.scenario
+        t = traj.t_s
+        ax.step(t, traj.p_u_W, where="post", color="tab:blue", label="UAV p_u")
+        ax.axhline(s.uav_peak_W, color="tab:blue", ls=":", lw=0.8, label=f"UAV peak {s.uav_peak_W:g} W")
+        ax.axhline(s.uav_avg_W, color="tab:blue", ls="--", lw=0.8, label=f"UAV average limit {s.uav_avg_W:g} W")
+        if s.has_bs:
+            ax.step(t, traj.p_b_W, where="post", color="0.4", lw=0.8, label="BS p_b")
+        ax.set_xlabel("flight time [s]")
+        ax.set_ylabel("transmit power [W]")
+        ax.set_title(label, fontsize=10)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def run_figures(out_dir: str | Path, scenario: Scenario, plans: Mapping[str, Trajectory], primary: str = "algorithm1") -> list[Path]:
+    """The figures a single run can make from its own plans (``uavrelay validate``).
+
+    Trajectories of all plans; the convergence of ``primary`` (EE and energy, when its history
+    holds them); its transmit power. Returns the PNG paths written under ``out_dir``.
+    """
+    out = Path(out_dir)
+    written = [plot_trajectories(scenario, plans, out / FIGURE_FILES["trajectories"])]
+    main = plans.get(primary)
+    if main is not None:
+        if main.history:
+            written.append(plot_convergence(main, out / FIGURE_FILES["convergence_ee"]))
+            if any(math.isfinite(h.energy_J) for h in main.history):
+                written.append(plot_energy_convergence(main, out / FIGURE_FILES["convergence_energy"]))
+        written.append(plot_transmit_power({f"{primary}, UAV peak {main.scenario.uav_peak_W:g} W": main},
+                                           out / FIGURE_FILES["transmit_power"]))
+    return written
+
+
+def paper_figures(scenario: Scenario, plan_fn: PlanFn, out_dir: str | Path, jobs: int = 1,
+                  radii_m: Sequence[float] = PAPER_RADII_M, peak_powers_W: Sequence[float] = PAPER_PEAK_POWERS_W,
+                  progress: Callable[[str, Trajectory], None] | None = None,
+                  plans: Mapping[str, Trajectory] | None = None) -> list[Path]:
+    """Every figure of the paper, with all the optimisations it needs run in one pool of ``jobs``.
+
+    One plan per radius (both adversaries the same radius; R = 0 is the non-robust plan) and one
+    per UAV peak power (the scenario's other fields unchanged), each saved as
+    ``out_dir/plans/KEY.json``; then the radius figures, the transmit-power figure, the
+    convergence figures of the plan for the scenario's own peak power, and the trajectories of
+    ``plans`` (default: the sweep's plans). Returns the PNG paths.
+    """
+    out = Path(out_dir)
+    radii = sorted({float(r) for r in radii_m} | {0.0}, reverse=True)
+    scenarios: dict[str, Scenario] = {_radius_key(r): with_radius(scenario, r) for r in radii}
+    for p in peak_powers_W:
+        scenarios[_peak_key(p)] = scenario.with_changes(uav_peak_W=float(p), uav_avg_W=min(scenario.uav_avg_W, float(p)),
+                                                        name=f"{scenario.name}-peak{p:g}W")
+    computed = run_plans(plan_fn, scenarios, jobs, progress)
+    for key, traj in computed.items():
+        traj.save(out / "plans" / f"{key}.json")
+    by_r = {r: computed[_radius_key(r)] for r in radii}
+    sweep = RadiusSweep.from_plans(scenario, {r: by_r[r] for r in map(float, radii_m)}, by_r[0.0])
+    written = [plot_ee_vs_radius(sweep, out / FIGURE_FILES["ee_vs_radius"]),
+               plot_secrecy_vs_radius(sweep, out / FIGURE_FILES["secrecy_vs_radius"])]
+    written.append(plot_transmit_power({f"UAV peak {p:g} W": computed[_peak_key(p)] for p in peak_powers_W},
+                                       out / FIGURE_FILES["transmit_power"]))
+    own = next((computed[_peak_key(p)] for p in peak_powers_W if math.isclose(p, scenario.uav_peak_W)), None)
+    if own is not None and own.history:
+        written.append(plot_convergence(own, out / FIGURE_FILES["convergence_ee"]))
+        if any(math.isfinite(h.energy_J) for h in own.history):
+            written.append(plot_energy_convergence(own, out / FIGURE_FILES["convergence_energy"]))
+    shown = dict(plans) if plans else {f"R = {r:g} m": by_r[r] for r in radii}
+    written.append(plot_trajectories(scenario, shown, out / FIGURE_FILES["trajectories"]))
+    return written
