@@ -469,13 +469,15 @@ class EntityInfo:
 
 @dataclass(frozen=True)
 class RecordingContents:
-    """What a ``.rrd`` file holds: the recording's entities and its blueprint's entity count."""
+    """What a ``.rrd`` file holds: the recording's entities, its blueprint's entity count and the
+    blueprint's views as (kind, origin, name) triples, kind e.g. ``3D``, ``TimeSeries``, ``TextDocument``."""
 
     path: Path
     application_id: str
     recording_id: str
     entities: dict[str, EntityInfo]
     blueprint_entities: int
+    views: tuple[tuple[str, str, str], ...]
 
     @property
     def has_blueprint(self) -> bool:
@@ -515,10 +517,21 @@ def read_recording(path: str | Path) -> RecordingContents:
             meta = field.metadata or {}
             if meta.get(b"rerun:kind") == b"data":
                 info["components"].add(field.name)
-    blueprint_entities = sum(1 for b in reader.blueprints() for _ in reader.stream(store=b))
+    blueprint_entities, views = 0, []
+    for b in reader.blueprints():
+        for chunk in reader.stream(store=b):
+            blueprint_entities += 1
+            batch = chunk.to_record_batch()
+            if "ViewBlueprint:class_identifier" in batch.schema.names:
+                def first(col: str) -> str:
+                    if col not in batch.schema.names:
+                        return ""
+                    vals = batch.column(col).to_pylist()
+                    return str(vals[0][0]) if vals and vals[0] else ""
+                views.append((first("ViewBlueprint:class_identifier"), first("ViewBlueprint:space_origin"), first("ViewBlueprint:display_name")))
     entities = {k: EntityInfo(k, v["rows"], v["static_rows"], tuple(sorted(v["components"])), tuple(sorted(v["timelines"])))
                 for k, v in sorted(acc.items())}
-    return RecordingContents(Path(path), recs[0].application_id, recs[0].recording_id, entities, blueprint_entities)
+    return RecordingContents(Path(path), recs[0].application_id, recs[0].recording_id, entities, blueprint_entities, tuple(sorted(views)))
 
 
 def _flatten(arr: Any) -> tuple[np.ndarray, int]:

@@ -1,0 +1,161 @@
+"""Figures: valid PNGs of the documented size that are not blank, and sweeps that judge correctly.
+
+The planning callable here is analytic (a circle whose radius grows with the adversaries'
+uncertainty radius, tests/synthetic_run.py), so the parallel sweep is checked against the same
+plans made in-process, and the judging against the evaluator directly; the worker processes are
+real (concurrent.futures, spawn).
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from flight_sim.figures import (
+    FlightLogError,
+    modelled_power_along_flight,
+    planned_power_at,
+    plot_energy_predicted_vs_measured,
+    plot_power_along_flight,
+)
+from planner.evaluate import evaluate
+from planner.figures import (
+    DPI,
+    FIGSIZE_IN,
+    FIGURE_FILES,
+    RadiusSweep,
+    paper_figures,
+    plot_convergence,
+    plot_ee_vs_radius,
+    plot_energy_convergence,
+    plot_secrecy_vs_radius,
+    radius_sweep,
+    run_figures,
+    run_plans,
+    with_radius,
+)
+from synthetic_run import circle_plan, flight_log, paper_scenario, summary_dict
+
+N = 40
+EXPECTED_PX = (round(FIGSIZE_IN[0] * DPI), round(FIGSIZE_IN[1] * DPI))
+
+
+def plan_for(scenario):
+    """Module-level (picklable) planning callable: a circle south of the user, wider for larger disks."""
+    r = max((d.radius_m for d in scenario.adversaries), default=0.0)
+    return circle_plan(scenario, radius_m=60.0 + 0.5 * r, algorithm="synthetic")
+
+
+def assert_png(path: Path) -> None:
+    data = Path(path).read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path}: not a PNG"
+    width, height = struct.unpack(">II", data[16:24])  # IHDR
+    assert (width, height) == EXPECTED_PX, f"{path}: {width}x{height}, expected {EXPECTED_PX}"
+    gray = np.asarray(Image.open(path).convert("L"), dtype=float)
+    # Not blank: a white canvas has variance 0; axes, text and curves give a spread well above 100.
+    assert gray.var() > 100.0, f"{path}: pixel variance {gray.var():.1f}, looks blank"
+    assert np.mean(gray < 250) > 0.01, f"{path}: under 1 % of the pixels are drawn"
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return paper_scenario(N)
+
+
+def test_run_figures(scenario, tmp_path):
+    plans = {"algorithm1": circle_plan(scenario), "circular": circle_plan(scenario, center_m=(300.0, 100.0), radius_m=200.0)}
+    paths = run_figures(tmp_path, scenario, plans)
+    assert [p.name for p in paths] == [FIGURE_FILES[k] for k in ("trajectories", "convergence_ee", "convergence_energy", "transmit_power")]
+    for p in paths:
+        assert_png(p)
+    assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporary files
+
+
+def test_convergence_needs_history(scenario, tmp_path):
+    bare = circle_plan(scenario, iterations=0)
+    with pytest.raises(ValueError, match="no iteration history"):
+        plot_convergence(bare, tmp_path / "c.png")
+    with pytest.raises(ValueError, match="no iteration history"):
+        plot_energy_convergence(bare, tmp_path / "e.png")
+    assert run_figures(tmp_path, scenario, {"algorithm1": bare})[-1].name == FIGURE_FILES["transmit_power"]
+
+
+def test_radius_sweep_judges_under_the_true_worst_case(scenario, tmp_path):
+    radii = (60.0, 30.0, 0.0)
+    sweep = radius_sweep(scenario, plan_for, radii, jobs=1)
+    np.testing.assert_array_equal(sweep.radii_m, radii)
+    non_robust = plan_for(with_radius(scenario, 0.0))
+    for k, r in enumerate(radii):
+        truth = with_radius(scenario, r)
+        assert sweep.robust[k] == evaluate(plan_for(truth), truth)
+        assert sweep.non_robust[k] == evaluate(non_robust, truth)
+    # The same plan judged under a larger disk can only lose secrecy (D_a shrinks as R grows).
+    ee = sweep.column("non_robust", "ee_bit_per_J")
+    assert np.all(np.diff(ee) >= 0) and ee[0] < ee[-1]
+    assert sweep.robust[-1] == sweep.non_robust[-1]  # at R = 0 the two coincide
+    for fn, name in ((plot_ee_vs_radius, "ee.png"), (plot_secrecy_vs_radius, "wcsr.png")):
+        assert_png(fn(sweep, tmp_path / name))
+
+
+def test_parallel_plans_match_in_process(scenario):
+    scenarios = {f"r{r:g}": with_radius(scenario, r) for r in (60.0, 45.0, 30.0)}
+    seen = []
+    parallel = run_plans(plan_for, scenarios, jobs=2, progress=lambda key, traj: seen.append(key))
+    assert list(parallel) == list(scenarios) and sorted(seen) == sorted(scenarios)
+    for key, sc in scenarios.items():
+        np.testing.assert_array_equal(parallel[key].q_m, plan_for(sc).q_m)
+    with pytest.raises(ValueError, match="cannot be sent to worker processes"):
+        run_plans(lambda s: plan_for(s), scenarios, jobs=2)
+
+
+@pytest.mark.slow
+def test_paper_figures_in_worker_processes(scenario, tmp_path):
+    paths = paper_figures(scenario, plan_for, tmp_path, jobs=2, radii_m=(60.0, 45.0, 30.0, 0.0))
+    names = {p.name for p in paths}
+    assert names == set(FIGURE_FILES.values())
+    for p in paths:
+        assert_png(p)
+    # every optimisation is kept: 4 radii and 2 peak powers
+    assert len(list((tmp_path / "plans").glob("*.json"))) == 6
+
+
+def test_radius_sweep_shape_check(scenario):
+    m = evaluate(circle_plan(scenario))
+    with pytest.raises(ValueError, match="2 radii but 1 robust"):
+        RadiusSweep(np.array([1.0, 2.0]), (m,), (m, m))
+
+
+def test_modelled_power_along_a_steady_turn(scenario):
+    """In a steady coordinated turn the model is constant: c1 V^3 + c2/V (1 + (V^2/r)^2 / g^2)."""
+    speed, radius = 20.0, 150.0
+    log = flight_log(scenario, radius_m=radius, speed_mps=speed, duration_s=10.0)
+    model = modelled_power_along_flight(log, scenario, {"c1": 2e-3, "c2": 1000.0})
+    g, c1, c2 = scenario.g_mps2, scenario.c1_kg_per_m, scenario.c2_kg_m3_per_s4
+    expected = c1 * speed**3 + c2 / speed * (1 + (speed**2 / radius) ** 2 / g**2)
+    inner = slice(1, -1)  # central differences are exact to O(dt^2) inside, one-sided at the ends
+    np.testing.assert_allclose(model.paper_W[inner], expected, rtol=1e-3)
+    np.testing.assert_allclose(model.floored_W[inner], expected, rtol=1e-3)  # a.v = 0: nothing to floor
+    np.testing.assert_allclose(model.identified_W[inner], 2e-3 * speed**3 + 1000.0 / speed * (1 + (speed**2 / radius) ** 2 / g**2), rtol=1e-3)
+    with pytest.raises(FlightLogError, match="'vn_mps' is missing"):
+        modelled_power_along_flight(log.drop(["vn_mps"]), scenario)
+
+
+def test_planned_power_repeats_each_lap(scenario):
+    plan = circle_plan(scenario)
+    t = np.array([0.0, scenario.dt_s * 3.5, scenario.horizon_s + scenario.dt_s * 3.5])
+    p = planned_power_at(plan, t)
+    assert p[1] == p[2]
+
+
+def test_flight_figures(scenario, tmp_path):
+    plan = circle_plan(scenario)
+    log = flight_log(scenario, duration_s=15.0)
+    summary = summary_dict({"algorithm1": plan})
+    assert_png(plot_power_along_flight(log, scenario, tmp_path / "flight_power.png", plan=plan, identified=summary["flight"]["identified"]))
+    assert_png(plot_energy_predicted_vs_measured(summary["flights"], tmp_path / "flight_energy.png"))
+    with pytest.raises(ValueError, match="no flights"):
+        plot_energy_predicted_vs_measured([], tmp_path / "none.png")

@@ -1,0 +1,221 @@
+"""The Rerun recording: written with rerun-sdk, read back with rerun.chunk.RrdReader.
+
+Inputs are synthetic and exact (tests/synthetic_run.py): a circle flown with exact kinematics and
+a flight log with every contract column, so every value read back has a known expected value.
+Positions come back as float32, so they are compared with a float32 tolerance (rel 1e-6).
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from mavlink_bridge.recording import (
+    ITERATION,
+    SIM_TIME,
+    RecordingError,
+    body_attitude_enu,
+    load_run,
+    read_column,
+    read_recording,
+    resolve_recording,
+    start_viewer,
+    viewer_command,
+    write_recording,
+    write_run_recording,
+)
+from planner.evaluate import slot_rates
+from synthetic_run import circle_plan, flight_log, paper_scenario, summary_dict
+
+N = 60
+
+
+@pytest.fixture(scope="module")
+def run():
+    sc = paper_scenario(N)
+    plans = {"algorithm1": circle_plan(sc), "circular": circle_plan(sc, center_m=(300.0, 100.0), radius_m=200.0, algorithm="circular")}
+    log = flight_log(sc, duration_s=20.0)
+    return sc, plans, log, summary_dict(plans)
+
+
+@pytest.fixture(scope="module")
+def rrd(run, tmp_path_factory):
+    sc, plans, log, summary = run
+    return write_recording(tmp_path_factory.mktemp("rec") / "recording.rrd", sc, plans, flights={"flight": log}, summary=summary)
+
+
+def test_entities_and_row_counts(run, rrd):
+    sc, plans, log, _ = run
+    c = read_recording(rrd)
+    e = c.entities
+    assert c.application_id == "uavrelay"
+    # The static scene.
+    for path in ("/world", "/world/nodes/bs", "/world/nodes/user", "/world/adversaries/0", "/world/adversaries/1",
+                 "/world/plans/algorithm1", "/world/plans/circular", "/world/flights/flight/path", "/summary"):
+        assert path in e and e[path].static, path
+    # Time series: one row per slot for the plans, one per logged step for the flight.
+    for name in plans:
+        for path in (f"/speed/plans/{name}", f"/power/plans/{name}/model", f"/power/plans/{name}/floored",
+                     f"/rates/{name}/user", f"/rates/{name}/adversary", f"/rates/{name}/secrecy", f"/buffer/{name}",
+                     f"/bank/plans/{name}", f"/transmit_power/{name}/uav"):
+            assert e[path].rows == N and e[path].timelines == (SIM_TIME,), path
+        assert e[f"/optimiser/{name}/ee"].rows == len(plans[name].history)
+        assert e[f"/optimiser/{name}/lower_bound"].timelines == (ITERATION,)
+    m = log.num_rows
+    for sub in ("model", "model_floored", "model_identified", "thrust", "drag", "shaft", "electrical", "brake"):
+        assert e[f"/power/flights/flight/{sub}"].rows == m, sub
+    for path in ("/speed/flights/flight/airspeed", "/tracking/flight/track_error", "/bank/flights/flight", "/world/flights/flight/uav"):
+        assert e[path].rows == m, path
+    assert e["/world/plans/algorithm1/uav"].rows == N  # the primary plan's pose
+    assert "/world/plans/circular/uav" not in e
+    assert "Transform3D:quaternion" in e["/world/flights/flight/uav"].components
+
+
+def test_positions_read_back_as_float32(run, rrd):
+    sc, plans, log, _ = run
+    _, strip = read_column(rrd, "/world/plans/algorithm1", "LineStrips3D:strips")
+    assert strip.dtype == np.float32 and strip.shape == (N + 1, 3)  # closed loop: first point repeated
+    q = plans["algorithm1"].q_m
+    np.testing.assert_allclose(strip[:N, :2], q, rtol=1e-6, atol=1e-4)
+    np.testing.assert_allclose(strip[N], strip[0])
+    assert np.all(strip[:, 2] == np.float32(sc.altitude_m))
+    _, bs = read_column(rrd, "/world/nodes/bs", "Points3D:positions")
+    np.testing.assert_array_equal(bs, np.array([[*sc.bs_m, 0.0]], dtype=np.float32))
+    _, ring = read_column(rrd, "/world/adversaries/0", "LineStrips3D:strips")
+    d = sc.adversaries[0]
+    np.testing.assert_allclose(np.hypot(ring[:, 0] - d.center_m[0], ring[:, 1] - d.center_m[1]), d.radius_m, rtol=1e-5)
+    assert np.all(ring[:, 2] == 0.0)  # at ground level
+    t, xyz = read_column(rrd, "/world/flights/flight/uav", "Transform3D:translation", SIM_TIME)
+    np.testing.assert_allclose(t, log["t_s"].to_numpy(), atol=1e-9)
+    np.testing.assert_allclose(xyz[:, 0], log["east_m"].to_numpy(), rtol=1e-6, atol=1e-4)
+
+
+def test_time_series_values(run, rrd):
+    sc, plans, _, _ = run
+    traj = plans["algorithm1"]
+    t, speed = read_column(rrd, "/speed/plans/algorithm1", "Scalars:scalars", SIM_TIME)
+    np.testing.assert_allclose(t, traj.t_s, atol=1e-9)
+    np.testing.assert_allclose(speed, np.hypot(traj.v_mps[:, 0], traj.v_mps[:, 1]), rtol=1e-12)
+    rates = slot_rates(sc, traj.q_m, traj.p_b_W, traj.p_u_W)
+    _, secrecy = read_column(rrd, "/rates/algorithm1/secrecy", "Scalars:scalars", SIM_TIME)
+    np.testing.assert_allclose(secrecy, sc.bandwidth_Hz * rates.secrecy, rtol=1e-12)
+    assert secrecy.max() > 0  # the synthetic circle has positive worst-case secrecy
+    it, ee = read_column(rrd, "/optimiser/algorithm1/ee", "Scalars:scalars", ITERATION)
+    np.testing.assert_array_equal(it, [h.iteration for h in traj.history])
+    np.testing.assert_allclose(ee, [h.ee_bit_per_J for h in traj.history])
+
+
+def test_summary_document_and_blueprint(run, rrd):
+    _, _, _, summary = run
+    _, text = read_column(rrd, "/summary", "TextDocument:text")
+    doc = str(text[0])
+    assert "| algorithm1 |" in doc and f"{summary['plans']['algorithm1']['ee_bit_per_J'] / 1e3:.3f}" in doc
+    _, media = read_column(rrd, "/summary", "TextDocument:media_type")
+    assert str(media[0]) == "text/markdown"
+    c = read_recording(rrd)
+    assert c.has_blueprint
+    kinds = {(k, origin) for k, origin, _ in c.views}
+    assert ("3D", "/world") in kinds and ("TextDocument", "/summary") in kinds
+    assert {("TimeSeries", o) for o in ("/speed", "/power", "/rates", "/buffer", "/tracking", "/bank", "/optimiser")} <= kinds
+
+
+def test_attitude_convention():
+    """Body x forward, y left, z up; yaw clockwise from north, roll right wing down."""
+    r = body_attitude_enu(np.array([0.0, 0.0, 0.3]), np.array([0.0, 0.2, 0.0]), np.array([0.0, np.pi / 2, 0.0]))
+    np.testing.assert_allclose(r[0] @ [1, 0, 0], [0, 1, 0], atol=1e-12)            # yaw 0: nose north
+    np.testing.assert_allclose(r[1] @ [1, 0, 0], [np.cos(0.2), 0, np.sin(0.2)], atol=1e-12)  # yaw 90 deg east, nose up
+    left_wing = r[2] @ [0, 1, 0]
+    assert left_wing[2] == pytest.approx(np.sin(0.3))                              # right wing down: left wing up
+
+
+def test_run_directory_and_parquet(run, tmp_path):
+    sc, plans, log, summary = run
+    for name, traj in plans.items():
+        traj.save(tmp_path / "plans" / f"{name}.json")
+    pq.write_table(log, tmp_path / "flight.parquet")
+    (tmp_path / "flights").mkdir()
+    pq.write_table(log.slice(0, 100), tmp_path / "flights" / "circular-paper_uav-tracking.parquet")
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    scenario, loaded, flights, summ = load_run(tmp_path)
+    assert list(loaded) == ["algorithm1", "circular"] and set(flights) == {"flight", "circular-paper_uav-tracking"}
+    path = write_run_recording(tmp_path)
+    assert path == tmp_path / "recording.rrd" and resolve_recording(tmp_path) == path
+    e = read_recording(path).entities
+    assert e["/power/flights/circular-paper_uav-tracking/thrust"].rows == 100
+    # its summary entry (matched by plan-aircraft-mode) supplies the identified c1, c2
+    assert "/power/flights/circular-paper_uav-tracking/model_identified" in e
+    assert not list(tmp_path.glob(".recording.rrd.*"))  # the temporary file was renamed away
+
+
+def test_errors_name_what_is_wrong(run, tmp_path):
+    sc, plans, log, _ = run
+    with pytest.raises(RecordingError, match="east_m"):
+        write_recording(tmp_path / "r.rrd", sc, plans, flights={"flight": log.drop(["east_m"])})
+    assert not (tmp_path / "r.rrd").exists() and not list(tmp_path.glob(".r.rrd.*"))
+    with pytest.raises(RecordingError, match="no recording.rrd"):
+        resolve_recording(tmp_path)
+    (tmp_path / "x.txt").write_text("x")
+    with pytest.raises(RecordingError, match="not a Rerun recording"):
+        resolve_recording(tmp_path / "x.txt")
+    with pytest.raises(RecordingError, match="no such"):
+        resolve_recording(tmp_path / "missing")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _listening_addresses(port: int) -> set[str]:
+    """Local addresses (hex, as in /proc/net/tcp{,6}) of sockets listening on ``port``."""
+    out = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            fields = line.split()
+            addr, p = fields[1].split(":")
+            if int(p, 16) == port and fields[3] == "0A":  # 0A = LISTEN
+                out.add(addr)
+    return out
+
+
+def test_viewer_command_binds_loopback(rrd):
+    cmd = viewer_command(rrd, web=True, web_port=9999, grpc_port=9998)
+    assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and "--web-viewer" in cmd
+    assert "--bind" not in viewer_command(rrd)
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs /proc/net/tcp to see listening sockets")
+def test_web_viewer_serves_on_loopback_only(rrd):
+    """The real bundled viewer: it serves HTTP on 127.0.0.1, and nothing listens on other interfaces."""
+    web, grpc = _free_port(), _free_port()
+    proc = start_viewer(rrd, web=True, web_port=web, grpc_port=grpc, stdout=open("/dev/null", "w"), stderr=open("/dev/null", "w"))
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                with socket.create_connection(("127.0.0.1", web), timeout=1) as s:
+                    s.sendall(b"GET / HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n")
+                    reply = s.recv(64)
+                break
+            except OSError:
+                assert proc.poll() is None, f"the viewer exited with status {proc.returncode}"
+                assert time.monotonic() < deadline, "the web viewer did not start listening within 30 s"
+                time.sleep(0.3)
+        assert reply.startswith(b"HTTP/1.") and b" 200" in reply
+        for port in (web, grpc):
+            addrs = _listening_addresses(port)
+            assert addrs == {"0100007F"}, f"port {port} listens on {addrs}, expected only 127.0.0.1 (0100007F)"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
