@@ -102,6 +102,10 @@ class _Path:
         self.pos = q[:, None, :] + v[:, None, :] * tau[None, :, None] + 0.5 * a[:, None, :] * tau[None, :, None] ** 2
         vel = v[:, None, :] + a[:, None, :] * tau[None, :, None]
         self.speed = np.hypot(vel[..., 0], vel[..., 1])
+        # Exact least speed within each slot: |v + a tau| is least at tau* = -v.a / |a|^2, clipped.
+        a_sq = np.sum(a * a, axis=1)
+        t_star = np.clip(-np.sum(v * a, axis=1) / np.where(a_sq > 0, a_sq, 1.0), 0.0, dt)
+        self.slot_min_speed = np.hypot(*(v + a * t_star[:, None]).T)
         self.q = q
 
     def point(self, slot: int) -> np.ndarray:
@@ -123,7 +127,8 @@ class _Path:
         return dist.max(axis=1)
 
     def slowest(self, i: int, j: int) -> float:
-        return float(self.speed[i:j].min())
+        """Least planned speed from slot i to the end of slot j - 1 [m/s] (exact)."""
+        return float(self.slot_min_speed[i:j].min())
 
     def mean_speed(self, i: int, j: int) -> float:
         return float(self.speed[i:j].mean())
