@@ -1,0 +1,225 @@
+"""Algorithm 1 (robust energy efficiency), Algorithm 2 (robust secrecy) and the SCA baselines.
+
+Algorithm 1 (MODEL.md "Subproblems", items 6 and 9): from a feasible start, alternate
+
+    P1  powers for the fixed trajectory (planner.power_step, exact and convex), and
+    P2  trajectory (q, v, a jointly) for the fixed powers (planner.trajectory_step), with one
+        Dinkelbach step per SCA iteration: lambda_k = S_k / E_k, the exact worst-case secrecy
+        and exact energy of the current iterate (planner.evaluate), in the units of P2's
+        objective (bit/s/Hz summed over slots, per J),
+
+until the relative change of the exact energy efficiency is below ``tol`` or ``max_iterations``
+is reached. Every bound in P2 is tight at the current iterate and P1 is exact, so the exact EE
+cannot fall except by solver inaccuracy (or the gap between the planner's energy bound and the
+exact energy); an iterate that lowers the exact EE (as judged by planner.evaluate) is never
+accepted: P2 is re-solved with tighter Clarabel tolerances, and if that does not help the
+algorithm stops at the best iterate (a stationary point within the solver's accuracy: not the
+global optimum, MODEL.md item 9). Every iterate is recorded (planner.trajectory.IterationRecord).
+
+Algorithm 2 is the same with ``lambda = 0`` (worst-case secrecy only; energy does not count).
+
+Baselines:
+  - ``non_robust``: Algorithm 1 planned with every uncertainty radius 0 (scenario.non_robust());
+    the plan carries the TRUE scenario, so planner.evaluate judges it under the true worst case
+    (MODEL.md item 10: what robust planning buys);
+  - ``zeng_ee``: Zeng & Zhang 2017's energy-efficient trajectory for the user's rate alone:
+    fixed powers ``p_u = P_u,avg`` (slots 2..N), ``p_b = P_b,avg`` (slots 1..N-1), no secrecy,
+    no causality in the planning; judged (greedy forwarding, worst case) under the true scenario.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Literal
+
+import numpy as np
+
+from .channel import spectral_efficiency, squared_distance_m2
+from .evaluate import PlanMetrics, evaluate, slot_rates
+from .initial import initial_trajectory
+from .power_step import CLARABEL_ATTEMPTS, solve_power_step
+from .scenario import Scenario
+from .trajectory import IterationRecord, Trajectory
+from .trajectory_step import RobustForm, TrajectoryStepProblem, _problem_for
+
+__all__ = ["algorithm1", "algorithm2", "non_robust", "zeng_ee", "DEFAULT_MAX_ITERATIONS", "FEASIBILITY_TOL"]
+
+DEFAULT_MAX_ITERATIONS = 100
+#: An iterate whose kinematics residual or speed/acceleration violation exceeds this [m, m/s,
+#: m/s^2] is rejected (Clarabel's feasibility tolerance in 100 m units is far below it).
+FEASIBILITY_TOL = 1e-5
+#: Relative slack when comparing exact objectives (below Clarabel's accuracy).
+_ACCEPT_SLACK = 1e-9
+
+Progress = Callable[[IterationRecord], None]
+Objective = Literal["ee", "secrecy", "user_ee"]
+
+
+@dataclass(frozen=True)
+class _Judged:
+    """An iterate with its exact metrics and the value the algorithm maximises."""
+
+    traj: Trajectory
+    metrics: PlanMetrics
+    value: float  # EE [bit/J] ("ee", "user_ee") or secrecy [bit] ("secrecy")
+    slot_sum: float  # the P2 objective's numerator at this iterate [bit/s/Hz summed over slots]
+
+
+def _user_rate_sum(s: Scenario, traj: Trajectory) -> float:
+    """``sum_n R_u[n]`` at the plan's powers [bit/s/Hz summed over slots] (zeng_ee's numerator)."""
+    return float(spectral_efficiency(traj.p_u_W, squared_distance_m2(traj.q_m, s.user_m, s.altitude_m), s.gamma_m2_per_W).sum())
+
+
+def _judge(traj: Trajectory, objective: Objective) -> _Judged:
+    s = traj.scenario
+    m = evaluate(traj)
+    if objective == "user_ee":
+        total = _user_rate_sum(s, traj)
+        return _Judged(traj, m, s.bandwidth_Hz * s.dt_s * total / m.energy_J, total)
+    total = m.secrecy_bits / (s.bandwidth_Hz * s.dt_s)
+    return _Judged(traj, m, m.ee_bit_per_J if objective == "ee" else m.secrecy_bits, total)
+
+
+def _feasible(m: PlanMetrics) -> bool:
+    return max(m.kinematics_residual, m.speed_violation_mps, m.accel_violation_mps2) <= FEASIBILITY_TOL
+
+
+def _with_powers(traj: Trajectory, fixed: tuple[np.ndarray, np.ndarray] | None) -> Trajectory:
+    """The trajectory with P1's powers (or the fixed ones) and their greedy forwarding."""
+    s = traj.scenario
+    if fixed is None:
+        sol = solve_power_step(s, traj.q_m)
+        return traj.replace(p_b_W=sol.p_b_W, p_u_W=sol.p_u_W, zeta=sol.zeta)
+    p_b, p_u = fixed
+    return traj.replace(p_b_W=p_b, p_u_W=p_u, zeta=slot_rates(s, traj.q_m, p_b, p_u).zeta)
+
+
+def _propose(problem: TrajectoryStepProblem, cur: Trajectory, lam: float, attempts: tuple[dict[str, float], ...],
+             objective: Objective, fixed_powers: tuple[np.ndarray, np.ndarray] | None
+             ) -> tuple[_Judged | None, float, str]:
+    """One P2 solve at ``cur`` then P1: (judged candidate or None, surrogate EE lower bound, status)."""
+    step = problem.solve(cur.q_m, cur.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts)
+    if step.status not in ("optimal", "optimal_inaccurate"):
+        return None, math.nan, step.status
+    s = cur.scenario
+    moved = cur.replace(q_m=step.q_m, v_mps=step.v_mps, a_mps2=step.a_mps2)
+    lower = s.bandwidth_Hz * s.dt_s * step.secrecy_lb / step.energy_ub_J
+    return _judge(_with_powers(moved, fixed_powers), objective), lower, step.status
+
+
+def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objective, tol: float, max_iterations: int,
+         robust_form: RobustForm, progress: Progress | None, fixed_powers: tuple[np.ndarray, np.ndarray] | None = None
+         ) -> Trajectory:
+    """The shared SCA loop of every algorithm here (see the module docstring)."""
+    if not tol > 0:
+        raise ValueError(f"{name}: tol = {tol!r}, expected > 0 (a relative change of the objective)")
+    if max_iterations < 1:
+        raise ValueError(f"{name}: max_iterations = {max_iterations!r}, expected >= 1")
+    s = scenario
+    t_start = time.perf_counter()
+    mode = "user_rate" if objective == "user_ee" else "secrecy"
+    problem: TrajectoryStepProblem = _problem_for(s, mode, robust_form)
+    bdt = s.bandwidth_Hz * s.dt_s
+
+    def record(k: int, j: _Judged, lower: float, seconds: float, status: str) -> IterationRecord:
+        rec = IterationRecord(
+            iteration=k, ee_bit_per_J=j.metrics.ee_bit_per_J if objective != "user_ee" else j.value,
+            lower_bound=lower, seconds=seconds, secrecy_bits=j.metrics.secrecy_bits,
+            energy_J=j.metrics.energy_J, energy_bound_J=j.metrics.energy_bound_J, status=status,
+        )
+        if progress is not None:
+            progress(rec)
+        return rec
+
+    t_it = time.perf_counter()
+    best = _judge(_with_powers(start.replace(algorithm=name, scenario=s), fixed_powers), objective)
+    history = [record(0, best, math.nan, time.perf_counter() - t_it, "initial")]
+    converged, status = False, f"max_iterations ({max_iterations}) reached"
+    for k in range(1, max_iterations + 1):
+        t_it = time.perf_counter()
+        lam = best.slot_sum / best.metrics.energy_J if objective in ("ee", "user_ee") else 0.0
+        cand, lower, step_status = None, math.nan, "not solved"
+        for attempts in (CLARABEL_ATTEMPTS, CLARABEL_ATTEMPTS[1:2]):  # then once more, tighter
+            got, lower, step_status = _propose(problem, best.traj, lam, attempts, objective, fixed_powers)
+            if got is not None and _feasible(got.metrics) and got.value >= best.value * (1 - _ACCEPT_SLACK):
+                cand = got
+                break
+        if cand is None:
+            usable = step_status in ("optimal", "optimal_inaccurate")
+            why = "no exact improvement" if usable else step_status
+            status = f"stopped at iteration {k}: {why}; kept the best iterate"
+            converged = usable  # a stationary point within the solver's accuracy
+            history.append(record(k, best, math.nan, time.perf_counter() - t_it, f"rejected: {why}"))
+            break
+        change = abs(cand.value - best.value) / max(abs(best.value), 1e-300)
+        best = cand
+        history.append(record(k, best, lower, time.perf_counter() - t_it, step_status))
+        if change < tol:
+            converged, status = True, "optimal"
+            break
+    return best.traj.replace(history=tuple(history), converged=converged, status=status,
+                             seconds=time.perf_counter() - t_start)
+
+
+def _start(scenario: Scenario, initial: Trajectory | None, loiter_m: np.ndarray | None = None) -> Trajectory:
+    return initial_trajectory(scenario, initial, loiter_m=loiter_m)
+
+
+def algorithm1(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
+               max_iterations: int = DEFAULT_MAX_ITERATIONS, robust_form: RobustForm = "cone",
+               progress: Progress | None = None) -> Trajectory:
+    """Algorithm 1: maximise the exact worst-case energy efficiency ``S / E`` [bit/J].
+
+    ``initial``: a start trajectory (default planner.initial's loop); ``tol``: stop when the
+    relative change of the exact EE is below it; ``robust_form``: "cone" (default) or "lmi"
+    (the paper's S-procedure LMIs; same optimum, slower); ``progress``: called with each
+    IterationRecord. Returns a Trajectory named "algorithm1" with its history.
+    """
+    return _sca(scenario, _start(scenario, initial), name="algorithm1", objective="ee", tol=tol,
+                max_iterations=max_iterations, robust_form=robust_form, progress=progress)
+
+
+def algorithm2(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
+               max_iterations: int = DEFAULT_MAX_ITERATIONS, robust_form: RobustForm = "cone",
+               progress: Progress | None = None) -> Trajectory:
+    """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count)."""
+    return _sca(scenario, _start(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,
+                max_iterations=max_iterations, robust_form=robust_form, progress=progress)
+
+
+def non_robust(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
+               max_iterations: int = DEFAULT_MAX_ITERATIONS, robust_form: RobustForm = "cone",
+               progress: Progress | None = None) -> Trajectory:
+    """Algorithm 1 planned as if every adversary sat at its disk's centre (R_a = 0).
+
+    The returned plan carries the TRUE ``scenario``: planner.evaluate judges it under the true
+    worst case. Its history records the planner's own (non-robust) view.
+    """
+    nominal = scenario.non_robust()
+    start = None if initial is None else initial.replace(scenario=nominal)
+    plan = _sca(nominal, _start(nominal, start), name="non_robust", objective="ee", tol=tol,
+                max_iterations=max_iterations, robust_form=robust_form, progress=progress)
+    return plan.replace(scenario=scenario)
+
+
+def zeng_ee(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
+            max_iterations: int = DEFAULT_MAX_ITERATIONS, progress: Progress | None = None) -> Trajectory:
+    """Zeng & Zhang 2017's EE trajectory for the user's rate at fixed average powers.
+
+    The planner maximises ``B dt sum R_u / E`` (no secrecy, no causality) with ``p_u = P_u,avg``
+    and ``p_b = P_b,avg`` in every slot each node transmits; the default start loiters over the
+    user. The plan is judged under the true worst case (greedy forwarding; planner.evaluate).
+    Its history's ``ee_bit_per_J`` is the planner's user-rate EE.
+    """
+    s = scenario
+    p_u = np.full(s.slots, s.uav_avg_W)
+    p_b = np.zeros(s.slots)
+    if s.has_bs:
+        p_u[0] = 0.0
+        p_b[:-1] = s.bs_avg_W
+    start = _start(s, initial, loiter_m=np.asarray(s.user_m, dtype=float))
+    plan = _sca(s, start, name="zeng_ee", objective="user_ee", tol=tol, max_iterations=max_iterations,
+                robust_form="cone", progress=progress, fixed_powers=(p_b, p_u))
+    return plan

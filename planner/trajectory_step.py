@@ -1,0 +1,352 @@
+"""P2: the trajectory step for fixed powers at iterate k (MODEL.md "Subproblems", items 2-4, 7).
+
+Variables (per slot n): position ``q``, velocity ``v``, acceleration ``a`` (N x 2), Zeng's speed
+slack ``tau`` and acceleration slack ``s``, the forwarded rate ``zeta``, per adversary a the
+worst-case squared distance ``z_a`` (with ``u_a <= log z_a``) and the S-procedure multiplier
+``e_a``, and the worst-case eavesdropper rate ``r_e``. At iterate k (``q_k``, ``v_k``, powers
+``p_b``, ``p_u`` and Dinkelbach ratio ``lambda_k``) P2 maximises
+
+    sum_n [zeta[n] - r_e[n]] - lambda_k dt sum_n [c1 |v[n]|^3 + c2 / tau[n] + c2 s[n] / g^2]
+
+subject to
+  - kinematics ``q[n+1] = q[n] + v[n] dt + a[n] dt^2/2``, ``v[n+1] = v[n] + a[n] dt`` (linear,
+    vector form), periodic closure ``q[N+1] = q[1]``, ``v[N+1] = v[1]`` when the mission is a loop,
+    and ``q[1] = start``;
+  - ``|v| <= v_max``, ``|a| <= a_max``; Zeng's slack ``v_min <= tau``,
+    ``tau^2 <= 2 v_k.v - |v_k|^2`` (so ``tau <= |v|``), ``|a|^2 <= s tau`` (rotated cone): the
+    energy term is an upper bound of the planner's energy bound, tight at the iterate;
+  - ``zeta[n] <= R_u(D_u,k) + R_u'(D_u,k) (D_u(q) - D_u,k)``: the tangent of
+    ``R(D) = log2(1 + gamma p / D)``, which is convex in D, so a lower bound of the user rate
+    (concave in q because ``R' < 0`` and ``D_u(q)`` is convex);
+  - causality: the cumulative buffer of the tangent BS rates (planner.power_step's banded form);
+  - ``r_e[n] >= log2(1 + gamma p_u[n] / z_a[n])`` exactly, via ``u_a <= log z_a`` and
+    ``r_e >= logistic(log(gamma p_u) - u_a) / ln 2`` (convex; the paper's tangent of this
+    term is an upper bound and breaks monotonicity, MODEL.md item 7);
+  - the robust adversary constraint ``z_a <= |q - e|^2 + H^2`` for every ``e`` in disk a, by the
+    S-procedure (MODEL.md item 2, with its correct sign and bracket):
+
+        [[(1 + e_a) I, c_a - q], [(c_a - q)^T, m_a(q) + H^2 - z_a - e_a R_a^2]] >= 0,  e_a >= 0,
+
+    where ``m_a(q) = |q_k - c_a|^2 + 2 (q_k - c_a).(q - q_k) <= |q - c_a|^2`` is the tangent of the
+    convex ``|q - c_a|^2``. The matrix is increasing in its corner, so the tangent makes a convex
+    restriction of the exact (non-convex) LMI; at ``q = q_k`` it is the exact S-procedure, which is
+    lossless for one disk (S-lemma), so ``z_a = D_a(q_k)`` is reachable: the restriction is tight
+    at the iterate. By a Schur complement the LMI is the rotated cone
+    ``|q - c_a|^2 <= (1 + e_a) (m_a(q) + H^2 - z_a - e_a R_a^2)`` (``robust_form="cone"``, the
+    default, much cheaper); ``robust_form="lmi"`` keeps the paper's 3x3 LMIs. With ``R_a = 0`` the
+    multiplier is unbounded (the LMI degenerates), so that adversary gets its own path:
+    ``z_a <= m_a(q) + H^2``.
+
+Deviation (documented): MODEL.md lists ``z >= H^2``. With the tangent restriction and an
+iterate over (or inside the shadow of) a disk, ``z_a >= H^2`` leaves exactly one feasible
+``q`` (the iterate) and pins the trajectory; the step here uses ``z_a >= H^2 / 4`` instead, which
+is still a valid restriction, tight at the iterate (``D_a(q_k) >= H^2``), and bounds ``r_e``.
+
+Modes: ``mode="secrecy"`` (Algorithms 1 and 2; ``lambda = 0`` is Algorithm 2) or
+``mode="user_rate"``: no adversaries, no causality, objective ``sum zeta - lambda E`` (Zeng & Zhang
+2017's energy efficiency of the user's rate at fixed power, the ``zeng_ee`` baseline).
+
+Numerics (MODEL.md "Numerics"): lengths in units of ``LENGTH_UNIT_M = 100 m`` inside the
+problem, everything vectorised over slots (the only Python loop is over adversaries), and the
+problem is built ONCE per (scenario, mode, form) with cvxpy Parameters for every
+iterate-dependent number (it is DPP). Decision, from bench/plan.py's measurements: re-use pays
+(each re-solve then costs the Clarabel time plus a sparse matrix product), the first compile is
+paid once per scenario. Slots in which the UAV does not transmit (``p_u = 0``) are masked out of
+the rate and leakage terms rather than pinned to ``zeta = 0``: a box ``[0, 0]`` has no interior,
+and Clarabel then ends "almost solved".
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import cvxpy as cp
+import numpy as np
+
+from .power_step import CLARABEL_ATTEMPTS, LN2, SolveOutcome, causality_constraints, solve_clarabel
+from .scenario import Scenario
+
+__all__ = [
+    "LENGTH_UNIT_M",
+    "TrajectoryStep",
+    "TrajectoryStepProblem",
+    "solve_trajectory_step",
+    "kinematics_constraints",
+    "rate_tangent",
+    "adversary_tangent_m2",
+]
+
+#: Lengths inside the convex problems are in units of 100 m (metres made Clarabel fail).
+LENGTH_UNIT_M = 100.0
+_RATE_CAP = 64.0  # bit/s/Hz: an inactive box on zeta and r_e (keeps masked slots bounded)
+_Z_FLOOR_FRACTION = 0.25  # z_a >= H^2 / 4 (see the module docstring)
+
+Mode = Literal["secrecy", "user_rate"]
+RobustForm = Literal["cone", "lmi"]
+
+
+def rate_tangent(power_W: np.ndarray, d_k: np.ndarray, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """First-order lower bound of ``R(D) = log2(1 + gamma p / D)`` in D at ``D_k``.
+
+    ``R`` is convex in D (MODEL.md item 7), so for every D > 0
+
+        R(D) >= R(D_k) + R'(D_k) (D - D_k) = A - B D,   B = gamma p / (D_k (D_k + gamma p) ln 2) >= 0,
+
+    with equality at ``D = D_k``. Returns ``(A, B)`` in the units of ``d_k`` (and ``gamma``).
+    """
+    p = np.asarray(power_W, dtype=float)
+    d = np.asarray(d_k, dtype=float)
+    gp = gamma * p
+    slope = gp / (d * (d + gp) * LN2)
+    return np.log2(1.0 + gp / d) + slope * d, slope
+
+
+def adversary_tangent_m2(q: np.ndarray, q_k: np.ndarray, center: np.ndarray) -> np.ndarray:
+    """The tangent ``m(q) = |q_k - c|^2 + 2 (q_k - c).(q - q_k)`` of ``|q - c|^2`` (a lower bound)."""
+    dk = np.asarray(q_k, dtype=float) - center
+    return np.sum(dk * dk, axis=-1) + 2.0 * np.sum(dk * (np.asarray(q, dtype=float) - q_k), axis=-1)
+
+
+def kinematics_constraints(scenario: Scenario, q: cp.Expression, v: cp.Expression, a: cp.Expression,
+                           start: np.ndarray) -> list[cp.Constraint]:
+    """Linear vector kinematics with optional periodic closure and the start point (MODEL.md item 3).
+
+    ``q``, ``v``, ``a`` are (N, 2) in one length unit (``start`` (2,) in the same unit); ``dt``
+    in s. Speed and acceleration limits are the caller's (they depend on the unit).
+    """
+    dt = scenario.dt_s
+    cons = [
+        q[1:] == q[:-1] + dt * v[:-1] + (0.5 * dt**2) * a[:-1],
+        v[1:] == v[:-1] + dt * a[:-1],
+        q[0] == start,
+    ]
+    if scenario.periodic:
+        cons += [q[0] == q[-1] + dt * v[-1] + (0.5 * dt**2) * a[-1], v[0] == v[-1] + dt * a[-1]]
+    return cons
+
+
+@dataclass(frozen=True)
+class TrajectoryStep:
+    """The solution of P2 (SI units).
+
+    ``q_m`` (N, 2) [m], ``v_mps`` (N, 2) [m/s], ``a_mps2`` (N, 2) [m/s^2]; ``zeta`` (N,) the
+    surrogate's forwarded rates [bit/s/Hz]; ``secrecy_lb`` the surrogate's ``sum(zeta - r_e)``
+    (a lower bound of the exact worst-case secrecy of the new trajectory with the old powers,
+    summed over slots [bit/s/Hz]); ``energy_ub_J`` the surrogate's energy (an upper bound of the
+    exact energy) [J]; ``status`` cvxpy's status; ``solve_seconds`` inside Clarabel,
+    ``wall_seconds`` the whole call.
+    """
+
+    q_m: np.ndarray
+    v_mps: np.ndarray
+    a_mps2: np.ndarray
+    zeta: np.ndarray
+    secrecy_lb: float
+    energy_ub_J: float
+    objective: float
+    status: str
+    solve_seconds: float
+    wall_seconds: float
+    attempts: int
+
+
+class TrajectoryStepProblem:
+    """P2 built once for a scenario, mode and robust form; :meth:`solve` per iterate."""
+
+    def __init__(self, scenario: Scenario, mode: Mode = "secrecy", robust_form: RobustForm = "cone") -> None:
+        if mode not in ("secrecy", "user_rate"):
+            raise ValueError(f"trajectory step: mode = {mode!r}, expected 'secrecy' or 'user_rate'")
+        if robust_form not in ("cone", "lmi"):
+            raise ValueError(f"trajectory step: robust_form = {robust_form!r}, expected 'cone' or 'lmi'")
+        t0 = time.perf_counter()
+        s = scenario
+        self.scenario, self.mode, self.robust_form = s, mode, robust_form
+        L = LENGTH_UNIT_M
+        n = s.slots
+        self.fwd = slice(1, None) if s.has_bs else slice(None)
+        m = n - 1 if s.has_bs else n
+        self.m = m
+        h2 = (s.altitude_m / L) ** 2
+        self.h2 = h2
+        gamma = s.gamma_m2_per_W / L**2
+        self.gamma = gamma
+
+        q = self.q = cp.Variable((n, 2))
+        v = self.v = cp.Variable((n, 2))
+        a = self.a = cp.Variable((n, 2))
+        tau = self.tau = cp.Variable(n)
+        acc = self.s = cp.Variable(n)
+        zeta = self.zeta = cp.Variable(m)
+
+        self.q_k = cp.Parameter((n, 2))
+        self.v_k = cp.Parameter((n, 2))
+        self.v_k2 = cp.Parameter(n, nonneg=True)  # |v_k|^2
+        self.lam = cp.Parameter(nonneg=True)
+        self.mask = cp.Parameter(m, nonneg=True)  # 1 where the UAV transmits (p_u > 0)
+        self.a_u = cp.Parameter(m)
+        self.b_u = cp.Parameter(m, nonneg=True)
+
+        start = np.asarray(s.start_m, dtype=float) / L
+        v_min, v_max, a_max = s.v_min_mps / L, s.v_max_mps / L, s.a_max_mps2 / L
+        cons = kinematics_constraints(s, q, v, a, start)
+        cons += [
+            cp.norm(v, 2, axis=1) <= v_max,
+            cp.norm(a, 2, axis=1) <= a_max,
+            tau >= v_min, tau <= v_max,
+            cp.square(tau) <= 2 * cp.sum(cp.multiply(self.v_k, v), axis=1) - self.v_k2,
+            cp.SOC(acc + tau, cp.hstack([2 * a, cp.reshape(acc - tau, (n, 1), order="C")]), axis=1),
+            acc >= 0, acc <= a_max**2 / v_min,
+            zeta >= 0, zeta <= _RATE_CAP,
+        ]
+        zeta_eff = cp.multiply(self.mask, zeta)
+        d_u = cp.sum(cp.square(q[self.fwd] - np.asarray(s.user_m) / L), axis=1) + h2
+        cons.append(zeta_eff <= self.a_u - cp.multiply(self.b_u, d_u))
+
+        # Energy [J]: dt sum(c1 |v|^3 + c2 / tau + c2 s / g^2) in SI from the scaled variables.
+        c1, c2, g = s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2
+        power = (c1 * L**3) * cp.sum(cp.power(cp.norm(v, 2, axis=1), 3)) + (c2 / L) * cp.sum(cp.inv_pos(tau)) \
+            + (c2 * L / g**2) * cp.sum(acc)
+        energy = s.dt_s * power
+        weighted = self.lam * energy  # lambda E, kept DPP (parameter x parameter-free)
+        if not s.periodic:  # m (|v_end|^2 - |v_1|^2) / 2 with -|v_1|^2 replaced by its tangent (upper bound)
+            v_end = v[-1] + s.dt_s * a[-1]
+            half_m = 0.5 * s.mass_kg * L**2
+            kinetic = half_m * (cp.sum_squares(v_end) - 2 * self.v_k[0] @ v[0] + self.v_k2[0])
+            self.lam_v1 = cp.Parameter(2)  # lambda v_k[1]
+            self.lam_v12 = cp.Parameter(nonneg=True)  # lambda |v_k[1]|^2
+            weighted = weighted + half_m * (self.lam * cp.sum_squares(v_end) - 2 * self.lam_v1 @ v[0] + self.lam_v12)
+            energy = energy + kinetic
+        self.energy = energy
+
+        secrecy = cp.sum(zeta_eff)
+        if mode == "secrecy":
+            if s.has_bs:
+                self.a_b = cp.Parameter(n - 1)
+                self.b_b = cp.Parameter(n - 1, nonneg=True)
+                d_b = cp.sum(cp.square(q[:-1] - np.asarray(s.bs_m) / L), axis=1) + h2
+                self.buffer = cp.Variable(n - 1)
+                cons += causality_constraints(zeta_eff, self.a_b - cp.multiply(self.b_b, d_b), self.buffer)
+            if s.adversaries:
+                cons += self._adversary_constraints(q[self.fwd])
+                secrecy = secrecy - cp.sum(cp.multiply(self.mask, self.r_e))
+        self.secrecy = secrecy
+        self.problem = cp.Problem(cp.Maximize((secrecy - weighted) / m), cons)
+        self.dpp = self.problem.is_dcp(dpp=True)
+        if not self.dpp:  # a programming error: re-solves would recompile every time
+            raise AssertionError("trajectory step problem is not DPP")
+        self.build_seconds = time.perf_counter() - t0
+        self.solves = 0
+
+    def _adversary_constraints(self, q_f: cp.Expression) -> list[cp.Constraint]:
+        """Exact leakage in z and the robust (S-procedure) constraint, per adversary, vectorised over slots."""
+        s, m, h2, L = self.scenario, self.m, self.h2, LENGTH_UNIT_M
+        k = len(s.adversaries)
+        self.z = cp.Variable((k, m))
+        self.u = cp.Variable((k, m))
+        self.r_e = cp.Variable(m)
+        self.log_gp = cp.Parameter(m)  # log(gamma p_u) (0 where masked)
+        self.dk2 = cp.Parameter((k, m), nonneg=True)  # |q_k - c_a|^2
+        z_floor = _Z_FLOOR_FRACTION * h2
+        cons = [self.z >= z_floor, self.u >= math.log(z_floor), self.u <= cp.log(self.z), self.r_e <= _RATE_CAP]
+        q_kf = self.q_k[self.fwd]
+        self.e = {}
+        for i, disk in enumerate(s.adversaries):
+            c = np.asarray(disk.center_m, dtype=float) / L
+            r2 = (disk.radius_m / L) ** 2
+            cons.append(self.r_e >= cp.logistic(self.log_gp - self.u[i]) / LN2)
+            m_lin = 2 * cp.sum(cp.multiply(q_kf - c, q_f - c), axis=1) - self.dk2[i]
+            if disk.radius_m == 0.0:  # R_a = 0: z_a <= |q - c|^2 + H^2, tangent restriction
+                cons.append(self.z[i] <= m_lin + h2)
+                continue
+            e = self.e[i] = cp.Variable(m, nonneg=True)
+            corner = m_lin + h2 - self.z[i] - r2 * e
+            if self.robust_form == "cone":
+                # |q - c|^2 <= (1 + e) corner  <=>  ||(2 (q - c), (1 + e) - corner)|| <= (1 + e) + corner
+                x = cp.hstack([2 * (q_f - c), cp.reshape(1 + e - corner, (m, 1), order="C")])
+                cons.append(cp.SOC(1 + e + corner, x, axis=1))
+            else:
+                cons.append(_lmi_3x3(1 + e, c - q_f, corner, m) >> 0)
+        return cons
+
+    # ------------------------------------------------------------------------------------------
+    def solve(self, q_m: np.ndarray, v_mps: np.ndarray, p_b_W: np.ndarray, p_u_W: np.ndarray,
+              lam: float, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS) -> TrajectoryStep:
+        """P2 at the iterate ``(q_m, v_mps)`` [m, m/s] with powers ``p_b_W``, ``p_u_W`` (N,) [W]
+        and Dinkelbach ratio ``lam`` [(bit/s/Hz slot) per J] (0: secrecy or rate only);
+        ``attempts``: the Clarabel settings tried in turn (planner.power_step.solve_clarabel)."""
+        t0 = time.perf_counter()
+        s, L = self.scenario, LENGTH_UNIT_M
+        q_k = np.asarray(q_m, dtype=float) / L
+        v_k = np.asarray(v_mps, dtype=float) / L
+        self.q_k.value = q_k
+        self.v_k.value = v_k
+        self.v_k2.value = np.sum(v_k * v_k, axis=1)
+        self.lam.value = float(lam)
+        if not s.periodic:
+            self.lam_v1.value = float(lam) * v_k[0]
+            self.lam_v12.value = float(lam) * float(v_k[0] @ v_k[0])
+        p_u = np.asarray(p_u_W, dtype=float)[self.fwd]
+        mask = p_u > 0
+        self.mask.value = mask.astype(float)
+        q_f = q_k[self.fwd]
+        d_uk = np.sum((q_f - np.asarray(s.user_m) / L) ** 2, axis=1) + self.h2
+        a_u, b_u = rate_tangent(p_u, d_uk, self.gamma)
+        self.a_u.value = np.where(mask, a_u, 0.0)
+        self.b_u.value = np.where(mask, b_u, 0.0)
+        if self.mode == "secrecy" and s.has_bs:
+            d_bk = np.sum((q_k[:-1] - np.asarray(s.bs_m) / L) ** 2, axis=1) + self.h2
+            a_b, b_b = rate_tangent(np.asarray(p_b_W, dtype=float)[:-1], d_bk, self.gamma)
+            self.a_b.value, self.b_b.value = a_b, b_b
+        if self.mode == "secrecy" and s.adversaries:
+            with np.errstate(divide="ignore"):
+                self.log_gp.value = np.where(mask, np.log(np.where(mask, self.gamma * p_u, 1.0)), 0.0)
+            self.dk2.value = np.array([np.sum((q_f - np.asarray(d.center_m) / L) ** 2, axis=1) for d in s.adversaries])
+        outcome: SolveOutcome = solve_clarabel(self.problem, attempts)
+        self.solves += 1
+        n = s.slots
+        if not outcome.usable or self.q.value is None:
+            return TrajectoryStep(
+                q_m=np.asarray(q_m, dtype=float), v_mps=np.asarray(v_mps, dtype=float), a_mps2=np.zeros((n, 2)),
+                zeta=np.zeros(n), secrecy_lb=math.nan, energy_ub_J=math.nan, objective=math.nan,
+                status=outcome.status, solve_seconds=outcome.solver_seconds,
+                wall_seconds=time.perf_counter() - t0, attempts=outcome.attempts,
+            )
+        zeta = np.zeros(n)
+        zeta[self.fwd] = np.asarray(self.zeta.value) * mask
+        return TrajectoryStep(
+            q_m=np.asarray(self.q.value) * L, v_mps=np.asarray(self.v.value) * L, a_mps2=np.asarray(self.a.value) * L,
+            zeta=zeta, secrecy_lb=float(self.secrecy.value), energy_ub_J=float(self.energy.value),
+            objective=float(self.problem.value), status=outcome.status, solve_seconds=outcome.solver_seconds,
+            wall_seconds=time.perf_counter() - t0, attempts=outcome.attempts,
+        )
+
+
+def _lmi_3x3(diag: cp.Expression, off: cp.Expression, corner: cp.Expression, m: int) -> cp.Expression:
+    """The (m, 3, 3) stack ``[[diag, 0, off_x], [0, diag, off_y], [off_x, off_y, corner]]`` per slot."""
+
+    def col(x: cp.Expression) -> cp.Expression:
+        return cp.reshape(x, (m, 1, 1), order="C")
+
+    zero = np.zeros((m, 1, 1))
+    rows = [
+        cp.concatenate([col(diag), zero, col(off[:, 0])], axis=2),
+        cp.concatenate([zero, col(diag), col(off[:, 1])], axis=2),
+        cp.concatenate([col(off[:, 0]), col(off[:, 1]), col(corner)], axis=2),
+    ]
+    return cp.concatenate(rows, axis=1)
+
+
+@functools.lru_cache(maxsize=8)
+def _problem_for(scenario: Scenario, mode: Mode, robust_form: RobustForm) -> TrajectoryStepProblem:
+    return TrajectoryStepProblem(scenario, mode, robust_form)
+
+
+def solve_trajectory_step(scenario: Scenario, q_m: np.ndarray, v_mps: np.ndarray, p_b_W: np.ndarray,
+                          p_u_W: np.ndarray, lam: float, *, mode: Mode = "secrecy",
+                          robust_form: RobustForm = "cone") -> TrajectoryStep:
+    """P2 at an iterate (the problem is built once per (scenario, mode, form) and cached)."""
+    return _problem_for(scenario, mode, robust_form).solve(q_m, v_mps, p_b_W, p_u_W, lam)
