@@ -10,7 +10,8 @@ fixed-wing model (planner.energy) evaluated on the *flown* horizontal velocity a
 derivative, in three variants (MODEL.md "What the energy model leaves out"):
 
 - ``paper_W``: ``P(v, a) = c1 |v|^3 + (c2/|v|)(1 + a_n^2 / g^2)`` with the scenario's c1, c2;
-- ``floored_W``: the required thrust power with no recovery, ``max(P(v, a) + m a.v, 0)``;
+- ``floored_W``: the required thrust power with no recovery, ``max(P(v, a) + m a.v, 0)``
+  (per logged step, as planner.energy.floored_energy_J integrates it);
 - ``identified_W``: ``P(v, a)`` with the airframe's identified c1, c2 (``flight.identified``).
 """
 
@@ -33,6 +34,7 @@ __all__ = [
     "FlightLogError",
     "ModelledPower",
     "log_column",
+    "log_columns",
     "modelled_power_along_flight",
     "planned_power_at",
     "plot_power_along_flight",
@@ -53,15 +55,27 @@ class FlightLogError(ValueError):
     """A flight log lacks a contract column or holds an unusable one."""
 
 
+def log_columns(log: Any) -> list[str]:
+    """Column names of a flight log: a pyarrow Table, a mapping of name -> array, or an object
+    with ``to_table()`` (flight_sim.flight_log.FlightLog)."""
+    if hasattr(log, "column_names"):
+        return list(log.column_names)
+    if isinstance(log, Mapping):
+        return list(log.keys())
+    if hasattr(log, "to_table"):
+        return list(log.to_table().column_names)
+    raise FlightLogError(f"flight log: a {type(log).__name__} is not a table (expected a pyarrow Table, a mapping or a FlightLog)")
+
+
 def log_column(log: Any, name: str) -> np.ndarray:
-    """One column of a flight log (pyarrow Table, or any mapping of name -> array) as float64.
+    """One column of a flight log (see :func:`log_columns` for the accepted kinds) as float64.
 
     Raises :class:`FlightLogError` naming the missing column and the columns present.
     """
-    names = list(log.column_names) if hasattr(log, "column_names") else list(log.keys())
+    names = log_columns(log)
     if name not in names:
         raise FlightLogError(f"flight log: column '{name}' is missing (CONTRACT.md 'Flight log columns'); present: {', '.join(names)}")
-    col = log[name]
+    col = getattr(log, name) if not hasattr(log, "column_names") and not isinstance(log, Mapping) else log[name]
     if hasattr(col, "to_numpy"):
         col = col.to_numpy()
     return np.asarray(col, dtype=float)
@@ -84,18 +98,26 @@ class ModelledPower:
 def modelled_power_along_flight(log: Any, scenario: Scenario, identified: Mapping[str, float] | None = None) -> ModelledPower:
     """Zeng & Zhang 2017 eq. (7) on the flown horizontal velocity (see the module docstring).
 
-    ``v = (ve_mps, vn_mps)`` [m/s] and ``a = dv/dt`` (central differences over ``t_s``) [m/s^2];
-    ``identified``: a mapping with ``c1`` [kg/m] and ``c2`` [kg m^3/s^4] (summary
-    ``flight.identified``) or None. The floored variant uses the scenario's mass ``m`` [kg].
+    Each logged step is a slot: ``v[n] = (ve_mps, vn_mps)`` [m/s], ``dt[n] = t[n+1] - t[n]`` and
+    the forward difference ``a[n] = (v[n+1] - v[n]) / dt[n]`` [m/s^2] (the last step repeats the
+    one before), as flight_sim.energy_meter.predict_energies takes them, so ``sum(P[n] dt[n])``
+    over the steps is its energy. The floored power is per step
+    ``max(P(v, a) + m a.(v + a dt/2), 0)`` (planner.energy.floored_energy_J; the scenario's
+    mass ``m`` [kg]). ``identified``: a mapping with ``c1`` [kg/m] and ``c2`` [kg m^3/s^4]
+    (summary ``flight.identified``) or None.
     """
     t = log_column(log, "t_s")
     if len(t) < 2 or np.any(np.diff(t) <= 0):
         raise FlightLogError(f"flight log: column 't_s' must hold >= 2 strictly increasing times, got {len(t)} rows")
     v = np.column_stack([log_column(log, "ve_mps"), log_column(log, "vn_mps")])
-    a = np.gradient(v, t, axis=0)
+    dt = np.diff(t)
+    a = np.diff(v, axis=0) / dt[:, None]
+    a = np.vstack([a, a[-1:]])
+    dt = np.append(dt, dt[-1])
     s = scenario
     paper = propulsion_power_W(v, a, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
-    floored = np.maximum(required_power_W(v, a, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg), 0.0)
+    required = required_power_W(v, a, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
+    floored = np.maximum(required + 0.5 * s.mass_kg * dt * np.sum(a * a, axis=1), 0.0)
     ident = None
     if identified is not None and identified.get("c1") is not None and identified.get("c2") is not None:
         ident = propulsion_power_W(v, a, float(identified["c1"]), float(identified["c2"]), s.g_mps2)
@@ -132,7 +154,7 @@ def plot_power_along_flight(
     plan's own modelled power when ``plan`` is given. Lower panel: flown airspeed. All in W, m/s.
     """
     model = modelled_power_along_flight(log, scenario, identified)
-    names = list(log.column_names) if hasattr(log, "column_names") else list(log.keys())
+    names = log_columns(log)
     fig, (ax, ax_v) = _new_figure(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     t = model.t_s
     for col, label in MEASURED_POWER_COLUMNS.items():

@@ -110,11 +110,10 @@ def _entity_name(name: str) -> str:
 
 
 def _column(log: Any, name: str) -> np.ndarray | None:
-    names = list(log.column_names) if hasattr(log, "column_names") else list(log.keys())
-    if name not in names:
-        return None
-    col = log[name]
-    return np.asarray(col.to_numpy() if hasattr(col, "to_numpy") else col, dtype=float)
+    """A flight-log column as float64, or None when the log lacks it (flight_sim.figures)."""
+    from flight_sim.figures import log_column, log_columns
+
+    return log_column(log, name) if name in log_columns(log) else None
 
 
 def _series(rec: Any, entity: str, t_s: np.ndarray, values: np.ndarray, name: str, color: tuple[int, int, int],
@@ -362,6 +361,8 @@ def _read_log(source: Any) -> Any:
             return pq.read_table(source)
         except (OSError, ValueError) as exc:
             raise RecordingError(f"flight log '{source}': cannot read it as Parquet ({exc})") from None
+    if not hasattr(source, "column_names") and hasattr(source, "to_table"):  # flight_sim.flight_log.FlightLog
+        return source.to_table()
     return source
 
 

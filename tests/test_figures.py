@@ -144,6 +144,24 @@ def test_modelled_power_along_a_steady_turn(scenario):
         modelled_power_along_flight(log.drop(["vn_mps"]), scenario)
 
 
+def test_modelled_power_integrates_to_the_flight_energies(scenario):
+    """The power series and flight_sim.energy_meter.predict_energies agree: step sums = its energies."""
+    energy_meter = pytest.importorskip("flight_sim.energy_meter")
+    log = flight_log(scenario, duration_s=10.0)
+    t = log["t_s"].to_numpy()
+    # a speed change, so that the kinetic term and the floor both matter
+    speed = 20.0 + 4.0 * np.sin(0.5 * t)
+    ve, vn = log["ve_mps"].to_numpy() * speed / 20.0, log["vn_mps"].to_numpy() * speed / 20.0
+    log = log.set_column(log.column_names.index("ve_mps"), "ve_mps", [ve]).set_column(log.column_names.index("vn_mps"), "vn_mps", [vn])
+    model = modelled_power_along_flight(log, scenario, {"c1": 2e-3, "c2": 1000.0})
+    pred = energy_meter.predict_energies(t, ve, vn, scenario, (2e-3, 1000.0))
+    dt = np.diff(t)
+    kinetic = 0.5 * scenario.mass_kg * (speed[-1] ** 2 - speed[0] ** 2)
+    assert np.sum(model.paper_W[:-1] * dt) + kinetic == pytest.approx(pred.model_J, rel=1e-9)
+    assert np.sum(model.floored_W[:-1] * dt) == pytest.approx(pred.floored_J, rel=1e-9)
+    assert np.sum(model.identified_W[:-1] * dt) + kinetic == pytest.approx(pred.identified_J, rel=1e-9)
+
+
 def test_planned_power_repeats_each_lap(scenario):
     plan = circle_plan(scenario)
     t = np.array([0.0, scenario.dt_s * 3.5, scenario.horizon_s + scenario.dt_s * 3.5])
