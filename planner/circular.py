@@ -179,8 +179,9 @@ def _closed_circle(scenario: Scenario) -> tuple[float, float, float]:
         r_hi = min(s.v_max_mps / float(unit_v), s.a_max_mps2 / float(unit_a), _R_MAX_M)
         if r_hi < r_lo:
             continue
-        # At r = 1 the slot velocity is (0, unit_v) and the acceleration leads it by 90 + step/2 deg.
-        angle = math.pi / 2 + step / 2 + math.pi / 2
+        # At q = (r, 0) the slot velocity is (0, unit_v r); (v[n+1] - v[n]) / dt points at angle
+        # pi + step / 2 (inwards, tilted half a step ahead: a small along-track part).
+        angle = math.pi + step / 2
 
         def ee(r: np.ndarray, unit_v: float = float(unit_v), unit_a: float = float(unit_a), angle: float = angle) -> np.ndarray:
             r = np.asarray(r, dtype=float)
@@ -188,7 +189,7 @@ def _closed_circle(scenario: Scenario) -> tuple[float, float, float]:
             a = np.stack([unit_a * r * math.cos(angle), unit_a * r * math.sin(angle)], axis=-1)
             return s.bandwidth_Hz * _rate_se(s, r) / propulsion_power_W(v, a, *c)
 
-        r, value = _maximise_1d(ee, r_lo, r_hi, points=200) if r_hi > r_lo else (r_lo, float(ee(np.asarray(r_lo))))
+        r, value = _maximise_1d(ee, r_lo, r_hi, points=200)
         if value > best[2]:
             best = (r, step, value)
     if not best[2] > 0:
