@@ -44,6 +44,7 @@ __all__ = [
     "home_item",
     "mission_from_plan",
     "mission_waypoints_enu",
+    "build_mission",
 ]
 
 

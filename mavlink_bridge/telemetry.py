@@ -1,0 +1,298 @@
+"""The simulated flight as MAVLink telemetry: one encoder for the live vehicle and the tlog.
+
+:func:`load_flight` reads a flight log (Parquet with CONTRACT.md's columns, or a pyarrow Table)
+into a :class:`FlightTrack` of shaped arrays. :class:`TelemetryEncoder` turns the track at a
+flight time into the messages a ground station expects:
+
+- GLOBAL_POSITION_INT: lat/lon [1e-7 deg] from ``lat_deg``/``lon_deg``, ``alt`` [mm] AMSL from
+  ``alt_m``, ``relative_alt`` [mm] above home from ``up_m``, velocities NED [cm/s], ``hdg``
+  course over ground [cdeg];
+- ATTITUDE: roll, pitch, yaw [rad] and their rates [rad/s] (central differences of the log);
+- VFR_HUD: airspeed, groundspeed [m/s], heading [deg], throttle [%], alt AMSL [m], climb [m/s];
+- GPS_RAW_INT: a 3D fix at the same position;
+- SYS_STATUS and BATTERY_STATUS from the *measured* electrical power ``electrical_power_W`` of a
+  constant-voltage battery (:class:`BatteryModel`): current ``I = P / V`` [cA], consumed charge
+  and energy integrated over the flight (BATTERY_STATUS ``energy_consumed`` is in hJ = 100 J);
+  ``V * I`` gives the logged power back to within ``V * 0.01 A``;
+- MISSION_CURRENT: the mission item the flight is heading for (:func:`mission_progress`);
+- HEARTBEAT: fixed wing, AUTO mode, armed while the flight lasts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .link import mavlink2
+from .mission_items import MavCmd, Mission, mission_waypoints_enu
+
+__all__ = ["FLIGHT_COLUMNS", "FlightLogError", "FlightTrack", "BatteryModel", "load_flight", "TelemetryEncoder",
+           "mission_progress", "STREAMS"]
+
+FLIGHT_COLUMNS = (
+    "t_s", "east_m", "north_m", "up_m", "lat_deg", "lon_deg", "alt_m", "airspeed_mps", "groundspeed_mps",
+    "vn_mps", "ve_mps", "vd_mps", "roll_rad", "pitch_rad", "yaw_rad", "alpha_rad", "thrust_N", "thrust_power_W",
+    "drag_power_W", "shaft_power_W", "electrical_power_W", "brake_power_W", "throttle", "brake",
+    "ref_east_m", "ref_north_m", "track_error_m",
+)
+"""CONTRACT.md "Flight log columns"."""
+
+_USED = ("t_s", "east_m", "north_m", "up_m", "lat_deg", "lon_deg", "alt_m", "airspeed_mps", "groundspeed_mps",
+         "vn_mps", "ve_mps", "vd_mps", "roll_rad", "pitch_rad", "yaw_rad", "throttle", "electrical_power_W")
+
+# Default stream intervals [s]; SET_MESSAGE_INTERVAL may change them on the live vehicle.
+STREAMS = {
+    "GLOBAL_POSITION_INT": 0.1,
+    "ATTITUDE": 0.1,
+    "VFR_HUD": 0.1,
+    "GPS_RAW_INT": 0.2,
+    "SYS_STATUS": 0.5,
+    "BATTERY_STATUS": 0.5,
+    "MISSION_CURRENT": 1.0,
+}
+STREAM_IDS = {"GLOBAL_POSITION_INT": 33, "ATTITUDE": 30, "VFR_HUD": 74, "GPS_RAW_INT": 24, "SYS_STATUS": 1,
+              "BATTERY_STATUS": 147, "MISSION_CURRENT": 42}
+
+
+class FlightLogError(ValueError):
+    """A flight log is missing, unreadable or lacks columns; the message names them."""
+
+
+@dataclass(frozen=True)
+class FlightTrack:
+    """The columns of a flight log that telemetry needs, each shape (n,), ``t_s`` increasing [s]."""
+
+    t_s: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+    up_m: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    alt_m: np.ndarray
+    airspeed_mps: np.ndarray
+    groundspeed_mps: np.ndarray
+    vn_mps: np.ndarray
+    ve_mps: np.ndarray
+    vd_mps: np.ndarray
+    roll_rad: np.ndarray
+    pitch_rad: np.ndarray
+    yaw_rad: np.ndarray
+    throttle: np.ndarray
+    electrical_power_W: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.t_s)
+        for name in _USED:
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != (n,):
+                raise FlightLogError(f"flight column '{name}': shape {arr.shape}, expected ({n},)")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if n == 0:
+            raise FlightLogError("flight log has no rows")
+        if n > 1 and not np.all(np.diff(self.t_s) > 0):
+            raise FlightLogError("flight column 't_s' is not strictly increasing")
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1] - self.t_s[0])
+
+    def index_at(self, t_s: float) -> int:
+        """Row of the last sample at or before flight time ``t_s`` (clamped to the log)."""
+        i = int(np.searchsorted(self.t_s, self.t_s[0] + t_s, side="right")) - 1
+        return min(max(i, 0), len(self.t_s) - 1)
+
+
+def load_flight(source) -> FlightTrack:
+    """A FlightTrack from a Parquet path or a pyarrow Table with CONTRACT.md's columns."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    if isinstance(source, pa.Table):
+        table, where = source, "flight table"
+    else:
+        p = Path(source)
+        where = f"flight log '{p}'"
+        if not p.exists():
+            raise FlightLogError(f"{where}: not found")
+        try:
+            table = pq.read_table(p, columns=[c for c in _USED if c in pq.read_schema(p).names])
+        except (OSError, pa.ArrowException) as exc:
+            raise FlightLogError(f"{where}: not a readable Parquet file: {exc}") from None
+    missing = [c for c in _USED if c not in table.column_names]
+    if missing:
+        raise FlightLogError(f"{where}: missing columns {missing} (CONTRACT.md 'Flight log columns')")
+    cols = {c: np.asarray(table.column(c).to_numpy(zero_copy_only=False), dtype=float) for c in _USED}
+    bad = [c for c, v in cols.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise FlightLogError(f"{where}: columns {bad} hold NaN or infinite values")
+    try:
+        return FlightTrack(**cols)
+    except FlightLogError as exc:
+        raise FlightLogError(f"{where}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class BatteryModel:
+    """A constant-voltage battery [V, Wh] that reports the measured electrical power as current."""
+
+    voltage_V: float = 22.2        # 6S lithium-polymer, nominal
+    capacity_Wh: float = 400.0
+
+    def current_A(self, power_W: float) -> float:
+        return max(power_W, 0.0) / self.voltage_V
+
+
+def mission_progress(track: FlightTrack, mission: Mission | None, default_radius_m: float = 30.0) -> np.ndarray:
+    """For each log row, the sequence number of the mission item the flight is heading for.
+
+    Walks the mission's positional items in order: item k counts as reached when the flight is
+    within its acceptance radius (``default_radius_m`` if 0) or has crossed the line through
+    it perpendicular to the leg from item k-1 (ArduPlane's "passed the waypoint" test). After
+    the last item the walk wraps to the first if the mission ends with a DO_JUMP. Returns an
+    int array (n,), all 0 without a mission.
+    """
+    n = len(track.t_s)
+    out = np.zeros(n, dtype=np.int64)
+    if mission is None or not mission.items:
+        return out
+    seqs, e, nn, _up = mission_waypoints_enu(mission)
+    if not seqs:
+        return out
+    radius = []
+    for s in seqs:
+        it = mission.items[s]
+        r = it.param2 if it.command == MavCmd.NAV_WAYPOINT else 0.0
+        radius.append(r if r > 0 else default_radius_m)
+    loops = mission.items[-1].command == MavCmd.DO_JUMP
+    k = 0
+    done = False
+    px, py = track.east_m, track.north_m
+    for i in range(n):
+        for _ in range(len(seqs)):   # at most one lap of advances per row
+            if done:
+                break
+            dx, dy = px[i] - e[k], py[i] - nn[k]
+            prev = k - 1 if k > 0 else (len(seqs) - 1 if loops else None)
+            passed = False
+            if prev is not None and prev != k:
+                lx, ly = e[k] - e[prev], nn[k] - nn[prev]
+                passed = dx * lx + dy * ly > 0
+            if math.hypot(dx, dy) <= radius[k] or passed:
+                if k + 1 < len(seqs):
+                    k += 1
+                elif loops:
+                    k = 0
+                else:
+                    done = True
+            else:
+                break
+        out[i] = seqs[k]
+    return out
+
+
+class TelemetryEncoder:
+    """Builds MAVLink telemetry messages for a flight track (module docstring).
+
+    ``track`` may be None (a vehicle parked at ``home``). ``home`` is a planner Home
+    (lat_deg, lon_deg, alt_m) used for HOME_POSITION and the parked position.
+    """
+
+    def __init__(self, track: FlightTrack | None, home, *, mission: Mission | None = None,
+                 battery: BatteryModel = BatteryModel(), autopilot: int = mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA):
+        self.track = track
+        self.home = home
+        self.battery = battery
+        self.autopilot = autopilot
+        if track is not None:
+            t = track.t_s
+            self._rates = [np.gradient(np.unwrap(a), t) if len(t) > 1 else np.zeros_like(t)
+                           for a in (track.roll_rad, track.pitch_rad, track.yaw_rad)]
+            p = np.maximum(track.electrical_power_W, 0.0)
+            dt = np.diff(t)
+            self._energy_J = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * dt)])
+        self.set_mission(mission)
+
+    def set_mission(self, mission: Mission | None) -> None:
+        self.mission = mission
+        self._progress = mission_progress(self.track, mission) if self.track is not None else None
+
+    def heartbeat(self, active: bool = True):
+        base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink2.MAV_MODE_FLAG_AUTO_ENABLED | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
+        if active:
+            base |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+        custom_mode = 10  # ArduPlane AUTO
+        status = mavlink2.MAV_STATE_ACTIVE if active else mavlink2.MAV_STATE_STANDBY
+        return mavlink2.MAVLink_heartbeat_message(mavlink2.MAV_TYPE_FIXED_WING, self.autopilot, base, custom_mode, status, 3)
+
+    def home_position(self):
+        h = self.home
+        return mavlink2.MAVLink_home_position_message(
+            int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)), int(round(h.alt_m * 1000)),
+            0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0)
+
+    def messages(self, t_s: float, names, *, time_boot_ms: int) -> list:
+        """The messages named in ``names`` (keys of STREAMS) at flight time ``t_s`` [s]."""
+        return [self.message(name, t_s, time_boot_ms=time_boot_ms) for name in names]
+
+    def message(self, name: str, t_s: float, *, time_boot_ms: int):
+        tr = self.track
+        i = tr.index_at(t_s) if tr is not None else 0
+        boot = int(time_boot_ms) & 0xFFFFFFFF
+        if tr is None:
+            lat, lon, alt, rel = self.home.lat_deg, self.home.lon_deg, self.home.alt_m, 0.0
+            vn = ve = vd = roll = pitch = yaw = 0.0
+            rates = (0.0, 0.0, 0.0)
+            airspeed = groundspeed = throttle = power = energy = 0.0
+        else:
+            lat, lon, alt, rel = tr.lat_deg[i], tr.lon_deg[i], tr.alt_m[i], tr.up_m[i]
+            vn, ve, vd = tr.vn_mps[i], tr.ve_mps[i], tr.vd_mps[i]
+            roll, pitch, yaw = tr.roll_rad[i], tr.pitch_rad[i], tr.yaw_rad[i]
+            rates = tuple(float(r[i]) for r in self._rates)
+            airspeed, groundspeed = tr.airspeed_mps[i], tr.groundspeed_mps[i]
+            throttle, power, energy = tr.throttle[i], tr.electrical_power_W[i], self._energy_J[i]
+        lat_e7, lon_e7 = int(round(lat * 1e7)), int(round(lon * 1e7))
+        course_deg = math.degrees(math.atan2(ve, vn)) % 360.0
+        if name == "GLOBAL_POSITION_INT":
+            return mavlink2.MAVLink_global_position_int_message(
+                boot, lat_e7, lon_e7, int(round(alt * 1000)), int(round(rel * 1000)),
+                _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), int(round(course_deg * 100)) % 36000)
+        if name == "ATTITUDE":
+            yaw_pi = math.atan2(math.sin(yaw), math.cos(yaw))
+            return mavlink2.MAVLink_attitude_message(boot, float(roll), float(pitch), yaw_pi, *rates)
+        if name == "VFR_HUD":
+            heading = int(round(math.degrees(yaw))) % 360
+            return mavlink2.MAVLink_vfr_hud_message(float(airspeed), float(groundspeed), heading,
+                                                    int(round(min(max(throttle, 0.0), 1.0) * 100)), float(alt), float(-vd))
+        if name == "GPS_RAW_INT":
+            return mavlink2.MAVLink_gps_raw_int_message(
+                boot * 1000, mavlink2.GPS_FIX_TYPE_3D_FIX, lat_e7, lon_e7, int(round(alt * 1000)), 80, 120,
+                int(round(groundspeed * 100)) & 0xFFFF, int(round(course_deg * 100)) % 36000, 14)
+        current_cA = int(round(self.battery.current_A(power) * 100))
+        remaining = int(max(0.0, min(100.0, 100.0 * (1.0 - energy / 3600.0 / self.battery.capacity_Wh))))
+        voltage_mV = int(round(self.battery.voltage_V * 1000))
+        if name == "SYS_STATUS":
+            sensors = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                       | mavlink2.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink2.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                       | mavlink2.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink2.MAV_SYS_STATUS_SENSOR_GPS)
+            return mavlink2.MAVLink_sys_status_message(sensors, sensors, sensors, 200, voltage_mV, min(current_cA, 32767),
+                                                       remaining, 0, 0, 0, 0, 0, 0)
+        if name == "BATTERY_STATUS":
+            voltages = [min(voltage_mV, 65534)] + [65535] * 9
+            consumed_mAh = int(round(energy / self.battery.voltage_V / 3.6))
+            return mavlink2.MAVLink_battery_status_message(
+                0, mavlink2.MAV_BATTERY_FUNCTION_ALL, mavlink2.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
+                min(current_cA, 32767), consumed_mAh, int(round(energy / 100.0)), remaining)
+        if name == "MISSION_CURRENT":
+            seq = int(self._progress[i]) if self._progress is not None else 0
+            total = len(self.mission.items) if self.mission is not None else 0
+            state = mavlink2.MISSION_STATE_ACTIVE if total else mavlink2.MISSION_STATE_NO_MISSION
+            return mavlink2.MAVLink_mission_current_message(seq, total, state, 0)
+        raise ValueError(f"telemetry message {name!r}: not one of {sorted(STREAMS)}")
+
+
+def _i16(v: float) -> int:
+    return int(max(-32768, min(32767, round(v))))
