@@ -322,7 +322,10 @@ def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, 
     worker's last console output; any other exception is re-raised as the same built-in type
     (``ValueError``, ``TypeError``, ...) with the worker's traceback in the message.
     """
-    ctx = mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    # Workers fork from a server that has imported these already: about 50 ms per worker
+    # instead of a second of imports (and no fork of the caller's threads).
+    ctx.set_forkserver_preload(["numpy", "jsbsim", "pymap3d", "flight_sim.fly"])
     parent, child = ctx.Pipe(duplex=False)
     fd, log_path = tempfile.mkstemp(prefix="uavrelay-jsbsim-", suffix=".log")
     os.close(fd)

@@ -40,7 +40,7 @@
 
   Structural limits (documented, not modelled): load factor +4 / -2 g, VNE 40 m/s.
 
-  Contact points on the nose, tail and both wing tips (and the belly) so that touching the ground
+  Contact points on the nose, tail and both wing tips so that touching the ground
   is detected as a crash instead of producing NaN.
 
   Parameters the Python side reads (flight_sim.jsbsim_boundary.AirframeParams) are declared as
@@ -98,11 +98,6 @@
     </contact>
     <contact type="STRUCTURE" name="RIGHT_WING_TIP">
       <location unit="M"> <x> 0.5 </x> <y> 0.85 </y> <z> 0 </z> </location>
-      <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
-      <spring_coeff unit="LBS/FT"> 500 </spring_coeff> <damping_coeff unit="LBS/FT/SEC"> 50 </damping_coeff>
-    </contact>
-    <contact type="STRUCTURE" name="BELLY">
-      <location unit="M"> <x> 0.5 </x> <y> 0 </y> <z> -0.1 </z> </location>
       <static_friction> 0.8 </static_friction> <dynamic_friction> 0.5 </dynamic_friction>
       <spring_coeff unit="LBS/FT"> 500 </spring_coeff> <damping_coeff unit="LBS/FT/SEC"> 50 </damping_coeff>
     </contact>

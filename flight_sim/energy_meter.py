@@ -1,0 +1,130 @@
+"""What a flight spent, measured five ways, and what the paper's model says it should have spent.
+
+Measured (integrated by aircraft/systems/uav_energy_meter.xml at the simulation rate, except the
+electrical energy, integrated here at the log rate):
+
+- thrust power ``P_T = T . v_air = T V cos(alpha) cos(beta)`` (the thrust line is body x): the
+  work the propeller's thrust does on the airframe in the air-mass frame;
+- aerodynamic drag power ``P_D = D V`` (all drag, the speed brake included) and the brake's share
+  ``P_B = D_brake V``;
+- shaft power: what the propeller absorbs from the motor (negative when it windmills);
+- electrical power of the brushless motor from its three constants (Kv, R, I0), on the shaft
+  torque ``Q = P_shaft / omega``: ``I = Q / Kt + I0`` with ``Kt = 60 / (2 pi Kv)`` [N m / A],
+  back-EMF ``E = RPM / Kv``, ``P_el = (E + I R) I``: negative when the windmilling propeller
+  drives the motor hard enough (regeneration). JSBSim 1.3.3's own motor current takes the
+  absolute value of the torque, so it is not used.
+
+Energy balance (work-energy theorem in the air-mass frame, steady or no wind, no turbulence):
+``int P_T dt = int P_D dt + Delta(m V^2 / 2) + Delta(m g h)`` with JSBSim's effective gravity;
+:func:`energy_balance_residual_J` returns the left side minus the right side.
+
+Predictions (MODEL.md): :func:`predict_energies` applies the paper's model
+(:func:`planner.energy.mission_energy_J`), its floored form (:func:`planner.energy.floored_energy_J`)
+and the model with identified coefficients to the *flown* horizontal ground velocities and
+their accelerations, sampled at the log rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.energy import floored_energy_J, mission_energy_J
+from planner.scenario import Scenario
+
+from .jsbsim_boundary import AirframeParams
+
+__all__ = [
+    "MeasuredEnergy",
+    "EnergyPredictions",
+    "electrical_power_W",
+    "energy_balance_residual_J",
+    "predict_energies",
+    "trapezoid_J",
+]
+
+
+@dataclass(frozen=True)
+class MeasuredEnergy:
+    """Energies of one flight [J] and the balance check's terms."""
+
+    thrust_power_J: float
+    drag_power_J: float
+    shaft_J: float
+    electrical_J: float
+    brake_J: float
+    kinetic_change_J: float
+    potential_change_J: float
+
+    @property
+    def balance_residual_J(self) -> float:
+        """``thrust - drag - dK - dU`` [J] (0 for a perfect meter)."""
+        return energy_balance_residual_J(self.thrust_power_J, self.drag_power_J, self.kinetic_change_J, self.potential_change_J)
+
+    def contract_dict(self) -> dict[str, float]:
+        """CONTRACT.md's ``measured_energy_J``: thrust_power, drag_power (brake included), shaft, electrical, brake."""
+        return {"thrust_power": self.thrust_power_J, "drag_power": self.drag_power_J, "shaft": self.shaft_J,
+                "electrical": self.electrical_J, "brake": self.brake_J}
+
+
+@dataclass(frozen=True)
+class EnergyPredictions:
+    """The paper's model on the flown kinematics [J]; ``identified_J`` is None without c1, c2."""
+
+    model_J: float
+    floored_J: float
+    identified_J: float | None
+
+
+def trapezoid_J(t_s: np.ndarray, power_W: np.ndarray) -> float:
+    """``int P dt`` by the trapezoidal rule [J]."""
+    t = np.asarray(t_s, dtype=float)
+    p = np.asarray(power_W, dtype=float)
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(t)))
+
+
+def electrical_power_W(shaft_power_W: np.ndarray, rpm: np.ndarray, params: AirframeParams) -> np.ndarray:
+    """Brushless motor input power from shaft power and speed, three-constant model (module docstring) [W]."""
+    p = np.asarray(shaft_power_W, dtype=float)
+    r = np.asarray(rpm, dtype=float)
+    omega = r * (2.0 * math.pi / 60.0)
+    torque = np.where(omega > 1.0, p / np.maximum(omega, 1.0), 0.0)
+    kt = 60.0 / (2.0 * math.pi * params.kv_rpm_per_volt)
+    current = torque / kt + params.noload_current_A
+    emf = r / params.kv_rpm_per_volt
+    return (emf + current * params.resistance_ohm) * current
+
+
+def energy_balance_residual_J(thrust_J: float, drag_J: float, kinetic_change_J: float, potential_change_J: float) -> float:
+    """``int P_T - int P_D - dK - dU`` [J]: the energy meter's closure error."""
+    return float(thrust_J - drag_J - kinetic_change_J - potential_change_J)
+
+
+def predict_energies(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray, scenario: Scenario,
+                     identified_c1_c2: tuple[float, float] | None = None) -> EnergyPredictions:
+    """The paper's model, floored model and identified model on flown ground velocities [J].
+
+    Velocities ``(ve, vn)`` at times ``t_s`` (uniform steps) become slots of length
+    ``dt = t[1] - t[0]`` with accelerations ``a[n] = (v[n+1] - v[n]) / dt``; the kinetic term
+    uses the first and last velocities (``v_end``). Mass, gravity and c1, c2 are the scenario's
+    (the paper's); ``identified_c1_c2`` replaces c1, c2 for the third figure.
+    """
+    t = np.asarray(t_s, dtype=float)
+    if len(t) < 3:
+        return EnergyPredictions(0.0, 0.0, None if identified_c1_c2 is None else 0.0)
+    v = np.column_stack([ve_mps, vn_mps]).astype(float)
+    dt = float(t[1] - t[0])
+    a = np.diff(v, axis=0) / dt
+    v0 = v[:-1]
+    s = scenario
+    model = mission_energy_J(v0, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg, v_end_mps=v[-1])
+    floored = floored_energy_J(v0, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
+    ident = None
+    if identified_c1_c2 is not None:
+        c1, c2 = identified_c1_c2
+        ident = mission_energy_J(v0, a, dt, c1, c2, s.g_mps2, s.mass_kg, v_end_mps=v[-1])
+    return EnergyPredictions(model, floored, ident)

@@ -1,0 +1,123 @@
+"""The flight log: one row per guidance step, exactly CONTRACT.md's columns, stored as Parquet.
+
+Columns (SI, units in the names; positions east/north/up of the scenario origin, geodetic
+``lat_deg, lon_deg, alt_m`` (WGS84 height); velocities north/east/down; angles in radians):
+see :data:`COLUMNS`. ``drag_power_W`` includes the speed brake, ``brake_power_W`` is its share.
+``ref_east_m, ref_north_m`` is the reference point guidance used at that step and
+``track_error_m`` the horizontal distance to it (tracking mode: the scheduled point of the plan;
+mission mode: the nearest point of the planned path).
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from planner.files import atomic_write_bytes
+
+__all__ = ["COLUMNS", "FlightLog", "FlightLogError"]
+
+COLUMNS = (
+    "t_s", "east_m", "north_m", "up_m", "lat_deg", "lon_deg", "alt_m", "airspeed_mps", "groundspeed_mps",
+    "vn_mps", "ve_mps", "vd_mps", "roll_rad", "pitch_rad", "yaw_rad", "alpha_rad", "thrust_N", "thrust_power_W",
+    "drag_power_W", "shaft_power_W", "electrical_power_W", "brake_power_W", "throttle", "brake",
+    "ref_east_m", "ref_north_m", "track_error_m",
+)
+
+
+class FlightLogError(ValueError):
+    """A flight log's columns are missing, extra, of unequal length, or its file is unreadable."""
+
+
+@dataclass(frozen=True)
+class FlightLog:
+    """A flight's log: every field an (n,) float array (read-only), one entry per logged step."""
+
+    t_s: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+    up_m: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    alt_m: np.ndarray
+    airspeed_mps: np.ndarray
+    groundspeed_mps: np.ndarray
+    vn_mps: np.ndarray
+    ve_mps: np.ndarray
+    vd_mps: np.ndarray
+    roll_rad: np.ndarray
+    pitch_rad: np.ndarray
+    yaw_rad: np.ndarray
+    alpha_rad: np.ndarray
+    thrust_N: np.ndarray
+    thrust_power_W: np.ndarray
+    drag_power_W: np.ndarray
+    shaft_power_W: np.ndarray
+    electrical_power_W: np.ndarray
+    brake_power_W: np.ndarray
+    throttle: np.ndarray
+    brake: np.ndarray
+    ref_east_m: np.ndarray
+    ref_north_m: np.ndarray
+    track_error_m: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = None
+        for f in fields(self):
+            arr = np.array(getattr(self, f.name), dtype=float)
+            if arr.ndim != 1:
+                raise FlightLogError(f"flight log column '{f.name}': shape {arr.shape}, expected (n,)")
+            if n is None:
+                n = arr.shape[0]
+            elif arr.shape[0] != n:
+                raise FlightLogError(f"flight log column '{f.name}': {arr.shape[0]} rows, expected {n} (as t_s)")
+            arr.setflags(write=False)
+            object.__setattr__(self, f.name, arr)
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @staticmethod
+    def empty() -> "FlightLog":
+        return FlightLog(**{c: np.zeros(0) for c in COLUMNS})
+
+    def slice(self, start: int, stop: int) -> "FlightLog":
+        return FlightLog(**{c: getattr(self, c)[start:stop] for c in COLUMNS})
+
+    # -- Parquet -----------------------------------------------------------------------------
+    def to_table(self) -> pa.Table:
+        return pa.table({c: pa.array(getattr(self, c), type=pa.float64()) for c in COLUMNS})
+
+    def to_parquet_bytes(self) -> bytes:
+        buf = io.BytesIO()
+        pq.write_table(self.to_table(), buf, compression="zstd")
+        return buf.getvalue()
+
+    def save(self, path: str | Path) -> None:
+        """Write the log as Parquet atomically (a crash leaves no half-written file)."""
+        atomic_write_bytes(path, self.to_parquet_bytes())
+
+    @staticmethod
+    def from_table(table: pa.Table, source: str = "flight log") -> "FlightLog":
+        names = set(table.column_names)
+        missing = [c for c in COLUMNS if c not in names]
+        extra = sorted(names - set(COLUMNS))
+        if missing or extra:
+            raise FlightLogError(f"{source}: columns missing {missing}, unexpected {extra} (CONTRACT.md 'Flight log columns')")
+        return FlightLog(**{c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in COLUMNS})
+
+    @staticmethod
+    def load(path: str | Path) -> "FlightLog":
+        p = Path(path)
+        try:
+            table = pq.read_table(p)
+        except FileNotFoundError:
+            raise FlightLogError(f"flight log '{p}': not found") from None
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise FlightLogError(f"flight log '{p}': not a readable Parquet file: {exc}") from None
+        return FlightLog.from_table(table, source=f"flight log '{p}'")

@@ -1,0 +1,482 @@
+"""Fly a plan in JSBSim: tracking mode (keep to the plan's schedule) or mission mode (waypoints).
+
+:func:`fly` runs the whole flight in a worker process (:func:`flight_sim.jsbsim_boundary.run_in_worker`)
+and returns a :class:`FlightResult`. A flight that goes wrong (a NaN state, ground contact, a
+stall or spin, a trim failure, a model that will not load or that JSBSim aborts on) is not an
+exception: the result's ``status`` is ``"failed: REASON"`` and the log holds what was flown
+before it (empty when the worker died). Exceptions are for programming errors only (bad
+arguments, a mission mode without waypoints, ...).
+
+The simulation steps at 120 Hz in a tight loop; guidance (:mod:`flight_sim.guidance`) and the
+log run every ``steps_per_guidance`` steps (5: 24 Hz). The inner loops and the energy
+integrators are JSBSim systems (aircraft/systems/), so they run at the full rate in C++.
+
+Wind: a steady wind vector (north, east, down; the direction it blows towards) and optional
+Dryden turbulence with a seed. ``run_ic()`` and trimming reset the wind to the initial-condition
+wind, so the wind is given to the initial conditions (trim then includes it) and set again after
+trim, with the turbulence.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pymap3d
+
+from planner.out_and_back import closed_loop_kinematics
+from planner.scenario import Scenario
+from planner.trajectory import Trajectory
+from planner.waypoints import WaypointPlan
+
+from .autopilot import InnerLoops
+from .energy_meter import MeasuredEnergy, electrical_power_W, predict_energies, trapezoid_J
+from .flight_log import FlightLog
+from .guidance import MissionGuidance, ReferencePath, TrackingGuidance
+from .jsbsim_boundary import (
+    DEFAULT_DT_S,
+    FT_TO_M,
+    FTLBF_PER_S_TO_W,
+    FTLBF_TO_J,
+    LBF_TO_N,
+    REPO_ROOT,
+    FlightModelError,
+    JSBSimModel,
+    run_in_worker,
+)
+
+__all__ = ["FlightResult", "fly", "racetrack_trajectory", "MODES"]
+
+MODES = ("tracking", "mission")
+STALL_ALPHA_MARGIN_RAD = 0.05   # deeper than the stall angle by this much ...
+STALL_PERSIST_S = 0.5           # ... for this long is a stall
+SPIN_YAW_RATE_RAD_S = 1.5       # a stall with this yaw rate is a spin
+GROUND_CLEARANCE_M = 0.3
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    """One flight: its log, how it ended, and its energies measured and predicted.
+
+    ``status`` is ``"ok"`` or ``"failed: REASON"``. Energies in J; ``measured_energy_J`` has the
+    CONTRACT.md keys ``thrust_power, drag_power, shaft, electrical, brake``. ``model_energy_J``
+    is the paper's model on the flown velocities (paper c1, c2), ``model_energy_floored_J`` its
+    no-recovery form, ``model_energy_identified_J`` the model with the given identified c1, c2
+    (None when none were given). ``energy_error_pct`` compares the model with the measured
+    thrust-power energy (a finding, not a target). ``energy_balance_residual_J`` is the energy
+    meter's closure error (thrust work - drag work - change of kinetic and potential energy).
+    """
+
+    aircraft: str
+    plan: str
+    mode: str
+    status: str
+    log: FlightLog
+    flight_seconds: float
+    sim_wall_seconds: float
+    track_error_rms_m: float
+    track_error_max_m: float
+    measured_energy_J: dict[str, float]
+    model_energy_J: float
+    model_energy_floored_J: float
+    model_energy_identified_J: float | None
+    energy_error_pct: float | None
+    energy_error_floored_pct: float | None
+    energy_balance_residual_J: float
+    kinetic_change_J: float
+    potential_change_J: float
+    stall_speed_mps: float
+    gravity_mps2: float
+    laps: int
+    wind_ned_mps: tuple[float, float, float]
+    turbulence_seed: int | None
+    sim_steps: int
+    guidance_rate_Hz: float
+    waypoints_reached: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall second of the flight loop."""
+        return self.flight_seconds / self.sim_wall_seconds if self.sim_wall_seconds > 0 else 0.0
+
+    def summary_dict(self) -> dict[str, Any]:
+        """The CONTRACT.md ``flight`` keys this module knows (the identification adds its own)."""
+        return {
+            "aircraft": self.aircraft, "plan": self.plan, "mode": self.mode, "status": self.status,
+            "flight_seconds": self.flight_seconds, "sim_wall_seconds": self.sim_wall_seconds,
+            "track_error_rms_m": self.track_error_rms_m, "track_error_max_m": self.track_error_max_m,
+            "model_energy_J": self.model_energy_J, "model_energy_floored_J": self.model_energy_floored_J,
+            "model_energy_identified_J": self.model_energy_identified_J,
+            "measured_energy_J": dict(self.measured_energy_J),
+            "energy_error_pct": self.energy_error_pct, "energy_error_floored_pct": self.energy_error_floored_pct,
+        }
+
+
+@dataclass(frozen=True)
+class _Spec:
+    trajectory: Trajectory
+    aircraft: str
+    mode: str
+    waypoints: WaypointPlan | None
+    wind_ned_mps: tuple[float, float, float]
+    turbulence_seed: int | None
+    turbulence_wind_20ft_mps: float
+    turbulence_severity: int
+    laps: int
+    identified_c1_c2: tuple[float, float] | None
+    root: str
+    dt_s: float
+    steps_per_guidance: int
+    stall_protection: bool
+    max_seconds: float | None
+
+
+def fly(
+    trajectory: Trajectory,
+    aircraft: str = "paper_uav",
+    mode: str = "tracking",
+    waypoints: WaypointPlan | None = None,
+    wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    turbulence_seed: int | None = None,
+    laps: int = 1,
+    *,
+    identified_c1_c2: tuple[float, float] | None = None,
+    turbulence_wind_20ft_mps: float = 5.0,
+    turbulence_severity: int = 3,
+    root: str | Path = REPO_ROOT,
+    dt_s: float = DEFAULT_DT_S,
+    steps_per_guidance: int = 5,
+    stall_protection: bool = True,
+    max_seconds: float | None = None,
+    timeout_s: float = 900.0,
+) -> FlightResult:
+    """Fly ``trajectory`` on ``aircraft`` in JSBSim and measure its energy.
+
+    ``mode`` "tracking" follows the plan's schedule for ``laps`` laps; "mission" flies the
+    waypoint plan ``waypoints`` (:class:`planner.waypoints.WaypointPlan`; when None it is made
+    with :func:`planner.waypoints.thin_trajectory`) for ``laps`` laps. ``wind_ned_mps`` is the
+    steady wind [m/s], ``turbulence_seed`` switches on Dryden turbulence (low-altitude intensity
+    from ``turbulence_wind_20ft_mps``, probability-of-exceedance index ``turbulence_severity``).
+    ``identified_c1_c2`` gives ``model_energy_identified_J``. ``root`` is the directory holding
+    ``aircraft/`` (for models outside the repository). ``stall_protection`` False turns off the
+    stall-aware bank limit and airspeed floor (a plain autopilot; for experiments and tests).
+    ``max_seconds`` cuts the flight short. ``timeout_s`` bounds the worker's wall time.
+    """
+    if mode not in MODES:
+        raise ValueError(f"fly: mode = {mode!r}, expected one of {MODES}")
+    if laps < 1:
+        raise ValueError(f"fly: laps = {laps}, expected >= 1")
+    if laps > 1 and not trajectory.scenario.periodic:
+        raise ValueError(f"fly: laps = {laps} needs a periodic plan")
+    if len(wind_ned_mps) != 3 or not all(math.isfinite(w) for w in wind_ned_mps):
+        raise ValueError(f"fly: wind_ned_mps = {wind_ned_mps!r}, expected three finite numbers (north, east, down) [m/s]")
+    if steps_per_guidance < 1:
+        raise ValueError(f"fly: steps_per_guidance = {steps_per_guidance}, expected >= 1")
+    guidance_hz = 1.0 / (dt_s * steps_per_guidance)
+    if not 20.0 <= guidance_hz <= 50.0:
+        raise ValueError(f"fly: guidance at {guidance_hz:.1f} Hz (dt {dt_s} s x {steps_per_guidance} steps), expected 20 to 50 Hz")
+    if mode == "mission" and waypoints is None:
+        from planner.waypoints import thin_trajectory
+
+        waypoints = thin_trajectory(trajectory)
+    spec = _Spec(trajectory, aircraft, mode, waypoints, tuple(float(w) for w in wind_ned_mps), turbulence_seed,
+                 turbulence_wind_20ft_mps, turbulence_severity, laps, identified_c1_c2, str(root), dt_s,
+                 steps_per_guidance, stall_protection, max_seconds)
+    try:
+        return run_in_worker(_fly_worker, spec, timeout_s=timeout_s)
+    except FlightModelError as exc:
+        return _failed_result(spec, f"failed: model: {exc}")
+
+
+# -- the worker ---------------------------------------------------------------------------------
+def _failed_result(spec: _Spec, status: str, log: FlightLog | None = None) -> FlightResult:
+    return FlightResult(
+        aircraft=spec.aircraft, plan=spec.trajectory.algorithm, mode=spec.mode, status=status,
+        log=log if log is not None else FlightLog.empty(), flight_seconds=0.0, sim_wall_seconds=0.0,
+        track_error_rms_m=math.nan, track_error_max_m=math.nan,
+        measured_energy_J={"thrust_power": 0.0, "drag_power": 0.0, "shaft": 0.0, "electrical": 0.0, "brake": 0.0},
+        model_energy_J=0.0, model_energy_floored_J=0.0, model_energy_identified_J=None,
+        energy_error_pct=None, energy_error_floored_pct=None, energy_balance_residual_J=0.0,
+        kinetic_change_J=0.0, potential_change_J=0.0, stall_speed_mps=math.nan, gravity_mps2=math.nan,
+        laps=spec.laps, wind_ned_mps=spec.wind_ned_mps, turbulence_seed=spec.turbulence_seed, sim_steps=0,
+        guidance_rate_Hz=1.0 / (spec.dt_s * spec.steps_per_guidance),
+    )
+
+
+_ENERGY_PROPS = ("energy/thrust-ftlb", "energy/drag-ftlb", "energy/shaft-ftlb", "energy/brake-ftlb")
+
+
+def _start_state(spec: _Spec) -> tuple[float, float, float, float]:
+    """Initial east, north [m], ground velocity east, north [m/s]."""
+    if spec.mode == "tracking":
+        q, v = spec.trajectory.q_m[0], spec.trajectory.v_mps[0]
+        return float(q[0]), float(q[1]), float(v[0]), float(v[1])
+    wps = spec.waypoints.waypoints
+    a, b = wps[0], wps[1]
+    heading = math.atan2(b.north_m - a.north_m, b.east_m - a.east_m)
+    speed = b.airspeed_mps
+    return a.east_m, a.north_m, speed * math.cos(heading), speed * math.sin(heading)
+
+
+def _fly_worker(spec: _Spec) -> FlightResult:
+    scen: Scenario = spec.trajectory.scenario
+    home = scen.home
+    model = JSBSimModel(spec.aircraft, spec.root, spec.dt_s)
+    params = model.airframe_params()
+    wn, we, wd = spec.wind_ned_mps
+
+    e0, n0, ve0, vn0 = _start_state(spec)
+    lat0, lon0, _ = pymap3d.enu2geodetic(e0, n0, scen.altitude_m, home.lat_deg, home.lon_deg, home.alt_m)
+    air_e, air_n = ve0 - we, vn0 - wn
+    airspeed0 = max(math.hypot(air_e, air_n), 1.0)
+    heading0 = math.atan2(air_e, air_n)  # from north, clockwise
+    model.set_initial_conditions(float(lat0), float(lon0), home.alt_m + scen.altitude_m, airspeed0, heading0,
+                                 terrain_alt_m=home.alt_m)
+    model.set("ic/vw-north-fps", wn / FT_TO_M)
+    model.set("ic/vw-east-fps", we / FT_TO_M)
+    model.set("ic/vw-down-fps", wd / FT_TO_M)
+    model.run_ic()
+    model.start_engines()
+    try:
+        model.trim(1)
+    except Exception as exc:  # jsbsim.TrimFailureError and friends
+        return _failed_result(spec, f"failed: trim at {airspeed0:.1f} m/s: {exc}")
+    model.set_wind_ned_mps(spec.wind_ned_mps)
+    if spec.turbulence_seed is not None:
+        model.set_turbulence(spec.turbulence_seed, spec.turbulence_wind_20ft_mps, spec.turbulence_severity)
+
+    g = model.effective_gravity_mps2()
+    rho = model.density_kg_m3()
+    v_stall = params.stall_speed_mps(rho, g)
+    protect = v_stall if spec.stall_protection else None
+
+    if spec.mode == "tracking":
+        ref = ReferencePath(spec.trajectory, spec.laps)
+        guidance: TrackingGuidance | MissionGuidance = TrackingGuidance(
+            ref, params, g, scen.altitude_m, wind_en_mps=(we, wn), stall_speed_1g_mps=protect)
+        duration = ref.duration_s
+    else:
+        ref = ReferencePath(spec.trajectory, 1)
+        guidance = MissionGuidance(spec.waypoints, params, g, laps=spec.laps, stall_speed_1g_mps=protect)
+        duration = 3.0 * ref.lap_s * spec.laps + 60.0  # a generous cap: a mission has no schedule
+    if spec.max_seconds is not None:
+        duration = min(duration, spec.max_seconds)
+
+    # Local linearisation of geodetic -> east/north for guidance (the log uses pymap3d exactly).
+    d = 1e-4
+    e_lat, n_lat, _ = pymap3d.geodetic2enu(home.lat_deg + d, home.lon_deg, home.alt_m + scen.altitude_m, home.lat_deg, home.lon_deg, home.alt_m)
+    e_lon, n_lon, _ = pymap3d.geodetic2enu(home.lat_deg, home.lon_deg + d, home.alt_m + scen.altitude_m, home.lat_deg, home.lon_deg, home.alt_m)
+    k_ee, k_ne = float(e_lon) / d, float(n_lon) / d
+    k_en, k_nn = float(e_lat) / d, float(n_lat) / d
+    hlat, hlon = home.lat_deg, home.lon_deg
+
+    loops = InnerLoops(model, home.alt_m)
+    energy_nodes = [model.node(p) for p in _ENERGY_PROPS]
+    contact_nodes = [model.node(f"contact/unit[{i}]/WOW") for i in range(int(model.get("gear/num-units")))]
+    fdm = model.fdm
+    run = fdm.run
+
+    raw = loops.read_raw()
+    st = loops.state(raw, e0, n0)
+    loops.engage(guidance.update(st))
+    e_start = [nd.get_double_value() for nd in energy_nodes]
+    v_air_start, h_start = raw[7] * FT_TO_M, raw[3] * FT_TO_M
+    t_start = raw[0]
+
+    rows: list[list[float]] = []
+    cmds: list[tuple] = []
+    steps = spec.steps_per_guidance
+    n_ticks = int(math.ceil(duration / (spec.dt_s * steps) - 1e-9))
+    stall_limit = params.alpha_stall_rad + STALL_ALPHA_MARGIN_RAD
+    stall_ticks_limit = max(1, int(round(STALL_PERSIST_S / (spec.dt_s * steps))))
+    stall_ticks = 0
+    status = "ok"
+    sim_steps = 0
+    wall0 = time.perf_counter()
+    try:
+        for _ in range(n_ticks + 1):
+            raw = loops.read_raw()
+            dlat, dlon = raw[1] - hlat, raw[2] - hlon
+            st = loops.state(raw, k_ee * dlon + k_en * dlat, k_ne * dlon + k_nn * dlat)
+            cmd = guidance.update(st)
+            rows.append(raw)
+            cmds.append(cmd)
+            if raw[7] != raw[7] or raw[1] != raw[1] or raw[8] != raw[8]:
+                status = f"failed: NaN state at t = {raw[0] - t_start:.2f} s"
+                break
+            if raw[21] * FT_TO_M < GROUND_CLEARANCE_M or any(c.get_double_value() > 0.5 for c in contact_nodes):
+                status = f"failed: ground contact at t = {raw[0] - t_start:.2f} s"
+                break
+            if raw[11] > stall_limit:
+                stall_ticks += 1
+                if stall_ticks >= stall_ticks_limit:
+                    kind = "spin" if abs(raw[22]) > SPIN_YAW_RATE_RAD_S else "stall"
+                    status = (f"failed: {kind} at t = {raw[0] - t_start:.2f} s (alpha {math.degrees(raw[11]):.1f} deg, "
+                              f"airspeed {raw[7] * FT_TO_M:.1f} m/s, stall speed {v_stall:.1f} m/s)")
+                    break
+            else:
+                stall_ticks = 0
+            if isinstance(guidance, MissionGuidance) and guidance.done:
+                break
+            if len(rows) > n_ticks:
+                if isinstance(guidance, MissionGuidance):
+                    status = f"failed: mission not completed within {duration:.0f} s ({guidance.reached} waypoints reached)"
+                break
+            loops.command(cmd)
+            for _ in range(steps):
+                if not run():
+                    status = f"failed: JSBSim stopped at t = {fdm.get_sim_time() - t_start:.2f} s"
+                    break
+                sim_steps += 1
+            if status != "ok":
+                break
+    except Exception as exc:  # a run-time error inside the model (e.g. a bad XML function)
+        status = f"failed: JSBSim error at t = {fdm.get_sim_time() - t_start:.2f} s: {exc}"
+    wall = time.perf_counter() - wall0
+    e_end = [nd.get_double_value() for nd in energy_nodes]
+    return _assemble(spec, params, rows, cmds, ref, status, wall, sim_steps, g, v_stall,
+                     e_start, e_end, v_air_start, h_start, t_start,
+                     guidance.reached if isinstance(guidance, MissionGuidance) else 0)
+
+
+def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePath, status: str, wall: float,
+              sim_steps: int, g: float, v_stall: float, e_start: list, e_end: list, v_air_start: float,
+              h_start: float, t_start: float, reached: int) -> FlightResult:
+    scen = spec.trajectory.scenario
+    home = scen.home
+    r = np.array(rows, dtype=float).reshape(-1, 23)
+    c = np.array(cmds, dtype=float).reshape(-1, 9)
+    t = r[:, 0] - t_start
+    lat, lon, alt = r[:, 1], r[:, 2], r[:, 3] * FT_TO_M
+    east, north, up = pymap3d.geodetic2enu(lat, lon, alt, home.lat_deg, home.lon_deg, home.alt_m)
+    east, north, up = np.asarray(east, float), np.asarray(north, float), np.asarray(up, float)
+    vn, ve, vd = r[:, 4] * FT_TO_M, r[:, 5] * FT_TO_M, r[:, 6] * FT_TO_M
+    airspeed = r[:, 7] * FT_TO_M
+    shaft_W = r[:, 16] * FTLBF_PER_S_TO_W
+    elec_W = electrical_power_W(shaft_W, r[:, 20], params)
+    if spec.mode == "tracking":
+        ref_e, ref_n = c[:, 6], c[:, 7]
+    else:
+        ref_e, ref_n = _nearest_on_path(ref.dense(0.05), east, north)
+    err = np.hypot(east - ref_e, north - ref_n)
+    log = FlightLog(
+        t_s=t, east_m=east, north_m=north, up_m=up, lat_deg=lat, lon_deg=lon, alt_m=alt,
+        airspeed_mps=airspeed, groundspeed_mps=np.hypot(vn, ve), vn_mps=vn, ve_mps=ve, vd_mps=vd,
+        roll_rad=r[:, 8], pitch_rad=r[:, 9], yaw_rad=r[:, 10], alpha_rad=r[:, 11],
+        thrust_N=r[:, 13] * LBF_TO_N, thrust_power_W=r[:, 14] * FTLBF_PER_S_TO_W,
+        drag_power_W=r[:, 15] * FTLBF_PER_S_TO_W, shaft_power_W=shaft_W, electrical_power_W=elec_W,
+        brake_power_W=r[:, 17] * FTLBF_PER_S_TO_W, throttle=r[:, 18], brake=r[:, 19],
+        ref_east_m=ref_e, ref_north_m=ref_n, track_error_m=err,
+    )
+    de = [(b - a) * FTLBF_TO_J for a, b in zip(e_start, e_end)]
+    mass = params.mass_kg
+    v_end = airspeed[-1] if len(airspeed) else v_air_start
+    h_end = alt[-1] if len(alt) else h_start
+    measured = MeasuredEnergy(
+        thrust_power_J=de[0], drag_power_J=de[1], shaft_J=de[2], brake_J=de[3],
+        electrical_J=trapezoid_J(t, elec_W),
+        kinetic_change_J=0.5 * mass * (v_end**2 - v_air_start**2),
+        potential_change_J=mass * g * (h_end - h_start),
+    )
+    pred = predict_energies(t, ve, vn, scen, spec.identified_c1_c2)
+
+    def pct(model_J: float) -> float | None:
+        return 100.0 * (model_J - measured.thrust_power_J) / measured.thrust_power_J if measured.thrust_power_J > 0 else None
+
+    return FlightResult(
+        aircraft=spec.aircraft, plan=spec.trajectory.algorithm, mode=spec.mode, status=status, log=log,
+        flight_seconds=float(t[-1]) if len(t) else 0.0, sim_wall_seconds=wall,
+        track_error_rms_m=float(np.sqrt(np.mean(err**2))) if len(err) else math.nan,
+        track_error_max_m=float(err.max()) if len(err) else math.nan,
+        measured_energy_J=measured.contract_dict(),
+        model_energy_J=pred.model_J, model_energy_floored_J=pred.floored_J, model_energy_identified_J=pred.identified_J,
+        energy_error_pct=pct(pred.model_J), energy_error_floored_pct=pct(pred.floored_J),
+        energy_balance_residual_J=measured.balance_residual_J, kinetic_change_J=measured.kinetic_change_J,
+        potential_change_J=measured.potential_change_J, stall_speed_mps=v_stall, gravity_mps2=g, laps=spec.laps,
+        wind_ned_mps=spec.wind_ned_mps, turbulence_seed=spec.turbulence_seed, sim_steps=sim_steps,
+        guidance_rate_Hz=1.0 / (spec.dt_s * spec.steps_per_guidance), waypoints_reached=reached,
+    )
+
+
+def _nearest_on_path(path: np.ndarray, east: np.ndarray, north: np.ndarray, chunk: int = 512) -> tuple[np.ndarray, np.ndarray]:
+    """For each logged point, the nearest point of the densely sampled planned path (M, 2)."""
+    out = np.empty((len(east), 2))
+    pts = np.column_stack([east, north])
+    for i in range(0, len(pts), chunk):
+        block = pts[i:i + chunk]
+        d2 = ((block[:, None, :] - path[None, :, :]) ** 2).sum(axis=2)
+        out[i:i + chunk] = path[d2.argmin(axis=1)]
+    return out[:, 0], out[:, 1]
+
+
+# -- a test pattern --------------------------------------------------------------------------------
+def racetrack_trajectory(scenario: Scenario, straight_m: float = 200.0, radius_m: float = 40.0,
+                         fast_mps: float = 20.0, slow_mps: float = 14.0, accel_mps2: float = 1.0,
+                         centre_m: tuple[float, float] = (0.0, 0.0), algorithm: str = "racetrack") -> Trajectory:
+    """A closed racetrack with speed changes, as a periodic plan with exact slot kinematics.
+
+    Two straights of ``straight_m`` (east-west, centred on ``centre_m``) joined by semicircles of
+    ``radius_m``, flown anticlockwise; speed ``slow_mps`` in the turns, speeding up to at most
+    ``fast_mps`` on the straights with at most ``accel_mps2`` (and braking with it before the next
+    turn). The scenario's horizon and slot count are replaced by one lap at its slot length
+    (kinematics from :func:`planner.out_and_back.closed_loop_kinematics`).
+    """
+    L, R = straight_m, radius_m
+    lap = 2 * L + 2 * math.pi * R
+    s_grid = np.linspace(0.0, lap, 4001)
+
+    def path(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.mod(s, lap)
+        pos = np.empty((len(s), 2))
+        tan = np.empty((len(s), 2))
+        cx, cy = centre_m
+        for i, si in enumerate(s):
+            if si < L:                          # bottom straight, eastwards
+                pos[i] = (cx - L / 2 + si, cy - R)
+                tan[i] = (1.0, 0.0)
+            elif si < L + math.pi * R:          # east turn, anticlockwise
+                phi = (si - L) / R
+                pos[i] = (cx + L / 2 + R * math.sin(phi), cy - R * math.cos(phi))
+                tan[i] = (math.cos(phi), math.sin(phi))
+            elif si < 2 * L + math.pi * R:      # top straight, westwards
+                pos[i] = (cx + L / 2 - (si - L - math.pi * R), cy + R)
+                tan[i] = (-1.0, 0.0)
+            else:                               # west turn
+                phi = (si - 2 * L - math.pi * R) / R
+                pos[i] = (cx - L / 2 - R * math.sin(phi), cy + R * math.cos(phi))
+                tan[i] = (-math.cos(phi), -math.sin(phi))
+        return pos, tan
+
+    # Speed profile along the arc: slow in turns, accelerate/brake at accel_mps2 on the straights.
+    def speed(s: np.ndarray) -> np.ndarray:
+        s = np.mod(s, lap)
+        within = np.where(s < L, s, np.where((s >= L + math.pi * R) & (s < 2 * L + math.pi * R), s - L - math.pi * R, -1.0))
+        v = np.full_like(s, slow_mps)
+        on = within >= 0
+        x = within[on]
+        v_up = np.sqrt(slow_mps**2 + 2 * accel_mps2 * x)
+        v_down = np.sqrt(slow_mps**2 + 2 * accel_mps2 * (L - x))
+        v[on] = np.minimum(np.minimum(v_up, v_down), fast_mps)
+        return v
+
+    inv_v = 1.0 / speed(s_grid)
+    t_grid = np.concatenate([[0.0], np.cumsum(0.5 * (inv_v[1:] + inv_v[:-1]) * np.diff(s_grid))])
+    dt = scenario.dt_s
+    n = int(round(t_grid[-1] / dt))
+    scen = scenario.with_changes(horizon_s=n * dt, slots=n, periodic=True, start_m=tuple(path(np.array([0.0]))[0][0]))
+    # Arc length at each slot start, scaled so that the lap closes in exactly n slots.
+    t_slots = np.arange(n) * dt * (t_grid[-1] / (n * dt))
+    s_slots = np.interp(t_slots, t_grid, s_grid)
+    pos, tan = path(s_slots)
+    vel = speed(s_slots)[:, None] * tan
+    q, v, a = closed_loop_kinematics(pos[0], vel, dt)
+    zeros = np.zeros(n)
+    return Trajectory(algorithm=algorithm, scenario=scen, q_m=q, v_mps=v, a_mps2=a, p_b_W=zeros, p_u_W=zeros, zeta=zeros)

@@ -1,0 +1,303 @@
+"""Outer-loop guidance in Python (20 to 50 Hz): what the inner loops (aircraft/systems/uav_autopilot.xml) fly.
+
+Two guidance laws, both producing a :class:`GuidanceCommand` (airspeed, feed-forward thrust,
+bank, the angle of attack the lift needs) from the aircraft's state in the scenario's
+east/north/up frame (SI units):
+
+- :class:`TrackingGuidance` follows a time-parameterised plan (:class:`ReferencePath`) and keeps
+  to its schedule: feed-forward of the planned acceleration (thrust and brake from the drag
+  polar, bank from the lateral acceleration), along-track feedback into the airspeed command,
+  cross-track feedback into the bank, and a bank limit that keeps a stall margin at the current
+  speed (:func:`bank_limit_rad`).
+- :class:`MissionGuidance` flies a :class:`planner.waypoints.WaypointPlan` as a fixed-wing
+  autopilot flies a MAVLink mission: L1 lateral guidance towards each leg, acceptance radius,
+  the same bank limit, per-leg airspeed; it does not keep to a schedule.
+
+The hot path runs once per guidance step, so it uses plain floats and ``math`` (numpy scalars
+cost several times more) and returns NamedTuples.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from planner.trajectory import Trajectory
+from planner.waypoints import WaypointPlan
+
+from .jsbsim_boundary import AirframeParams
+
+__all__ = [
+    "AircraftState",
+    "GuidanceCommand",
+    "ReferencePath",
+    "bank_limit_rad",
+    "lift_alpha_rad",
+    "drag_N",
+    "TrackingGuidance",
+    "MissionGuidance",
+    "BANK_HARD_LIMIT_RAD",
+    "STALL_SPEED_MARGIN",
+]
+
+BANK_HARD_LIMIT_RAD = math.radians(50.0)
+STALL_SPEED_MARGIN = 1.10  # fly at least 10 % above the stall speed at the current load factor
+
+
+class AircraftState(NamedTuple):
+    """The state guidance sees, SI, east/north/up of the scenario origin (``up_m`` above home)."""
+
+    t_s: float
+    east_m: float
+    north_m: float
+    up_m: float
+    ve_mps: float
+    vn_mps: float
+    vd_mps: float
+    airspeed_mps: float
+    roll_rad: float
+    rho_kg_m3: float
+
+
+class GuidanceCommand(NamedTuple):
+    """What guidance asks of the inner loops, plus the reference it used (for the log).
+
+    ``thrust_ff_N`` may be negative (the inner loop brakes); ``roll_rad`` positive banks right;
+    ``up_m`` is the altitude command above home; ``track_error_m`` the distance to the reference
+    point (tracking: the scheduled point; mission: the nearest point of the active leg).
+    """
+
+    airspeed_mps: float
+    thrust_ff_N: float
+    roll_rad: float
+    alpha_ff_rad: float
+    up_m: float
+    climb_ff_mps: float
+    ref_east_m: float
+    ref_north_m: float
+    track_error_m: float
+
+
+class ReferencePath:
+    """A plan's continuous reference, consistent with its slot kinematics (MODEL.md).
+
+    Inside slot n (``t = t_n + tau``, ``0 <= tau < dt``): ``q = q[n] + v[n] tau + a[n] tau^2/2``,
+    ``v = v[n] + a[n] tau``, ``a = a[n]``; a periodic plan repeats for ``laps`` laps, a
+    non-periodic one is flown once (``laps`` must be 1) and holds its last slot's kinematics.
+    """
+
+    def __init__(self, traj: Trajectory, laps: int = 1) -> None:
+        if laps < 1:
+            raise ValueError(f"ReferencePath: laps = {laps}, expected >= 1")
+        if laps > 1 and not traj.scenario.periodic:
+            raise ValueError(f"ReferencePath: laps = {laps} needs a periodic plan (scenario '{traj.scenario.name}' is not)")
+        self.dt_s = traj.dt_s
+        self.slots = traj.scenario.slots
+        self.lap_s = self.slots * self.dt_s
+        self.laps = laps
+        self.periodic = traj.scenario.periodic
+        self.duration_s = self.lap_s * laps
+        self._q = traj.q_m.tolist()
+        self._v = traj.v_mps.tolist()
+        self._a = traj.a_mps2.tolist()
+
+    def sample(self, t_s: float) -> tuple[float, float, float, float, float, float]:
+        """``(east, north, ve, vn, ae, an)`` of the reference at time ``t_s`` [m, m/s, m/s^2]."""
+        tt = t_s % self.lap_s if self.periodic else min(max(t_s, 0.0), self.lap_s)
+        n = min(int(tt / self.dt_s), self.slots - 1)
+        tau = tt - n * self.dt_s
+        q, v, a = self._q[n], self._v[n], self._a[n]
+        h = 0.5 * tau * tau
+        return (q[0] + v[0] * tau + a[0] * h, q[1] + v[1] * tau + a[1] * h,
+                v[0] + a[0] * tau, v[1] + a[1] * tau, a[0], a[1])
+
+    def dense(self, step_s: float = 0.05) -> np.ndarray:
+        """One lap of reference positions every ``step_s`` seconds, (M, 2) [m]."""
+        ts = np.arange(0.0, self.lap_s, step_s)
+        return np.array([self.sample(t)[:2] for t in ts])
+
+
+def bank_limit_rad(airspeed_mps: float, stall_speed_1g_mps: float, margin: float = STALL_SPEED_MARGIN,
+                   hard_limit_rad: float = BANK_HARD_LIMIT_RAD) -> float:
+    """Largest bank that keeps ``V >= margin * V_stall(n)`` at the current airspeed [rad].
+
+    In a level turn the load factor is ``n = 1 / cos(phi)`` and the stall speed ``V_s sqrt(n)``,
+    so ``n_max = (V / (margin V_s))^2`` and ``phi_max = acos(1 / n_max)`` (0 when even wings-level
+    flight has no margin), capped at ``hard_limit_rad``.
+    """
+    n_max = (airspeed_mps / (margin * stall_speed_1g_mps)) ** 2
+    if n_max <= 1.0:
+        return 0.0
+    return min(math.acos(1.0 / n_max), hard_limit_rad)
+
+
+def lift_alpha_rad(p: AirframeParams, airspeed_mps: float, rho_kg_m3: float, load_factor: float, g_mps2: float) -> float:
+    """Angle of attack for lift ``n W``: ``CL = n m g / (q S)``, ``alpha = (CL - CL0) / CLalpha`` [rad].
+
+    Clipped below the stall angle (by 0.03 rad) and above -0.2 rad.
+    """
+    qbar = 0.5 * rho_kg_m3 * max(airspeed_mps, 1.0) ** 2
+    cl = load_factor * p.mass_kg * g_mps2 / (qbar * p.wing_area_m2)
+    alpha = (cl - p.cl0) / p.cl_alpha_per_rad
+    return min(max(alpha, -0.2), p.alpha_stall_rad - 0.03)
+
+
+def drag_N(p: AirframeParams, airspeed_mps: float, rho_kg_m3: float, load_factor: float, g_mps2: float) -> float:
+    """Drag polar at lift ``n W``: ``D = q S (CD0 + K CL^2)``, ``CL = n m g / (q S)`` [N]."""
+    qbar = 0.5 * rho_kg_m3 * max(airspeed_mps, 1.0) ** 2
+    cl = load_factor * p.mass_kg * g_mps2 / (qbar * p.wing_area_m2)
+    return qbar * p.wing_area_m2 * (p.cd0 + p.k_induced * cl * cl)
+
+
+class TrackingGuidance:
+    """Follow the plan's scheduled position (tracking mode).
+
+    Along track: airspeed command ``|v_ref - w| + k_along e_along`` (``e_along`` > 0 when behind
+    the scheduled point), feed-forward thrust ``D(V, n) + m a_ref . u`` (``u`` the unit ground
+    velocity). Across track: lateral acceleration ``a_ref . n_ref + k_cross e_cross + k_cross_rate
+    de_cross/dt`` (``n_ref`` the reference's left normal), bank ``-atan(a_left / g)`` limited by
+    :func:`bank_limit_rad`. ``wind_ne_mps`` is the steady wind (east, north) the airspeed
+    reference subtracts.
+    """
+
+    def __init__(self, ref: ReferencePath, params: AirframeParams, g_mps2: float, up_m: float,
+                 wind_en_mps: tuple[float, float] = (0.0, 0.0), k_along: float = 0.35,
+                 k_cross: float = 0.6, k_cross_rate: float = 1.2, stall_speed_1g_mps: float | None = None) -> None:
+        self.ref = ref
+        self.p = params
+        self.g = g_mps2
+        self.up_m = up_m
+        self.we, self.wn = wind_en_mps
+        self.k_along, self.k_cross, self.k_cross_rate = k_along, k_cross, k_cross_rate
+        self.v_stall = stall_speed_1g_mps
+        self.weight_N = params.mass_kg * g_mps2
+
+    def update(self, s: AircraftState) -> GuidanceCommand:
+        qe, qn, vre, vrn, are, arn = self.ref.sample(s.t_s)
+        ex, ey = qe - s.east_m, qn - s.north_m
+        vr = math.hypot(vre, vrn)
+        if vr > 0.5:
+            tx, ty = vre / vr, vrn / vr
+        else:
+            tx, ty = math.cos(0.0), 0.0
+        nx, ny = -ty, tx
+        e_along = ex * tx + ey * ty
+        e_cross = ex * nx + ey * ny
+        de_cross = (vre - s.ve_mps) * nx + (vrn - s.vn_mps) * ny
+        a_left = are * nx + arn * ny + self.k_cross * e_cross + self.k_cross_rate * de_cross
+        v_air = s.airspeed_mps
+        limit = bank_limit_rad(v_air, self.v_stall) if self.v_stall else BANK_HARD_LIMIT_RAD
+        roll = -math.atan2(a_left, self.g)
+        roll = min(max(roll, -limit), limit)
+        vg = math.hypot(s.ve_mps, s.vn_mps)
+        if vg > 0.5:
+            ux, uy = s.ve_mps / vg, s.vn_mps / vg
+        else:
+            ux, uy = tx, ty
+        a_along = are * ux + arn * uy
+        airspeed_ref = math.hypot(vre - self.we, vrn - self.wn)
+        airspeed_cmd = airspeed_ref + self.k_along * e_along
+        if self.v_stall:
+            airspeed_cmd = max(airspeed_cmd, STALL_SPEED_MARGIN * self.v_stall)
+        n_load = 1.0 / max(math.cos(s.roll_rad), 0.5)
+        thrust = drag_N(self.p, v_air, s.rho_kg_m3, n_load, self.g) + self.p.mass_kg * a_along
+        alpha = lift_alpha_rad(self.p, v_air, s.rho_kg_m3, n_load, self.g)
+        return GuidanceCommand(airspeed_cmd, thrust, roll, alpha, self.up_m, 0.0, qe, qn, math.hypot(ex, ey))
+
+
+class MissionGuidance:
+    """Fly a waypoint list (mission mode): L1 lateral guidance, acceptance radius, per-leg airspeed.
+
+    Leg k runs from waypoint k-1 to waypoint k (a periodic plan's first leg starts at its last
+    waypoint). The L1 point is where a circle of radius ``L1 = max(l1_per_speed_s V, l1_min_m)``
+    about the aircraft meets the leg ahead (the leg's nearest point when the circle misses it);
+    lateral acceleration ``2 V^2 sin(eta) / L1`` with ``eta`` the angle from the ground velocity
+    to the L1 point (Park, Deyst & How 2004). A waypoint is reached within the acceptance radius
+    or when the aircraft passes the plane through it normal to the leg; the next leg then starts.
+    ``done`` becomes True after ``laps`` laps (periodic) or at the last waypoint.
+    """
+
+    def __init__(self, plan: WaypointPlan, params: AirframeParams, g_mps2: float, laps: int = 1,
+                 l1_per_speed_s: float = 1.6, l1_min_m: float = 12.0, stall_speed_1g_mps: float | None = None) -> None:
+        if len(plan.waypoints) < 2:
+            raise ValueError(f"MissionGuidance: {len(plan.waypoints)} waypoints, expected at least 2")
+        self.plan = plan
+        self.wps = [(w.east_m, w.north_m, w.up_m, w.airspeed_mps) for w in plan.waypoints]
+        self.p = params
+        self.g = g_mps2
+        self.laps = laps
+        self.l1_per_speed_s, self.l1_min_m = l1_per_speed_s, l1_min_m
+        self.v_stall = stall_speed_1g_mps
+        self.accept_m = plan.acceptance_radius_m
+        self.target = 1  # index of the waypoint the active leg ends at
+        self.lap = 0
+        self.done = False
+        self.reached = 0
+
+    def _leg(self) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float]]:
+        return self.wps[self.target - 1], self.wps[self.target]
+
+    def _advance(self) -> None:
+        self.reached += 1
+        n = len(self.wps)
+        if self.target == n - 1:
+            if not self.plan.periodic:
+                self.done = True
+                return
+            self.target = 0  # closing leg: last -> first
+            return
+        if self.target == 0:
+            self.lap += 1
+            if self.lap >= self.laps:
+                self.done = True
+                return
+        self.target += 1
+
+    def update(self, s: AircraftState) -> GuidanceCommand:
+        a, b = self._leg()
+        lx, ly = b[0] - a[0], b[1] - a[1]
+        length = math.hypot(lx, ly) or 1.0
+        ux, uy = lx / length, ly / length
+        px, py = s.east_m - a[0], s.north_m - a[1]
+        along = px * ux + py * uy
+        if math.hypot(s.east_m - b[0], s.north_m - b[1]) < self.accept_m or along >= length:
+            self._advance()
+            if not self.done:
+                a, b = self._leg()
+                lx, ly = b[0] - a[0], b[1] - a[1]
+                length = math.hypot(lx, ly) or 1.0
+                ux, uy = lx / length, ly / length
+                px, py = s.east_m - a[0], s.north_m - a[1]
+                along = px * ux + py * uy
+        cross = px * uy - py * ux  # > 0: right of the leg
+        v_air = s.airspeed_mps
+        vg = math.hypot(s.ve_mps, s.vn_mps)
+        l1 = max(self.l1_per_speed_s * vg, self.l1_min_m)
+        if abs(cross) < l1:
+            ahead = along + math.sqrt(l1 * l1 - cross * cross)
+        else:
+            ahead = along
+        tx, ty = a[0] + ux * ahead - s.east_m, a[1] + uy * ahead - s.north_m
+        if vg > 0.5:
+            cross_z = s.ve_mps * ty - s.vn_mps * tx  # > 0: L1 point to the left
+            dot = s.ve_mps * tx + s.vn_mps * ty
+            eta = math.atan2(cross_z, dot)
+        else:
+            eta = 0.0
+        eta = min(max(eta, -math.pi / 2), math.pi / 2)
+        a_left = 2.0 * vg * vg * math.sin(eta) / math.hypot(tx, ty) if (tx or ty) else 0.0
+        limit = bank_limit_rad(v_air, self.v_stall) if self.v_stall else BANK_HARD_LIMIT_RAD
+        limit = min(limit, self.plan.bank_limit_rad * 1.5)
+        roll = min(max(-math.atan2(a_left, self.g), -limit), limit)
+        airspeed_cmd = b[3]
+        if self.v_stall:
+            airspeed_cmd = max(airspeed_cmd, STALL_SPEED_MARGIN * self.v_stall * 1.05)
+        n_load = 1.0 / max(math.cos(s.roll_rad), 0.5)
+        thrust = drag_N(self.p, v_air, s.rho_kg_m3, n_load, self.g)
+        alpha = lift_alpha_rad(self.p, v_air, s.rho_kg_m3, n_load, self.g)
+        clamp = min(max(along, 0.0), length)
+        rx, ry = a[0] + ux * clamp, a[1] + uy * clamp
+        return GuidanceCommand(airspeed_cmd, thrust, roll, alpha, b[2], 0.0, rx, ry,
+                               math.hypot(s.east_m - rx, s.north_m - ry))
