@@ -4,7 +4,8 @@
 
   Primary source (cited as [BM]): R. W. Beard and T. W. McLain, "Small Unmanned Aircraft:
   Theory and Practice", Princeton University Press, 2012, Appendix E ("Airframe parameters",
-  Table E.2, Aerosonde UAV) and chapter 4 (the force and moment model, eqs. 4.1-4.19).
+  Table E.2, Aerosonde UAV) and chapter 4 (the force and moment model; the lift blending
+  and drag formulas are its eqs. 4.9-4.11).
   Propeller and motor: the McLain addendum "Propeller thrust and torque" to chapter 4
   (cited as [BM-prop]; see Engines/aerosonde_prop.xml and Engines/aerosonde_motor.xml).
 
@@ -12,13 +13,14 @@
   - Structural frame in metres: x aft from the nose, y right, z up (JSBSim convention).
   - [BM] give every moment coefficient about the centre of gravity, so the aerodynamic
     reference point (AERORP) is placed at the CG and the thrust line passes through it.
-  - Control deflections in radians, [BM] signs: positive elevator gives a nose-down moment
+  - Control deflections in radians: positive elevator gives a nose-down moment
     (C_m_delta_e < 0), positive aileron a right-wing-down moment (C_l_delta_a > 0), positive
-    rudder a nose-left moment (C_n_delta_r < 0). JSBSim's *-cmd-norm follow the same signs.
-  - The Table E.2 set is used as published, including its sign quirks (C_L_delta_e = -0.36
-    together with C_m_delta_e = -0.5, C_Y_delta_r = -0.17 with C_n_delta_r = -0.032); the
-    2019 revision of the book changed several of them (C_L_delta_e = 0.13, C_m_delta_e = -0.99,
-    C_Y_delta_r = 0.19). The trim and the autopilot do not depend on those signs.
+    rudder (fcs/rudder-pos-rad) a nose-right moment (deviation 5), as the shared autopilot
+    aircraft/systems/uav_autopilot.xml expects.
+  - The longitudinal Table E.2 set is used as published, including its sign quirk
+    C_L_delta_e = -0.36 together with C_m_delta_e = -0.5 (an aft tail deflected to pitch the
+    nose down should add lift); the book's later revision changed it (C_L_delta_e = 0.13,
+    C_m_delta_e = -0.99). The effect is small: 0.05 of C_L at cruise.
 
   Deviations from [BM], each deliberate
   1. Drag: [BM] eq. 4.11 (the "nonlinear" model) is C_D = C_D_p + (C_L_0 + C_L_alpha alpha)^2
@@ -27,8 +29,8 @@
      C_D = C_D_p + K C_L^2, K = 1 / (pi e AR), that the energy model's c1 = rho S C_D_p / 2 and
      c2 = 2 K W^2 / (rho S) assume. Below stall the two differ by the elevator's lift share only.
   2. A speed brake (not on the real Aerosonde): an actuated drag increment
-     Delta C_D = 0.30 at full deployment, sized so the airframe can shed about 2.5 m/s^2 at
-     20 m/s (m a = q S Delta C_D). It is a design choice of this project, not published data.
+     Delta C_D = 0.30 at full deployment (uav/cd-brake-max), sized so the airframe can shed
+     about 2.8 m/s^2 at 20 m/s (m a = q S Delta C_D); its force is aero/force/D_brake. It is a design choice of this project, not published data.
   3. Contact points (nose, tail, wing tips) so that ground contact is detected as a crash.
   4. Lateral control derivatives: the 2012 Table E.2 values (C_l_delta_a = 0.08,
      C_n_delta_a = 0.06, C_l_delta_r = 0.105, C_n_delta_r = -0.032, C_Y_delta_r = -0.17) couple
@@ -174,7 +176,7 @@
     <property value="0.937"> uav/prop-gyro-removed-fraction </property>
 
     <!-- Pre-functions (evaluated in file order, before the axes). Coefficients: [BM] Table E.2.
-         Rates are non-dimensionalised as in [BM] eqs. 4.12-4.19: c/(2 V_a) q and b/(2 V_a) p, r
+         Rates are non-dimensionalised as in [BM] chapter 4: c/(2 V_a) q and b/(2 V_a) p, r
          (JSBSim's aero/ci2vel and aero/bi2vel). -->
     <function name="aero/function/sigma">
       <description>
@@ -236,7 +238,7 @@
 
     <function name="aero/function/CL-total">
       <description>
-        Total lift coefficient, [BM] eq. 4.6 with eq. 4.9:
+        Total lift coefficient, [BM] chapter 4 lift with eq. 4.9:
         C_L = C_L(alpha) + C_L_q c/(2 V_a) q + C_L_delta_e delta_e,
         C_L_q = 0, C_L_delta_e = -0.36 /rad ([BM] Table E.2, sign as published).
       </description>
@@ -282,7 +284,7 @@
     <axis name="SIDE">
       <function name="aero/force/Y">
         <description>
-          [BM] eq. 4.14: C_Y = C_Y_0 + C_Y_beta beta + C_Y_p b/(2V) p + C_Y_r b/(2V) r
+          [BM] chapter 4 lateral model: C_Y = C_Y_0 + C_Y_beta beta + C_Y_p b/(2V) p + C_Y_r b/(2V) r
           + C_Y_delta_a delta_a + C_Y_delta_r delta_r, with C_Y_0 = 0, C_Y_beta = -0.98,
           C_Y_p = 0, C_Y_r = 0 ([BM] Table E.2) and the revised control derivatives
           C_Y_delta_a = 0.075, C_Y_delta_r = 0.19 (deviation 4 in the header).
@@ -302,7 +304,7 @@
 
     <axis name="LIFT">
       <function name="aero/force/L">
-        <description> Lift = qbar S C_L, C_L = aero/function/CL-total ([BM] eq. 4.6). </description>
+        <description> Lift = qbar S C_L, C_L = aero/function/CL-total. </description>
         <product>
           <property> aero/qbar-psf </property>
           <property> metrics/Sw-sqft </property>
@@ -314,7 +316,7 @@
     <axis name="ROLL">
       <function name="aero/moment/l">
         <description>
-          [BM] eq. 4.15: C_l = C_l_0 + C_l_beta beta + C_l_p b/(2V) p + C_l_r b/(2V) r
+          [BM] chapter 4 lateral model: C_l = C_l_0 + C_l_beta beta + C_l_p b/(2V) p + C_l_r b/(2V) r
           + C_l_delta_a delta_a + C_l_delta_r delta_r, with C_l_0 = 0, C_l_beta = -0.12,
           C_l_p = -0.26, C_l_r = 0.14 ([BM] Table E.2) and the revised control derivatives
           C_l_delta_a = 0.17, C_l_delta_r = 0.0024 (deviation 4). delta_a = fcs/left-aileron-pos-rad.
@@ -339,7 +341,7 @@
     <axis name="PITCH">
       <function name="aero/moment/m">
         <description>
-          [BM] eq. 4.5 with Table E.2: C_m = C_m_0 + C_m_alpha alpha + C_m_q c/(2V) q
+          [BM] chapter 4 pitching moment with Table E.2: C_m = C_m_0 + C_m_alpha alpha + C_m_q c/(2V) q
           + C_m_delta_e delta_e, with C_m_0 = -0.02338, C_m_alpha = -0.38 /rad,
           C_m_q = -3.6, C_m_delta_e = -0.5 /rad.
         </description>
@@ -370,7 +372,7 @@
     <axis name="YAW">
       <function name="aero/moment/n">
         <description>
-          [BM] eq. 4.16: C_n = C_n_0 + C_n_beta beta + C_n_p b/(2V) p + C_n_r b/(2V) r
+          [BM] chapter 4 lateral model: C_n = C_n_0 + C_n_beta beta + C_n_p b/(2V) p + C_n_r b/(2V) r
           + C_n_delta_a delta_a + C_n_delta_r delta_r, with C_n_0 = 0, C_n_beta = 0.25,
           C_n_p = 0.022, C_n_r = -0.35 ([BM] Table E.2) and the revised control derivatives
           C_n_delta_a = -0.011, C_n_delta_r = -0.069 (deviation 4; delta_r = -rudder-pos-rad).
