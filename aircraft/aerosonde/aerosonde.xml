@@ -88,7 +88,7 @@
 
   <mass_balance>
     <!-- [BM] Table E.2. J_xz is the product of inertia int(x z) dm; JSBSim's default
-         (negated_crossproduct_inertia = true) places -ixz in the tensor, as [BM] eq. 3.13. -->
+         (negated_crossproduct_inertia = true) places -ixz off the diagonal of the tensor, as [BM] write it. -->
     <ixx unit="KG*M2"> 0.8244 </ixx>
     <iyy unit="KG*M2"> 1.135 </iyy>
     <izz unit="KG*M2"> 1.759 </izz>
