@@ -87,12 +87,15 @@
   </metrics>
 
   <mass_balance>
-    <!-- [BM] Table E.2. J_xz is the product of inertia int(x z) dm; JSBSim's default
-         (negated_crossproduct_inertia = true) places -ixz off the diagonal of the tensor, as [BM] write it. -->
+    <!-- [BM] Table E.2. [BM]'s J_xz = 0.1204 kg m^2 is the product int(x z) dm, and their
+         tensor holds -J_xz off the diagonal. JSBSim's default (negated_crossproduct_inertia =
+         "true") expects the negated product, ixz = -int(x z) dm, and places it in the tensor as
+         given; jsbsim's own f16.xml writes Stevens and Lewis' J_xz = +982 slug ft^2 as -982 the
+         same way. Hence ixz = -0.1204. -->
     <ixx unit="KG*M2"> 0.8244 </ixx>
     <iyy unit="KG*M2"> 1.135 </iyy>
     <izz unit="KG*M2"> 1.759 </izz>
-    <ixz unit="KG*M2"> 0.1204 </ixz>
+    <ixz unit="KG*M2"> -0.1204 </ixz>
     <emptywt unit="KG"> 13.5 </emptywt>          <!-- m [BM] Table E.2 -->
     <location name="CG" unit="M">
       <x> 0.60 </x> <y> 0.0 </y> <z> 0.0 </z>
