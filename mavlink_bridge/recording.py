@@ -353,17 +353,13 @@ def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry
         _series(rec, f"/tracking/{e}/track_error", t, err, f"{name} track error", color)
 
 
-def _read_log(source: Any) -> Any:
-    if isinstance(source, (str, Path)):
-        import pyarrow.parquet as pq
+def _read_log(name: str, source: Any) -> Any:
+    from flight_sim.figures import FlightLogError, as_table
 
-        try:
-            return pq.read_table(source)
-        except (OSError, ValueError) as exc:
-            raise RecordingError(f"flight log '{source}': cannot read it as Parquet ({exc})") from None
-    if not hasattr(source, "column_names") and hasattr(source, "to_table"):  # flight_sim.flight_log.FlightLog
-        return source.to_table()
-    return source
+    try:
+        return as_table(source)
+    except FlightLogError as exc:
+        raise RecordingError(f"flight '{name}': {exc}") from None
 
 
 def write_recording(
@@ -400,7 +396,7 @@ def write_recording(
         for k, (name, traj) in enumerate(plans.items()):
             _log_plan(rec, k, name, traj, name == primary_name)
         for k, (name, source) in enumerate((flights or {}).items()):
-            _log_flight(rec, k, name, _read_log(source), scenario, _flight_entry(summary, name))
+            _log_flight(rec, k, name, _read_log(name, source), scenario, _flight_entry(summary, name))
         if summary is not None:
             rec.log("/summary", rr.TextDocument(_summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
         rec.flush()

@@ -9,6 +9,9 @@ Each datagram, independently in each direction and from a seeded ``random.Random
   the same direction (or after ``hold_s``), so the two arrive swapped;
 - and sent twice with probability ``duplicate``.
 
+With ``blackout_after`` = N, every datagram after the first N client -> vehicle ones is dropped
+(the link dies mid-transfer).
+
 Bounded: impairments stop after ``max_impaired`` impaired datagrams, and the proxy thread exits
 after ``lifetime_s`` seconds even if nobody calls :meth:`close`. Only 127.0.0.1 is used.
 """
@@ -39,7 +42,8 @@ class LossyUdpProxy:
     """See the module docstring. Use as a context manager or call :meth:`close`."""
 
     def __init__(self, target_port: int, *, drop: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
-                 seed: int = 0, hold_s: float = 0.02, max_impaired: int = 100_000, lifetime_s: float = 120.0):
+                 seed: int = 0, hold_s: float = 0.02, max_impaired: int = 100_000, lifetime_s: float = 120.0,
+                 blackout_after: int | None = None):
         for name, p in (("drop", drop), ("duplicate", duplicate), ("reorder", reorder)):
             if not 0.0 <= p < 1.0:
                 raise ValueError(f"LossyUdpProxy: {name} = {p}, expected a probability in [0, 1)")
@@ -47,6 +51,8 @@ class LossyUdpProxy:
         self.drop, self.duplicate, self.reorder = drop, duplicate, reorder
         self.hold_s, self.max_impaired, self.lifetime_s = hold_s, max_impaired, lifetime_s
         self.rng = random.Random(seed)
+        self.blackout_after = blackout_after
+        self._up_seen = 0
         self.stats = ProxyStats()
         self.client_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.client_sock.bind(("127.0.0.1", 0))
@@ -86,6 +92,11 @@ class LossyUdpProxy:
             self.client_sock.sendto(data, self.client_addr)
 
     def _forward(self, direction: str, data: bytes, now: float) -> None:
+        if direction == "up":
+            self._up_seen += 1
+        if self.blackout_after is not None and self._up_seen > self.blackout_after:
+            self.stats.dropped += 1
+            return
         held = self._held[direction]
         budget = self._impaired() < self.max_impaired
         r = self.rng.random()
