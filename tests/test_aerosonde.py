@@ -189,3 +189,22 @@ def test_closed_throttle_windmills_and_speed_brake_adds_its_drag():
     clean = run_in_worker(_open_loop, 30.0, 3.0, 0.0, 0.0, timeout_s=120)
     assert clean["thrust_N"] < 0.0
     assert 0.5 < clean["equivalent_decel_mps2"] < 0.35 * r["equivalent_decel_mps2"]
+
+
+def test_the_shared_autopilot_flies_the_aerosonde(ident):
+    """Same systems, same control properties: a racetrack at Aerosonde speeds (22 to 28 m/s,
+    turns of 120 m radius: 22 deg of bank) flown in tracking mode by flight_sim.fly."""
+    from flight_sim.fly import fly, racetrack_trajectory
+    from planner.scenario import load_scenario
+
+    plan = racetrack_trajectory(load_scenario("paper"), straight_m=300.0, radius_m=120.0,
+                                fast_mps=28.0, slow_mps=22.0, accel_mps2=1.0)
+    r = fly(plan, aircraft="aerosonde", mode="tracking", identified_c1_c2=(ident.c1, ident.c2))
+    assert r.ok, r.status
+    s = r.summary_dict()
+    assert s["track_error_rms_m"] < 5.0
+    # the identified model predicts the measured thrust-power energy far better than the
+    # paper's c1, c2 do (an airframe with 15 times the paper's c1)
+    measured = s["measured_energy_J"]["thrust_power"]
+    assert abs(s["model_energy_identified_J"] / measured - 1.0) < 0.25
+    assert abs(s["model_energy_J"] / measured - 1.0) > 0.4
