@@ -33,6 +33,7 @@ from planner.trajectory import Trajectory
 __all__ = [
     "FlightLogError",
     "ModelledPower",
+    "as_table",
     "log_column",
     "log_columns",
     "modelled_power_along_flight",
@@ -53,6 +54,21 @@ MEASURED_POWER_COLUMNS = {
 
 class FlightLogError(ValueError):
     """A flight log lacks a contract column or holds an unusable one."""
+
+
+def as_table(log: Any) -> Any:
+    """A flight log as a table: a Parquet path is read (pyarrow), a FlightLog converted with
+    ``to_table()``; a pyarrow Table or a mapping of name -> array is returned as is."""
+    if isinstance(log, (str, Path)):
+        import pyarrow.parquet as pq
+
+        try:
+            return pq.read_table(log)
+        except (OSError, ValueError) as exc:
+            raise FlightLogError(f"flight log '{log}': cannot read it as Parquet ({exc})") from None
+    if not hasattr(log, "column_names") and not isinstance(log, Mapping) and hasattr(log, "to_table"):
+        return log.to_table()
+    return log
 
 
 def log_columns(log: Any) -> list[str]:
@@ -106,6 +122,7 @@ def modelled_power_along_flight(log: Any, scenario: Scenario, identified: Mappin
     mass ``m`` [kg]). ``identified``: a mapping with ``c1`` [kg/m] and ``c2`` [kg m^3/s^4]
     (summary ``flight.identified``) or None.
     """
+    log = as_table(log)
     t = log_column(log, "t_s")
     if len(t) < 2 or np.any(np.diff(t) <= 0):
         raise FlightLogError(f"flight log: column 't_s' must hold >= 2 strictly increasing times, got {len(t)} rows")
@@ -153,6 +170,7 @@ def plot_power_along_flight(
     and the model on the flown velocities (paper c1, c2; floored; identified c1, c2), plus the
     plan's own modelled power when ``plan`` is given. Lower panel: flown airspeed. All in W, m/s.
     """
+    log = as_table(log)
     model = modelled_power_along_flight(log, scenario, identified)
     names = log_columns(log)
     fig, (ax, ax_v) = _new_figure(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
@@ -203,7 +221,7 @@ def plot_energy_predicted_vs_measured(flights: Sequence[Mapping[str, Any]], path
         ("measured thrust power", lambda e: (e.get("measured_energy_J") or {}).get("thrust_power"), "tab:orange"),
         ("measured drag power", lambda e: (e.get("measured_energy_J") or {}).get("drag_power"), "tab:red"),
     ]
-    fig, ax = _new_figure()
+    fig, ax = _new_figure(margins={"bottom": 0.17})
     x = np.arange(len(flights))
     width = 0.8 / len(series)
     for k, (label, get, color) in enumerate(series):

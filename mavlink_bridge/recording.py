@@ -69,6 +69,8 @@ __all__ = [
     "write_run_recording",
     "load_run",
     "read_recording",
+    "body_attitude_enu",
+    "quaternions_xyzw",
     "read_column",
     "resolve_recording",
     "rerun_executable",
@@ -148,10 +150,26 @@ def _rotation_x(angle: np.ndarray) -> np.ndarray:
     return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
 
 
-def _quaternions_xyzw(rot: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
+def quaternions_xyzw(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternions (M, 4), scalar last as Rerun takes them, of rotation matrices (M, 3, 3).
 
-    return Rotation.from_matrix(rot).as_quat()  # scalar-last (x, y, z, w), as Rerun takes them
+    Shepperd's method: of ``w, x, y, z`` the largest in magnitude is taken from the trace or a
+    diagonal element, the others from the off-diagonal sums (stable for every rotation).
+    """
+    r = np.asarray(rot, dtype=float)
+    m00, m11, m22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
+    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=1)
+    k = np.argmax(cand, axis=1)
+    root = np.sqrt(np.maximum(cand[np.arange(len(r)), k], 1e-300))
+    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
+    s21, s02, s10 = r[:, 2, 1] + r[:, 1, 2], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 0] + r[:, 0, 1]
+    wxyz = np.select(
+        [k[:, None] == 0, k[:, None] == 1, k[:, None] == 2, k[:, None] == 3],
+        [np.stack([root * root, d21, d02, d10], 1), np.stack([d21, root * root, s10, s02], 1),
+         np.stack([d02, s10, root * root, s21], 1), np.stack([d10, s02, s21, root * root], 1)],
+    ) / (2.0 * root[:, None])
+    wxyz /= np.linalg.norm(wxyz, axis=1, keepdims=True)
+    return wxyz[:, [1, 2, 3, 0]]
 
 
 def body_attitude_enu(roll_rad: np.ndarray, pitch_rad: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
@@ -185,7 +203,7 @@ def _log_pose(rec: Any, entity: str, t_s: np.ndarray, xyz_m: np.ndarray, rot: np
     rr = _rr()
     rec.log(f"{entity}/body", rr.LineStrips3D(_body_strips(), colors=[color], radii=0.6), static=True)
     rec.send_columns(entity, indexes=[rr.TimeColumn(SIM_TIME, duration=np.asarray(t_s, float))],
-                     columns=rr.Transform3D.columns(translation=np.asarray(xyz_m, float), quaternion=_quaternions_xyzw(rot)))
+                     columns=rr.Transform3D.columns(translation=np.asarray(xyz_m, float), quaternion=quaternions_xyzw(rot)))
 
 
 def _summary_markdown(summary: Mapping[str, Any]) -> str:

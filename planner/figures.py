@@ -88,13 +88,20 @@ PlanFn = Callable[[Scenario], Trajectory]
 
 
 # -- drawing helpers ---------------------------------------------------------------------------
-def new_figure(nrows: int = 1, ncols: int = 1, **subplot_kw: Any):
-    """A (figure, axes) pair on an Agg canvas, :data:`FIGSIZE_IN` at :data:`DPI`, constrained layout."""
+#: Fixed subplot margins (figure fractions). Matplotlib's automatic layouts ("constrained",
+#: "tight") double the drawing time of these figures (measured: bench/recording.py).
+MARGINS = {"left": 0.075, "right": 0.985, "bottom": 0.1, "top": 0.93, "wspace": 0.25, "hspace": 0.12}
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, *, margins: Mapping[str, float] | None = None, **subplot_kw: Any):
+    """A (figure, axes) pair on an Agg canvas, :data:`FIGSIZE_IN` at :data:`DPI`, fixed margins
+    (:data:`MARGINS`, updated with ``margins``); ``subplot_kw`` goes to ``Figure.subplots``."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=FIGSIZE_IN, dpi=DPI, layout="constrained")
+    fig = Figure(figsize=FIGSIZE_IN, dpi=DPI)
     FigureCanvasAgg(fig)
+    fig.subplots_adjust(**{**MARGINS, **(margins or {})})
     return fig, fig.subplots(nrows, ncols, **subplot_kw)
 
 

@@ -21,6 +21,7 @@ from mavlink_bridge.recording import (
     SIM_TIME,
     RecordingError,
     body_attitude_enu,
+    quaternions_xyzw,
     load_run,
     read_column,
     read_recording,
@@ -132,6 +133,18 @@ def test_attitude_convention():
     np.testing.assert_allclose(r[1] @ [1, 0, 0], [np.cos(0.2), 0, np.sin(0.2)], atol=1e-12)  # yaw 90 deg east, nose up
     left_wing = r[2] @ [0, 1, 0]
     assert left_wing[2] == pytest.approx(np.sin(0.3))                              # right wing down: left wing up
+
+
+def test_quaternions_match_scipy():
+    """Shepperd's method against scipy's Rotation on random rotations and the half turns (q ~ -q)."""
+    from scipy.spatial.transform import Rotation
+
+    rots = np.concatenate([Rotation.random(500, random_state=7).as_matrix(),
+                           np.array([np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1]), np.eye(3)])])
+    q = quaternions_xyzw(rots)
+    ref = Rotation.from_matrix(rots).as_quat()
+    sign = np.sign(np.sum(q * ref, axis=1))
+    np.testing.assert_allclose(q, ref * sign[:, None], atol=1e-12)
 
 
 def test_run_directory_and_parquet(run, tmp_path):
