@@ -7,13 +7,17 @@ SCA only finds the stationary point nearest its start, so the start is derived f
    (0, -70) m, about 1 bit/s/Hz), or any point the caller gives (``zeng_ee`` loiters over the
    user).
 2. A family of closed reference loops through the mission start ``S`` (over the BS in the
-   presets): a "stadium" of two turns of radius ``r`` joined by two straight legs along
-   ``S -> P``, with ``k`` extra full circles of radius ``r`` around ``P``: fly out, loiter ``k``
-   times around P, return. The loop is flown at the constant speed ``V = length / T`` (the
-   mission's periodic closure needs no speed change). Of the (r, k) candidates with
-   ``v_min <= V <= v_max`` and ``V^2 / r <= 0.9 a_max``, the one with the best proxy energy
+   presets): a turn circle at S and a loiter circle of radius ``r`` around P joined by their
+   outer tangents, with ``k`` extra full turns around P: fly out, loiter, return
+   (:func:`reference_loop`). The turn and the legs are flown at a transit speed ``v_t``, the
+   loiter at the speed that fills the horizon. Of the (r, k, v_t) candidates within the speed
+   limits and ``0.9 a_max`` of centripetal acceleration, the one with the best proxy energy
    efficiency is chosen: the mean per-point worst-case secrecy (planner.bound.secrecy_se_map at
-   the UAV's average power) over the exact propulsion power of the loop (planner.energy).
+   the UAV's average power) over the mean exact propulsion power of the loop (planner.energy).
+   (SCA changes speeds slowly, through Zeng's linearised slack, so a start that already flies
+   fast between the nodes and slowly at P saves many iterations.) The proxy ignores the speed
+   changes, so the three best candidates (always including the best constant-speed loop) are
+   projected (step 3) and judged by the exact EE with P1's powers; the best is the start.
 3. The reference is projected onto the kinematics by a small convex problem (Clarabel):
    minimise ``sum |q - q_ref|^2`` subject to the linear kinematics, periodic closure, start
    point, ``|v| <= v_max``, ``|a| <= a_max`` and ``v . t_ref >= v_min`` (``t_ref`` the reference
@@ -40,23 +44,27 @@ from .scenario import Scenario
 from .trajectory import Trajectory
 from .trajectory_step import LENGTH_UNIT_M, kinematics_constraints
 
-__all__ = ["LoopDesign", "loiter_point", "design_loop", "reference_loop", "project_onto_kinematics", "initial_trajectory"]
+__all__ = ["LoopDesign", "loiter_point", "design_loops", "reference_loop", "project_onto_kinematics", "initial_trajectory"]
 
 _LOOPS = range(0, 10)
-_RADII_M = np.geomspace(20.0, 600.0, 36)
+_RADII_M = np.geomspace(20.0, 600.0, 20)
+_TRANSIT_SPEEDS = np.linspace(0.05, 0.5, 8)  # fractions of the speed range above v_min
 _ACCEL_MARGIN = 0.9  # V^2 / r <= 0.9 a_max leaves the projection room
 _FEASIBILITY_TOL = 1e-6  # [m, m/s, m/s^2]: a saved start within this is used as is
 
 
 @dataclass(frozen=True)
 class LoopDesign:
-    """The chosen reference loop: loiter centre ``P`` [m], radius [m], extra loops, speed [m/s]."""
+    """The chosen reference loop: loiter centre ``P`` [m], loiter radius [m], extra loops, loiter
+    speed [m/s], its proxy EE [bit/J], transit speed [m/s] and the radius of the turn at S [m]."""
 
     loiter_m: np.ndarray
     radius_m: float
     loops: int
     speed_mps: float
     proxy_ee_bit_per_J: float
+    transit_speed_mps: float
+    turn_radius_m: float
 
 
 def loiter_point(scenario: Scenario) -> np.ndarray:
@@ -76,81 +84,127 @@ def _frame(scenario: Scenario, loiter_m: np.ndarray) -> tuple[np.ndarray, np.nda
     return start, u, np.array([-u[1], u[0]]), dist
 
 
-def reference_loop(scenario: Scenario, loiter_m: np.ndarray, radius_m: float, loops: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """Positions (N, 2) [m], unit tangents (N, 2) and length [m] of the stadium-and-loiter loop.
+def reference_loop(scenario: Scenario, loiter_m: np.ndarray, radius_m: float, loops: int,
+                   transit_speed_mps: float | None = None, turn_radius_m: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The out-loiter-return loop sampled at the slot times: positions (N, 2) [m], unit tangents
+    (N, 2), its length [m] and the loiter speed [m/s] (``nan`` if the horizon is too short).
 
-    In the frame with S at the origin and ``u`` along S -> P: a quarter turn around
-    ``C_S = (r, 0)`` from S, the lower leg to ``C_P = (d, 0)``, a half turn plus ``loops`` full
-    turns around ``C_P`` (counter-clockwise), the upper leg back, and a quarter turn into S. When
-    P is closer to S than ``r`` the legs vanish and the loop is ``loops + 1`` circles through S
-    centred on the way to P. Sampled at constant speed at the slot times ``n dt``.
+    In the frame with S at the origin and ``u`` along S -> P: a turn circle of radius ``r_s``
+    (``turn_radius_m``, default ``radius_m``) centred at ``C_S = (r_s, 0)`` (S on it, farthest
+    from P) and the loiter circle of radius ``r = radius_m`` centred at P, joined by their two
+    outer tangents (a "belt"). Counter-clockwise: from S around ``C_S`` to the lower tangent, out
+    along it, ``loops`` full turns (plus the part between the tangents) around P, back along the
+    upper tangent, around ``C_S`` into S. With ``theta = arccos((r_s - r) / l)`` (``l`` the distance
+    of the centres) the tangents touch both circles at the angles ``-theta`` and ``+theta``.
+    The turn and the legs are flown at ``transit_speed_mps`` and the loiter circle at the speed that
+    fills the rest of the horizon; without a transit speed the whole loop is flown at one speed.
     """
     start, u, w, dist = _frame(scenario, loiter_m)
     r = float(radius_m)
-    leg = max(dist - r, 0.0)  # straight length between the two turn centres
-    c_s, c_p = r, r + leg  # turn centres on the u axis
-    seg = np.array([math.pi * r / 2, leg, math.pi * r * (1 + 2 * loops), leg, math.pi * r / 2])
+    r_s = r if turn_radius_m is None else float(turn_radius_m)
+    ell = dist - r_s
+    if ell <= abs(r_s - r) + 1e-9:  # P too close: loops around one circle through S
+        ell, r_s = 0.0, r
+        theta = math.pi / 2
+        leg = 0.0
+    else:
+        theta = math.acos((r_s - r) / ell)
+        leg = math.sqrt(ell**2 - (r_s - r) ** 2)
+    seg = np.array([r_s * (math.pi - theta), leg, r * (2 * theta + 2 * math.pi * loops), leg, r_s * (math.pi - theta)])
     length = float(seg.sum())
-    ends = np.cumsum(seg)
-    arc = np.arange(scenario.slots) * length / scenario.slots
-    x = np.empty_like(arc)
-    y = np.empty_like(arc)
-    tx = np.empty_like(arc)
-    ty = np.empty_like(arc)
-    # 1: quarter turn around C_S, angle pi -> 3 pi / 2
-    i = arc < ends[0]
-    th = math.pi + arc[i] / r
-    x[i], y[i], tx[i], ty[i] = c_s + r * np.cos(th), r * np.sin(th), -np.sin(th), np.cos(th)
-    # 2: lower leg
-    i = (arc >= ends[0]) & (arc < ends[1])
-    x[i], y[i], tx[i], ty[i] = c_s + (arc[i] - ends[0]), -r, 1.0, 0.0
-    # 3: around C_P, angle -pi/2 -> pi/2 + 2 pi loops
-    i = (arc >= ends[1]) & (arc < ends[2])
-    th = -math.pi / 2 + (arc[i] - ends[1]) / r
-    x[i], y[i], tx[i], ty[i] = c_p + r * np.cos(th), r * np.sin(th), -np.sin(th), np.cos(th)
-    # 4: upper leg back
-    i = (arc >= ends[2]) & (arc < ends[3])
-    x[i], y[i], tx[i], ty[i] = c_p - (arc[i] - ends[2]), r, -1.0, 0.0
-    # 5: quarter turn into S, angle pi/2 -> pi
-    i = arc >= ends[3]
-    th = math.pi / 2 + (arc[i] - ends[3]) / r
-    x[i], y[i], tx[i], ty[i] = c_s + r * np.cos(th), r * np.sin(th), -np.sin(th), np.cos(th)
-    q = start + np.outer(x, u) + np.outer(y, w)
-    t = np.outer(tx, u) + np.outer(ty, w)
-    return q, t, length
+    transit = float(seg[[0, 1, 3, 4]].sum())
+    if transit_speed_mps is None:
+        speeds = np.full(5, length / scenario.horizon_s)
+    else:
+        t_loiter = scenario.horizon_s - transit / transit_speed_mps
+        v_l = seg[2] / t_loiter if t_loiter > 0 else math.nan
+        if not (t_loiter > 0 and v_l > 0):
+            return np.zeros((scenario.slots, 2)), np.zeros((scenario.slots, 2)), length, math.nan
+        speeds = np.array([transit_speed_mps, transit_speed_mps, v_l, transit_speed_mps, transit_speed_mps])
+    seg_t = seg / speeds
+    t_ends = np.cumsum(seg_t)
+    t = np.arange(scenario.slots) * scenario.dt_s
+    idx = np.minimum(np.searchsorted(t_ends, t, side="right"), 4)
+    t0 = np.concatenate([[0.0], t_ends[:-1]])[idx]
+    arc = (t - t0) * speeds[idx]  # distance flown within the current segment
+    c_s, c_p = np.array([r_s, 0.0]), np.array([r_s + ell, 0.0])
+    pos = np.empty((scenario.slots, 2))
+    tan = np.empty((scenario.slots, 2))
+
+    def on_circle(mask: np.ndarray, centre: np.ndarray, radius: float, th: np.ndarray) -> None:
+        pos[mask] = centre + radius * np.column_stack([np.cos(th), np.sin(th)])
+        tan[mask] = np.column_stack([-np.sin(th), np.cos(th)])
+
+    def on_line(mask: np.ndarray, a: np.ndarray, b: np.ndarray, along: np.ndarray) -> None:
+        d = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
+        pos[mask] = a + np.outer(along, d)
+        tan[mask] = d
+
+    n_lo = np.array([math.cos(-theta), math.sin(-theta)])
+    n_up = np.array([math.cos(theta), math.sin(theta)])
+    i = idx == 0
+    on_circle(i, c_s, r_s, math.pi + arc[i] / r_s)
+    i = idx == 1
+    on_line(i, c_s + r_s * n_lo, c_p + r * n_lo, arc[i])
+    i = idx == 2
+    on_circle(i, c_p, r, -theta + arc[i] / r)
+    i = idx == 3
+    on_line(i, c_p + r * n_up, c_s + r_s * n_up, arc[i])
+    i = idx == 4
+    on_circle(i, c_s, r_s, theta + arc[i] / r_s)
+    q = start + np.outer(pos[:, 0], u) + np.outer(pos[:, 1], w)
+    tangent = np.outer(tan[:, 0], u) + np.outer(tan[:, 1], w)
+    return q, tangent, length, float(speeds[2])
 
 
-def design_loop(scenario: Scenario, loiter_m: np.ndarray | None = None) -> LoopDesign:
-    """Choose the radius and loop count of the reference loop by its proxy EE (module docstring)."""
+def design_loops(scenario: Scenario, loiter_m: np.ndarray | None = None, keep: int = 3) -> list[LoopDesign]:
+    """The ``keep`` loops (module docstring) with the best proxy EE over a small grid, best first.
+
+    Grid: loiter radius ``r`` (``_RADII_M``), extra loops ``k`` (``_LOOPS``), transit speed
+    (``_TRANSIT_SPEEDS`` of the speed range); the turn at S has radius
+    ``max(r, v_t^2 / (0.9 a_max))`` and the loiter speed fills the horizon. A candidate must keep
+    every speed in ``[v_min, v_max]`` and every centripetal acceleration below ``0.9 a_max``.
+    The best constant-speed loop (transit speed = loiter speed) is always among those returned.
+    """
     from .bound import secrecy_se_map
 
     s = scenario
     p = loiter_point(s) if loiter_m is None else np.asarray(loiter_m, dtype=float)
-    best: LoopDesign | None = None
+    found: list[LoopDesign] = []
+    constant: LoopDesign | None = None
+    a_lim = _ACCEL_MARGIN * s.a_max_mps2
+    v_transits = [None, *(s.v_min_mps + _TRANSIT_SPEEDS * (s.v_max_mps - s.v_min_mps))]
     for loops in _LOOPS:
         for r in _RADII_M:
-            q, t, length = reference_loop(s, p, float(r), loops)
-            speed = length / s.horizon_s
-            if not (s.v_min_mps <= speed <= s.v_max_mps) or speed**2 / r > _ACCEL_MARGIN * s.a_max_mps2:
-                continue
-            vel = speed * t
-            # centripetal acceleration of the constant-speed loop (zero on the legs)
-            acc = np.roll(vel, -1, axis=0) - vel
-            acc /= s.dt_s
-            power = propulsion_power_W(vel, acc, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
-            sec = secrecy_se_map(s, q[:, 0], q[:, 1], s.uav_avg_W)
-            if s.has_bs:
-                sec = sec[1:]
-            proxy = s.bandwidth_Hz * float(np.mean(sec)) / float(np.mean(power))
-            if best is None or proxy > best.proxy_ee_bit_per_J:
-                best = LoopDesign(p, float(r), loops, float(speed), proxy)
-    if best is None:
+            for v_t in v_transits:
+                r_s = float(r) if v_t is None else max(float(r), v_t**2 / a_lim)
+                q, t, length, v_l = reference_loop(s, p, float(r), loops, v_t, r_s)
+                v_t = v_l if v_t is None else float(v_t)
+                if not (s.v_min_mps <= v_l <= s.v_max_mps) or v_l**2 / r > a_lim:
+                    continue
+                vel = t * np.where(np.isclose(np.hypot(*(q - p).T), r, rtol=1e-6), v_l, v_t)[:, None]
+                acc = (np.roll(vel, -1, axis=0) - vel) / s.dt_s
+                power = propulsion_power_W(vel, acc, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
+                sec = secrecy_se_map(s, q[:, 0], q[:, 1], s.uav_avg_W)
+                if s.has_bs:
+                    sec = sec[1:]
+                proxy = s.bandwidth_Hz * float(np.mean(sec)) / float(np.mean(power))
+                design = LoopDesign(p, float(r), loops, float(v_l), proxy, float(v_t), r_s)
+                found.append(design)
+                if v_t == v_l and (constant is None or proxy > constant.proxy_ee_bit_per_J):
+                    constant = design
+    if not found:
         raise ValueError(
             f"initial trajectory for scenario '{s.name}': no loop through the start {s.start_m} and the loiter point "
             f"{p.tolist()} fits v in [{s.v_min_mps}, {s.v_max_mps}] m/s and a <= {s.a_max_mps2} m/s^2 within "
             f"T = {s.horizon_s} s; pass a feasible start trajectory instead"
         )
-    return best
+    found.sort(key=lambda d: -d.proxy_ee_bit_per_J)
+    chosen = found[:keep]
+    if constant is not None and constant not in chosen:
+        chosen[-1] = constant
+    return chosen
 
 
 def project_onto_kinematics(scenario: Scenario, q_ref_m: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -208,7 +262,20 @@ def initial_trajectory(scenario: Scenario, start: Trajectory | None = None, *, l
             return cand
         q, v, a = project_onto_kinematics(s, start.q_m, start.v_mps)
         return Trajectory(algorithm, s, q, v, a, zeros, zeros, zeros)
-    design = design_loop(s, loiter_m)
-    q_ref, t_ref, _ = reference_loop(s, design.loiter_m, design.radius_m, design.loops)
-    q, v, a = project_onto_kinematics(s, q_ref, t_ref)
-    return Trajectory(algorithm, s, q, v, a, zeros, zeros, zeros)
+    from .power_step import solve_power_step
+
+    best: tuple[float, Trajectory] | None = None
+    for design in design_loops(s, loiter_m):
+        v_t = None if design.transit_speed_mps == design.speed_mps else design.transit_speed_mps
+        q_ref, t_ref, _, _ = reference_loop(s, design.loiter_m, design.radius_m, design.loops, v_t, design.turn_radius_m)
+        q, v, a = project_onto_kinematics(s, q_ref, t_ref)
+        cand = Trajectory(algorithm, s, q, v, a, zeros, zeros, zeros)
+        if s.adversaries or s.has_bs:  # judge by the exact worst-case EE with P1's powers
+            sol = solve_power_step(s, q)
+            score = evaluate(cand.replace(p_b_W=sol.p_b_W, p_u_W=sol.p_u_W, zeta=sol.zeta)).ee_bit_per_J
+        else:
+            p_u = np.full(s.slots, s.uav_avg_W)
+            score = evaluate(cand.replace(p_u_W=p_u, zeta=np.zeros(s.slots))).ee_bit_per_J
+        if best is None or score > best[0]:
+            best = (score, cand)
+    return best[1]

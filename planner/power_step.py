@@ -51,6 +51,8 @@ __all__ = [
     "solve_clarabel",
     "SolveOutcome",
     "min_adversary_distance_m2",
+    "clarabel_seconds",
+    "DPP_REUSE_MAX_SLOTS",
 ]
 
 LN2 = math.log(2.0)
@@ -85,7 +87,15 @@ class SolveOutcome:
         return self.status in ("optimal", "optimal_inaccurate")
 
 
-def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS) -> SolveOutcome:
+#: cvxpy's DPP re-use (compile once, then only substitute parameters) pays at small N, but its
+#: first compile grows like N^2.3 in time and memory (measured by bench/plan.py: P2 at N = 400 took
+#: 51 s and 9.5 GB to compile once, against about 0.2 s per solve without re-use). Above this many
+#: slots every solve is compiled afresh (``ignore_dpp=True``: linear in N).
+DPP_REUSE_MAX_SLOTS = 100
+
+
+def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS,
+                   reuse: bool = True) -> SolveOutcome:
     """Solve ``problem`` with Clarabel, retrying with other tolerances until "optimal".
 
     Clarabel sometimes ends "almost solved" (cvxpy: "optimal_inaccurate") or with insufficient
@@ -93,6 +103,8 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     first "optimal" attempt wins; otherwise the last usable ("optimal_inaccurate") attempt is
     re-solved and kept, and if none is usable the status says what failed. The caller decides
     whether to accept the point (planner.algorithms judges it by the exact evaluator).
+    ``reuse=False`` compiles the problem afresh (cvxpy ``ignore_dpp``; see DPP_REUSE_MAX_SLOTS).
+    Clarabel's time is also added to :func:`clarabel_seconds`'s running total.
     """
     t0 = time.perf_counter()
     solver_s = 0.0
@@ -104,7 +116,7 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
         try:
             with warnings.catch_warnings():  # "solution may be inaccurate": handled here
                 warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=cp.CLARABEL, **opts)
+                problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, **opts)
             status = str(problem.status)
         except cp.error.SolverError as exc:  # e.g. Clarabel's InsufficientProgress without a point
             status = f"solver_error: {str(exc).splitlines()[0][:80]}"
@@ -112,6 +124,7 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
         if stats is not None and stats.solve_time is not None:
             solver_s += float(stats.solve_time)
         if status == "optimal":
+            _CLARABEL_SECONDS[0] += solver_s
             return SolveOutcome(status, solver_s, time.perf_counter() - t0, n)
         if status == "optimal_inaccurate":
             best = opts
@@ -119,11 +132,20 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
         n += 1
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            problem.solve(solver=cp.CLARABEL, **best)
+            problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, **best)
         status = str(problem.status)
         if problem.solver_stats is not None and problem.solver_stats.solve_time is not None:
             solver_s += float(problem.solver_stats.solve_time)
+    _CLARABEL_SECONDS[0] += solver_s
     return SolveOutcome(status, solver_s, time.perf_counter() - t0, n)
+
+
+_CLARABEL_SECONDS = [0.0]
+
+
+def clarabel_seconds() -> float:
+    """Running total of the time spent inside Clarabel by :func:`solve_clarabel` in this process [s]."""
+    return _CLARABEL_SECONDS[0]
 
 
 def causality_constraints(zeta: cp.Expression, r_b: cp.Expression, buffer: cp.Variable) -> list[cp.Constraint]:
@@ -220,6 +242,7 @@ class PowerStepProblem:
         self.dpp = self.problem.is_dcp(dpp=True)
         if not self.dpp:  # a programming error: re-solves would recompile every time
             raise AssertionError("power step problem is not DPP")
+        self.reuse = n <= DPP_REUSE_MAX_SLOTS
 
     def solve(self, q_m: np.ndarray) -> PowerStep:
         """P1 for the trajectory ``q_m`` (N, 2) [m]; see the module docstring for the problem."""
@@ -254,7 +277,7 @@ class PowerStepProblem:
         self.avg_budget.value = self.n_fwd * s.uav_avg_W + float(np.sum(k_u))
         if s.has_bs:
             self.g_b.value = gamma / squared_distance_m2(q, s.bs_m, s.altitude_m)[:-1]
-        outcome = solve_clarabel(self.problem)
+        outcome = solve_clarabel(self.problem, reuse=self.reuse)
         if not outcome.usable or self.zeta.value is None:
             raise RuntimeError(
                 f"power step (P1) failed for scenario '{s.name}': Clarabel status '{outcome.status}' after "

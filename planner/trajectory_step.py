@@ -49,9 +49,11 @@ Modes: ``mode="secrecy"`` (Algorithms 1 and 2; ``lambda = 0`` is Algorithm 2) or
 Numerics (MODEL.md "Numerics"): lengths in units of ``LENGTH_UNIT_M = 100 m`` inside the
 problem, everything vectorised over slots (the only Python loop is over adversaries), and the
 problem is built ONCE per (scenario, mode, form) with cvxpy Parameters for every
-iterate-dependent number (it is DPP). Decision, from bench/plan.py's measurements: re-use pays
-(each re-solve then costs the Clarabel time plus a sparse matrix product), the first compile is
-paid once per scenario. Slots in which the UAV does not transmit (``p_u = 0``) are masked out of
+iterate-dependent number (it is DPP). Decision, from bench/plan.py's measurements: DPP re-use
+(compile once, then a sparse product per solve) only for N <= planner.power_step.DPP_REUSE_MAX_SLOTS;
+its first compile grows like N^2.3 in time and memory (P2 at N = 400: 51 s and 9.5 GB), while a
+fresh compile of the same built problem (cvxpy ``ignore_dpp``) costs about 0.1-0.2 s per solve at
+N = 200-400 and grows linearly. Slots in which the UAV does not transmit (``p_u = 0``) are masked out of
 the rate and leakage terms rather than pinned to ``zeta = 0``: a box ``[0, 0]`` has no interior,
 and Clarabel then ends "almost solved".
 """
@@ -67,7 +69,7 @@ from typing import Literal
 import cvxpy as cp
 import numpy as np
 
-from .power_step import CLARABEL_ATTEMPTS, LN2, SolveOutcome, causality_constraints, solve_clarabel
+from .power_step import CLARABEL_ATTEMPTS, DPP_REUSE_MAX_SLOTS, LN2, SolveOutcome, causality_constraints, solve_clarabel
 from .scenario import Scenario
 
 __all__ = [
@@ -238,6 +240,7 @@ class TrajectoryStepProblem:
         self.dpp = self.problem.is_dcp(dpp=True)
         if not self.dpp:  # a programming error: re-solves would recompile every time
             raise AssertionError("trajectory step problem is not DPP")
+        self.reuse = n <= DPP_REUSE_MAX_SLOTS
         self.build_seconds = time.perf_counter() - t0
         self.solves = 0
 
@@ -305,7 +308,7 @@ class TrajectoryStepProblem:
             with np.errstate(divide="ignore"):
                 self.log_gp.value = np.where(mask, np.log(np.where(mask, self.gamma * p_u, 1.0)), 0.0)
             self.dk2.value = np.array([np.sum((q_f - np.asarray(d.center_m) / L) ** 2, axis=1) for d in s.adversaries])
-        outcome: SolveOutcome = solve_clarabel(self.problem, attempts)
+        outcome: SolveOutcome = solve_clarabel(self.problem, attempts, reuse=self.reuse)
         self.solves += 1
         n = s.slots
         if not outcome.usable or self.q.value is None:
