@@ -36,7 +36,7 @@ from planner.waypoints import WaypointPlan
 from .autopilot import InnerLoops
 from .energy_meter import MeasuredEnergy, electrical_power_W, predict_energies, trapezoid_J
 from .flight_log import FlightLog
-from .guidance import MissionGuidance, ReferencePath, TrackingGuidance
+from .guidance import AIRSPEED_FLOOR_MARGIN, STALL_SPEED_MARGIN, MissionGuidance, ReferencePath, TrackingGuidance
 from .jsbsim_boundary import (
     DEFAULT_DT_S,
     FT_TO_M,
@@ -238,12 +238,19 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     air_e, air_n = ve0 - we, vn0 - wn
     airspeed0 = max(math.hypot(air_e, air_n), 1.0)
     heading0 = math.atan2(air_e, air_n)  # from north, clockwise
-    model.set_initial_conditions(float(lat0), float(lon0), home.alt_m + scen.altitude_m, airspeed0, heading0,
-                                 terrain_alt_m=home.alt_m)
-    model.set("ic/vw-north-fps", wn / FT_TO_M)
-    model.set("ic/vw-east-fps", we / FT_TO_M)
-    model.set("ic/vw-down-fps", wd / FT_TO_M)
-    model.run_ic()
+    for attempt in range(2):
+        model.set_initial_conditions(float(lat0), float(lon0), home.alt_m + scen.altitude_m, airspeed0, heading0,
+                                     terrain_alt_m=home.alt_m)
+        model.set("ic/vw-north-fps", wn / FT_TO_M)
+        model.set("ic/vw-east-fps", we / FT_TO_M)
+        model.set("ic/vw-down-fps", wd / FT_TO_M)
+        model.run_ic()
+        # A plan that starts below the stall speed (plus margin) starts at that speed instead,
+        # as a launch would; the guidance then slows down as far as it is allowed to.
+        v_start = STALL_SPEED_MARGIN * params.stall_speed_mps(model.density_kg_m3(), model.effective_gravity_mps2())
+        if airspeed0 >= v_start:
+            break
+        airspeed0 = v_start
     model.start_engines()
     try:
         model.trim(1)
@@ -279,6 +286,7 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     hlat, hlon = home.lat_deg, home.lon_deg
 
     loops = InnerLoops(model, home.alt_m)
+    loops.set_airspeed_floor(AIRSPEED_FLOOR_MARGIN * v_stall if spec.stall_protection else 0.0)
     energy_nodes = [model.node(p) for p in _ENERGY_PROPS]
     contact_nodes = [model.node(f"contact/unit[{i}]/WOW") for i in range(int(model.get("gear/num-units")))]
     fdm = model.fdm

@@ -40,10 +40,14 @@ __all__ = [
     "MissionGuidance",
     "BANK_HARD_LIMIT_RAD",
     "STALL_SPEED_MARGIN",
+    "ALONG_TRACK_SPEED_LIMIT_MPS",
+    "AIRSPEED_FLOOR_MARGIN",
 ]
 
 BANK_HARD_LIMIT_RAD = math.radians(50.0)
-STALL_SPEED_MARGIN = 1.10  # fly at least 10 % above the stall speed at the current load factor
+STALL_SPEED_MARGIN = 1.10  # bank limit: stay 10 % above the stall speed at the current load factor
+AIRSPEED_FLOOR_MARGIN = 1.20  # airspeed commands never below 1.2 times the 1 g stall speed
+ALONG_TRACK_SPEED_LIMIT_MPS = 3.0  # largest airspeed correction for being ahead of or behind schedule
 
 
 class AircraftState(NamedTuple):
@@ -198,9 +202,9 @@ class TrackingGuidance:
             ux, uy = tx, ty
         a_along = are * ux + arn * uy
         airspeed_ref = math.hypot(vre - self.we, vrn - self.wn)
-        airspeed_cmd = airspeed_ref + self.k_along * e_along
+        airspeed_cmd = airspeed_ref + min(max(self.k_along * e_along, -ALONG_TRACK_SPEED_LIMIT_MPS), ALONG_TRACK_SPEED_LIMIT_MPS)
         if self.v_stall:
-            airspeed_cmd = max(airspeed_cmd, STALL_SPEED_MARGIN * self.v_stall)
+            airspeed_cmd = max(airspeed_cmd, AIRSPEED_FLOOR_MARGIN * self.v_stall)
         n_load = 1.0 / max(math.cos(s.roll_rad), 0.5)
         thrust = drag_N(self.p, v_air, s.rho_kg_m3, n_load, self.g) + self.p.mass_kg * a_along
         alpha = lift_alpha_rad(self.p, v_air, s.rho_kg_m3, n_load, self.g)
@@ -293,7 +297,7 @@ class MissionGuidance:
         roll = min(max(-math.atan2(a_left, self.g), -limit), limit)
         airspeed_cmd = b[3]
         if self.v_stall:
-            airspeed_cmd = max(airspeed_cmd, STALL_SPEED_MARGIN * self.v_stall * 1.05)
+            airspeed_cmd = max(airspeed_cmd, AIRSPEED_FLOOR_MARGIN * self.v_stall)
         n_load = 1.0 / max(math.cos(s.roll_rad), 0.5)
         thrust = drag_N(self.p, v_air, s.rho_kg_m3, n_load, self.g)
         alpha = lift_alpha_rad(self.p, v_air, s.rho_kg_m3, n_load, self.g)

@@ -17,6 +17,8 @@
       ap/hdot-ff-fps          feed-forward climb rate
       ap/alpha-ff-rad         angle of attack the lift model needs at this speed and bank
       ap/roll-cmd-rad         bank command (the guidance already limits it for stall margin)
+      ap/vt-floor-fps         lowest airspeed the guidance allows (stall speed plus margin): the
+                              speed brake fades out as the airspeed approaches it
     airframe constant read: uav/cd-brake-max (aircraft file), metrics/Sw-sqft, inertia/mass-slugs
     overridable gains (ap/gain/*, defaults below), all of them with their units
     outputs: ap/throttle-out-norm [0, 1], ap/brake-out-norm [0, 1], ap/elevator-out-norm,
@@ -28,9 +30,11 @@
                thrust_cmd (PI on measured thrust, from the trimmed throttle), and the part of a
                negative thrust_cmd the idling propeller cannot give goes to the speed brake:
                brake = -thrust_cmd / (qbar S CD_brake_max).
-    altitude:  gamma_cmd = (hdot_ff + kh e_h + ki_h integral(e_h)) / V, pitch_cmd =
+    altitude:  gamma_cmd = (hdot_ff + kh e_h + ki_h integral(e_h) - k_prot max(V_floor - V, 0)) / V
+               (below the airspeed floor the aircraft trades height for speed), pitch_cmd =
                gamma_cmd + alpha_ff cos(phi); elevator = kth (theta - pitch_cmd) + ki_th
-               integral + kq (q - q_turn), q_turn = g tan(phi) sin(phi) / V.
+               integral + kq (q - q_turn), q_turn = g tan(phi) sin(phi) / V, plus an alpha limiter:
+               k_alpha max(alpha - (alpha_stall - margin), 0) of nose-down elevator.
     bank:      aileron = kphi e_phi + ki_phi integral(e_phi) - kp p; rudder = kbeta beta - kr (r - r_turn).
   Anti-windup: every integrator holds (pid trigger > 0) while its output is saturated in the
   direction its input pushes.
@@ -42,6 +46,7 @@
   <property value="0"> ap/hdot-ff-fps </property>
   <property value="0"> ap/alpha-ff-rad </property>
   <property value="0"> ap/roll-cmd-rad </property>
+  <property value="0"> ap/vt-floor-fps </property>
 
   <property value="1.0"> ap/gain/speed-kp-per-s </property>        <!-- accel per airspeed error [1/s] -->
   <property value="0.2"> ap/gain/speed-ki-per-s2 </property>
@@ -50,9 +55,12 @@
   <property value="0.6"> ap/gain/alt-kh-per-s </property>          <!-- climb rate per altitude error [1/s] -->
   <property value="0.05"> ap/gain/alt-ki-per-s2 </property>
   <property value="0.25"> ap/gain/gamma-max-rad </property>
+  <property value="3.0"> ap/gain/speed-protect-per-s </property>   <!-- sink rate per airspeed deficit below the floor [1/s] -->
   <property value="2.0"> ap/gain/pitch-kp-per-rad </property>      <!-- elevator per pitch error -->
   <property value="1.0"> ap/gain/pitch-ki-per-rad-s </property>
   <property value="0.3"> ap/gain/pitch-kq-s </property>            <!-- elevator per pitch rate [s] -->
+  <property value="0.06"> ap/gain/alpha-margin-rad </property>     <!-- alpha limiter threshold below the stall angle -->
+  <property value="4.0"> ap/gain/alpha-limit-per-rad </property>   <!-- nose-down elevator per rad of alpha above it -->
   <property value="1.5"> ap/gain/roll-kp-per-rad </property>
   <property value="0.3"> ap/gain/roll-ki-per-rad-s </property>
   <property value="0.15"> ap/gain/roll-kp-s </property>            <!-- aileron per roll rate [s] -->
@@ -77,7 +85,7 @@
       <input> ap/vt-error-fps </input>
       <kp> 0 </kp> <ki> ap/gain/speed-ki-per-s2 </ki> <kd> 0 </kd>
       <trigger> ap/speed-windup </trigger>
-      <clipto> <min> -10 </min> <max> 10 </max> </clipto>
+      <clipto> <min> -3 </min> <max> 3 </max> </clipto>
     </pid>
     <fcs_function name="ap/thrust-cmd-lbs">
       <function>
@@ -127,7 +135,20 @@
       <clipto> <min> 0 </min> <max> 1 </max> </clipto>
     </fcs_function>
     <fcs_function name="ap/brake-out-norm">
+      <description> brake = -thrust_cmd / (qbar S CD_brake_max), faded out over 5 ft/s above the
+        airspeed floor ap/vt-floor-fps so that braking never takes the aircraft below it </description>
       <function>
+        <product>
+        <min>
+          <max>
+            <quotient>
+              <difference> <property> velocities/vt-fps </property> <property> ap/vt-floor-fps </property> </difference>
+              <value> 5 </value>
+            </quotient>
+            <value> 0 </value>
+          </max>
+          <value> 1 </value>
+        </min>
         <quotient>
           <max> <product> <value> -1 </value> <property> ap/thrust-cmd-lbs </property> </product> <value> 0 </value> </max>
           <max>
@@ -135,6 +156,7 @@
             <value> 0.01 </value>
           </max>
         </quotient>
+        </product>
       </function>
       <clipto> <min> 0 </min> <max> 1 </max> </clipto>
     </fcs_function>
@@ -165,6 +187,10 @@
             <property> ap/hdot-ff-fps </property>
             <product> <property> ap/gain/alt-kh-per-s </property> <property> ap/h-error-ft </property> </product>
             <property> ap/alt-integral-fps </property>
+            <product>
+              <value> -1 </value> <property> ap/gain/speed-protect-per-s </property>
+              <max> <difference> <property> ap/vt-floor-fps </property> <property> velocities/vt-fps </property> </difference> <value> 0 </value> </max>
+            </product>
           </sum>
           <max> <property> velocities/vt-fps </property> <value> 10 </value> </max>
         </quotient>
@@ -200,9 +226,22 @@
         </quotient>
       </function>
     </fcs_function>
+    <fcs_function name="ap/alpha-excess-rad">
+      <description> How far alpha is above the limiter's threshold (the stall angle less ap/gain/alpha-margin-rad) </description>
+      <function>
+        <max>
+          <difference>
+            <property> aero/alpha-rad </property>
+            <difference> <property> uav/alpha-stall-rad </property> <property> ap/gain/alpha-margin-rad </property> </difference>
+          </difference>
+          <value> 0 </value>
+        </max>
+      </function>
+    </fcs_function>
     <fcs_function name="ap/elevator-out-norm">
       <function>
         <sum>
+          <product> <property> ap/gain/alpha-limit-per-rad </property> <property> ap/alpha-excess-rad </property> </product>
           <product> <property> ap/gain/pitch-kp-per-rad </property> <property> ap/pitch-error-rad </property> </product>
           <property> ap/pitch-integral-norm </property>
           <product>
