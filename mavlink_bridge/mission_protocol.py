@@ -353,7 +353,9 @@ def _download(conn, target_system, target_component, settings, progress, mission
         retried = False
         for attempt in range(settings.retries + 1):
             deadline = time.monotonic() + timer.timeout(attempt)
-            msg = recv_until(conn, deadline, lambda m: peer.ours(m) and (accept(m) or m.get_type() == "MISSION_ACK"))
+            # an error MISSION_ACK ends the download; an ACCEPTED one is left over from an upload
+            msg = recv_until(conn, deadline, lambda m: peer.ours(m) and (accept(m) or (
+                m.get_type() == "MISSION_ACK" and m.type != mavlink2.MAV_MISSION_ACCEPTED)))
             if msg is not None and msg.get_type() == "MISSION_ACK" and not accept(msg):
                 raise MissionTransferError(f"{where} failed after {done} of {total} items: the vehicle answered "
                                            f"{describe_mission_result(msg.type)}", result=int(msg.type), items_done=done, items_total=total)
@@ -552,9 +554,10 @@ class MissionServer:
             return self._rx_deadline
         self._rx_misses += 1
         if self._rx_misses > self.settings.retries:
-            peer = self._rx_peer
+            peer, partial = self._rx_peer, self._rx_expected > 0
             self._abort()
-            self._ack(peer, mavlink2.MAV_MISSION_OPERATION_CANCELLED)
+            if partial:   # tell the sender; a COUNT never followed by an item (a stale duplicate) ends silently
+                self._ack(peer, mavlink2.MAV_MISSION_OPERATION_CANCELLED)
             return None
         self._rx_retried = True
         self._request(now)

@@ -498,6 +498,23 @@ class RecordingContents:
     def has_blueprint(self) -> bool:
         return self.blueprint_entities > 0
 
+    def describe(self) -> str:
+        """A few lines for a terminal: plans, flights, series and rows per timeline, the layout."""
+        def names(prefix: str, depth: int) -> list[str]:
+            return sorted({k.split("/")[depth] for k in self.under(prefix) if len(k.split("/")) > depth})
+
+        rows: dict[str, int] = {}
+        for info in self.entities.values():
+            for tl in info.timelines:
+                rows[tl] = rows.get(tl, 0) + info.rows
+        series = sum(1 for e in self.entities.values() if "Scalars:scalars" in e.components)
+        lines = [f"{self.path}: {len(self.entities)} entities, {series} time series",
+                 f"  plans:   {', '.join(names('/world/plans', 3)) or '(none)'}",
+                 f"  flights: {', '.join(names('/world/flights', 3)) or '(none)'}",
+                 "  rows:    " + (", ".join(f"{n} on '{tl}'" for tl, n in sorted(rows.items())) or "(none)"),
+                 f"  layout:  {len(self.views)} views" + (f" ({', '.join(sorted({k for k, _, _ in self.views}))})" if self.views else " (none: the viewer's default)")]
+        return "\n".join(lines)
+
     def under(self, prefix: str) -> dict[str, EntityInfo]:
         """Entities at or below ``prefix`` (e.g. ``/world/plans``)."""
         p = prefix.rstrip("/")

@@ -101,8 +101,8 @@ class FlightTrack:
         return float(self.t_s[-1] - self.t_s[0])
 
     def index_at(self, t_s: float) -> int:
-        """Row of the last sample at or before flight time ``t_s`` (clamped to the log)."""
-        i = int(np.searchsorted(self.t_s, self.t_s[0] + t_s, side="right")) - 1
+        """Row of the last sample at or before flight time ``t_s`` (1 us tolerance, clamped to the log)."""
+        i = int(np.searchsorted(self.t_s, self.t_s[0] + t_s + 1e-6, side="right")) - 1
         return min(max(i, 0), len(self.t_s) - 1)
 
 
