@@ -11,7 +11,7 @@ plan's kinematics (every CONTRACT.md column) and summary.json: ``write_run_recor
 (in this process, second call) to separate imports from work. ``validate`` also flies, so the
 ratio against planning alone overstates the share.
 
-    python bench/recording.py [--scenario paper] [--slots N]
+    python bench/recording.py [--scenario paper] [--slots N] [--all-plans]
 """
 
 from __future__ import annotations
@@ -50,6 +50,16 @@ def _baseline(scenario):
     cp.Problem(cp.Minimize(cp.sum_squares(cp.diff(x, axis=0)) + cp.sum(cp.norm(x - 1.0, axis=1))),
                [cp.norm(x, axis=1) <= 10.0]).solve(solver=cp.CLARABEL)
     return time.perf_counter() - t0, None, "fixed cvxpy solve (planner.algorithms missing)"
+
+
+def _all_plans(scenario):
+    """The whole planning stage of ``validate`` (uavrelay.pipeline.run_plan, every default plan)."""
+    from uavrelay.pipeline import run_plan
+
+    with tempfile.TemporaryDirectory(prefix="bench-plan-") as tmp:
+        t0 = time.perf_counter()
+        run = run_plan(scenario, tmp)
+        return time.perf_counter() - t0, run.plans["algorithm1"], f"planning stage, {len(run.plans)} plans ({', '.join(run.plans)})"
 
 
 def _flight_table(plan, rate_Hz: float = 50.0):
@@ -146,6 +156,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", default="paper")
     p.add_argument("--slots", type=int, default=None, help="override N (default: the scenario's)")
+    p.add_argument("--all-plans", action="store_true",
+                   help="baseline: every default plan (uavrelay.pipeline.run_plan) instead of Algorithm 1 alone")
     p.add_argument("--stage", metavar="RUN_DIR", help=argparse.SUPPRESS)  # child mode: time the stage cold
     args = p.parse_args(argv)
     if args.stage:
@@ -158,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     scenario = load_scenario(args.scenario)
     if args.slots:
         scenario = scenario.with_changes(slots=args.slots)
-    plan_s, plan, label = _baseline(scenario)
+    plan_s, plan, label = _all_plans(scenario) if args.all_plans else _baseline(scenario)
     if plan is None:  # no optimiser yet: record the start trajectory planner.initial makes, or a circle
         from planner.initial import initial_trajectory
 

@@ -25,6 +25,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from planner.energy import propulsion_power_W, required_power_W
+from planner.figures import envelope
 from planner.figures import new_figure as _new_figure
 from planner.figures import save_figure
 from planner.scenario import Scenario
@@ -175,21 +176,26 @@ def plot_power_along_flight(
     names = log_columns(log)
     fig, (ax, ax_v) = _new_figure(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     t = model.t_s
+
+    def line(y: np.ndarray, *args: Any, **kw: Any) -> None:
+        ax.plot(*envelope(t, y), *args, **kw)
+
     for col, label in MEASURED_POWER_COLUMNS.items():
         if col in names and col != "brake_power_W":
-            ax.plot(t, log_column(log, col), lw=1.0, label=label)
-    ax.plot(t, model.paper_W, "k--", lw=1.2, label="model, paper c1 c2 (recovers energy)")
-    ax.plot(t, model.floored_W, "k:", lw=1.4, label="model, floored at 0 (no recovery)")
+            line(log_column(log, col), lw=1.0, label=label)
+    line(model.paper_W, "k--", lw=1.2, label="model, paper c1 c2 (recovers energy)")
+    line(model.floored_W, "k:", lw=1.4, label="model, floored at 0 (no recovery)")
     if model.identified_W is not None:
-        ax.plot(t, model.identified_W, color="tab:purple", ls="-.", lw=1.2, label="model, identified c1 c2")
+        line(model.identified_W, color="tab:purple", ls="-.", lw=1.2, label="model, identified c1 c2")
     if plan is not None:
-        ax.step(t, planned_power_at(plan, t), where="post", color="0.5", lw=0.8, label=f"plan {plan.algorithm}: P(v, a)")
+        slots = np.arange(t[0], t[-1] + plan.dt_s, plan.dt_s)  # one step per slot, repeated each lap
+        ax.step(slots, planned_power_at(plan, slots), where="post", color="0.5", lw=0.8, label=f"plan {plan.algorithm}: P(v, a)")
     ax.set_ylabel("power [W]")
     ax.set_title(title or "Modelled against measured propulsion power along the flight")
     ax.legend(fontsize=7, ncols=2, loc="best")
     ax.grid(alpha=0.3)
     speed = log_column(log, "airspeed_mps") if "airspeed_mps" in names else model.speed_mps
-    ax_v.plot(t, speed, color="tab:blue", lw=1.0)
+    ax_v.plot(*envelope(t, speed), color="tab:blue", lw=1.0)
     ax_v.set_ylabel("airspeed [m/s]")
     ax_v.set_xlabel("simulated time [s]")
     ax_v.grid(alpha=0.3)

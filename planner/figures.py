@@ -51,6 +51,7 @@ __all__ = [
     "FIGURE_FILES",
     "RadiusSweep",
     "new_figure",
+    "envelope",
     "save_figure",
     "with_radius",
     "run_plans",
@@ -106,12 +107,36 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, margins: Mapping[str, float] |
 
 
 def save_figure(fig: Any, path: str | Path) -> Path:
-    """Render ``fig`` as PNG at :data:`DPI` and write it atomically (planner.files); returns the path."""
+    """Render ``fig`` as PNG at :data:`DPI` and write it atomically (planner.files); returns the path.
+
+    zlib level 1: about 4 times faster to encode than the default 6, files about 20 % larger.
+    """
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
+    fig.savefig(buf, format="png", dpi=DPI, pil_kwargs={"compress_level": 1})
     target = Path(path)
     atomic_write_bytes(target, buf.getvalue())
     return target
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = 1500) -> tuple[np.ndarray, np.ndarray]:
+    """Thin a long series for drawing without losing its extremes: per bucket of consecutive
+    samples keep the first, the smallest and the largest (in time order), at most about
+    ``max_points`` points in all. A 50 Hz, 120 s flight (6000 samples) drawn 960 pixels wide
+    loses nothing visible, and drawing time falls with the point count. Returns (t, y) kept.
+    """
+    t, y = np.asarray(t), np.asarray(y, dtype=float)
+    n = len(t)
+    if n <= max_points:
+        return t, y
+    k = int(np.ceil(3 * n / max_points))
+    m = n // k
+    blocks = y[: m * k].reshape(m, k)
+    base = np.arange(m) * k
+    finite = np.where(np.isfinite(blocks), blocks, np.nan)
+    lo = base + np.nanargmin(np.where(np.isnan(finite), np.inf, finite), axis=1)
+    hi = base + np.nanargmax(np.where(np.isnan(finite), -np.inf, finite), axis=1)
+    idx = np.unique(np.concatenate([base, lo, hi, np.arange(m * k, n)]))
+    return t[idx], y[idx]
 
 
 def _draw_scene(ax: Any, scenario: Scenario) -> None:
@@ -172,11 +197,15 @@ def run_plans(plan_fn: PlanFn, scenarios: Mapping[str, Scenario], jobs: int = 1,
                              "pass a module-level function or use jobs=1") from None
         with ProcessPoolExecutor(max_workers=min(jobs, len(scenarios)), mp_context=get_context("spawn")) as pool:
             futures = {pool.submit(plan_fn, sc): key for key, sc in scenarios.items()}
-            for fut in as_completed(futures):
-                key = futures[fut]
-                done[key] = fut.result()
-                if progress is not None:
-                    progress(key, done[key])
+            try:
+                for fut in as_completed(futures):
+                    key = futures[fut]
+                    done[key] = fut.result()
+                    if progress is not None:
+                        progress(key, done[key])
+            except BaseException:  # one plan failed or Ctrl-C: do not wait for the others to finish
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
     return {key: done[key] for key in scenarios}
 
 

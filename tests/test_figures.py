@@ -177,3 +177,17 @@ def test_flight_figures(scenario, tmp_path):
     assert_png(plot_energy_predicted_vs_measured(summary["flights"], tmp_path / "flight_energy.png"))
     with pytest.raises(ValueError, match="no flights"):
         plot_energy_predicted_vs_measured([], tmp_path / "none.png")
+
+
+def test_envelope_keeps_the_extremes():
+    from planner.figures import envelope
+
+    t = np.linspace(0.0, 120.0, 6000)
+    y = np.sin(t)
+    y[1234] = 50.0  # a one-sample spike
+    y[4321] = -50.0
+    tk, yk = envelope(t, y, max_points=1500)
+    assert len(tk) <= 1500 + 3 and np.all(np.diff(tk) > 0)
+    assert yk.max() == 50.0 and yk.min() == -50.0 and tk[0] == t[0] and tk[-1] == t[-1]
+    short_t, short_y = envelope(t[:100], y[:100])
+    np.testing.assert_array_equal(short_y, y[:100])

@@ -202,6 +202,20 @@ def _listening_addresses(port: int) -> set[str]:
     return out
 
 
+def test_describe_for_the_terminal(rrd):
+    text = read_recording(rrd).describe()
+    assert "plans:   algorithm1, circular" in text and "flights: flight" in text
+    assert "on 'sim_time'" in text and "on 'iteration'" in text and "3D" in text
+
+
+def test_native_viewer_needs_a_display(rrd, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if __import__("sys").platform.startswith("linux"):
+        with pytest.raises(RecordingError, match="use --web"):
+            start_viewer(rrd)
+
+
 def test_viewer_command_binds_loopback(rrd):
     cmd = viewer_command(rrd, web=True, web_port=9999, grpc_port=9998)
     assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and "--web-viewer" in cmd
