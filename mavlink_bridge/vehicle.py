@@ -38,7 +38,10 @@ from .mission_protocol import MissionServer, TransferSettings, mission_from_item
 from .signing import enable_signing
 from .telemetry import STREAM_IDS, STREAMS, BatteryModel, FlightTrack, TelemetryEncoder, load_flight
 
-__all__ = ["SimulatedVehicle", "VehicleReport", "serve", "load_run", "VehicleError"]
+__all__ = ["SimulatedVehicle", "VehicleReport", "serve", "load_run", "VehicleError", "DEFAULT_LISTEN_URL"]
+
+DEFAULT_LISTEN_URL = "udpout:127.0.0.1:14550"
+"""Send to a ground station listening on the standard GCS port, as ArduPilot/PX4 SITL do."""
 
 VEHICLE_SYSTEM_ID = 1
 VEHICLE_COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1

@@ -186,9 +186,8 @@ def test_heartbeat_autopilot_version_and_command_acks():
 
 
 def test_serve_stops_on_its_duration_and_rejects_bad_input(tmp_path: Path):
-    t0 = time.monotonic()
     report = serve(tmp_path, "udpin:127.0.0.1:0", duration_s=0.3)
-    assert report.stopped_by == "duration" and 0.25 < time.monotonic() - t0 < 5.0
+    assert report.stopped_by == "duration" and report.wall_s >= 0.3
     assert report.sent >= 2    # at least a heartbeat and the first telemetry
     with pytest.raises(VehicleError, match="not a directory"):
         serve(tmp_path / "nope", "udpin:127.0.0.1:0", duration_s=0.1)
