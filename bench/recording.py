@@ -6,8 +6,10 @@ module is missing, a fixed cvxpy + Clarabel solve). The stage under test runs **
 Python process (imports of rerun and matplotlib included, as ``validate`` pays them once; the
 planner, scipy and pyarrow are imported before the clock starts, as ``validate`` has them already)
 on a run directory holding the Algorithm 1 plan, a 50 Hz flight log of one lap sampled from the
-plan's kinematics (every CONTRACT.md column) and summary.json: ``write_run_recording``,
-``planner.figures.run_figures``, both flight figures and ``write_report``. It is also timed warm
+plan's kinematics (every CONTRACT.md column) and summary.json: ``uavrelay.report.write_run_outputs``
+(the recording, the run's figures, both flight figures, report.md), as ``validate`` calls it.
+The first imports (rerun, flight_sim, matplotlib is imported inside the figures) count as
+recording time. It is also timed warm
 (in this process, second call) to separate imports from work. ``validate`` also flies, so the
 ratio against planning alone overstates the share.
 
@@ -126,30 +128,15 @@ def _already_loaded_by_validate() -> None:
 
 
 def _stage(run_dir: Path) -> dict[str, float]:
-    """The recording + figures + report stage of ``validate`` on a run directory; seconds per part."""
-    out: dict[str, float] = {}
+    """The recording + figures + report stage of ``validate`` (uavrelay.report.write_run_outputs),
+    imports included; seconds per part."""
     t0 = time.perf_counter()
-    from mavlink_bridge.recording import load_run, write_run_recording
+    from uavrelay.report import write_run_outputs
 
-    write_run_recording(run_dir)
-    t1 = time.perf_counter()
-    out["recording_s"] = t1 - t0
-    from flight_sim.figures import plot_energy_predicted_vs_measured, plot_power_along_flight
-    from planner.figures import run_figures
-
-    scenario, plans, flights, summary = load_run(run_dir)
-    figs = run_figures(run_dir / "figures", scenario, plans)
-    figs.append(plot_power_along_flight(flights["flight"], scenario, run_dir / "figures" / "flight_power.png",
-                                        plan=plans["algorithm1"], identified=summary["flight"]["identified"]))
-    figs.append(plot_energy_predicted_vs_measured(summary["flights"], run_dir / "figures" / "flight_energy.png"))
-    t2 = time.perf_counter()
-    out["figures_s"] = t2 - t1
-    from uavrelay.report import write_report
-
-    write_report(run_dir, summary, figs)
-    out["report_s"] = time.perf_counter() - t2
-    out["figures"] = len(figs)
-    return out
+    imported = time.perf_counter() - t0
+    out = write_run_outputs(run_dir)
+    return {"recording_s": out.recording_s + imported, "figures_s": out.figures_s, "report_s": out.report_s,
+            "figures": len(out.figures)}
 
 
 def main(argv: list[str] | None = None) -> int:

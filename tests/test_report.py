@@ -111,3 +111,32 @@ def test_missing_numbers_are_dashes_not_zeros(summary):
     other["plans"]["algorithm1"]["user_rate_bps"] = None  # summary.json writes null for NaN
     row = tables(render_report(other))["Plans (the paper's Table I, computed)"][0]
     assert row["user rate [Mbit/s]"] == "–"
+
+
+def test_run_outputs_from_a_run_directory(tmp_path):
+    """The whole looking-at stage from files: recording, figures (with the flight ones), report."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from mavlink_bridge.recording import read_recording
+    from planner.scenario import scenario_to_toml
+    from synthetic_run import flight_log
+    from uavrelay.report import write_run_outputs
+
+    sc = paper_scenario(40)
+    plans = {"algorithm1": circle_plan(sc), "circular": circle_plan(sc, center_m=(300.0, 100.0), radius_m=200.0, algorithm="circular")}
+    (tmp_path / "scenario.toml").write_text(scenario_to_toml(sc))
+    for name, traj in plans.items():
+        traj.save(tmp_path / "plans" / f"{name}.json")
+    pq.write_table(flight_log(sc, duration_s=10.0), tmp_path / "flight.parquet")
+    summary = summary_dict(plans)
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    out = write_run_outputs(tmp_path)
+    names = [p.name for p in out.figures]
+    assert names == ["trajectories.png", "convergence_ee.png", "convergence_energy.png", "transmit_power.png",
+                     "flight_power.png", "flight_energy.png"]
+    assert all(p.is_file() for p in out.figures)
+    md = out.report.read_text()
+    assert all(f"(figures/{n})" in md for n in names)
+    assert "/world/flights/flight/path" in read_recording(out.recording).entities

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -19,7 +20,7 @@ from typing import Any, Callable, Mapping, Sequence
 from planner.files import atomic_write_text
 
 __all__ = ["PaperRow", "PAPER_TABLE_I", "PLAN_COLUMNS", "FIGURE_CAPTIONS", "plans_table", "paper_table",
-           "bound_section", "flight_section", "render_report", "write_report"]
+           "bound_section", "flight_section", "render_report", "write_report", "RunOutputs", "write_run_outputs"]
 
 
 @dataclass(frozen=True)
@@ -270,3 +271,46 @@ def write_report(run_dir: str | Path, summary: Mapping[str, Any], figures: Seque
     path = d / "report.md"
     atomic_write_text(path, render_report(summary, figures, run_dir=d, title=title))
     return path
+
+
+@dataclass(frozen=True)
+class RunOutputs:
+    """What :func:`write_run_outputs` wrote, and how long each part took [s]."""
+
+    recording: Path
+    figures: tuple[Path, ...]
+    report: Path
+    recording_s: float
+    figures_s: float
+    report_s: float
+
+
+def write_run_outputs(run_dir: str | Path, *, primary: str = "algorithm1") -> RunOutputs:
+    """The looking-at stage of ``uavrelay validate``, from the run directory's files alone.
+
+    Reads ``scenario.toml``, ``plans/*.json``, ``flight.parquet``, ``flights/*.parquet`` and
+    ``summary.json`` (mavlink_bridge.recording.load_run), then writes ``recording.rrd``,
+    ``figures/*.png`` (planner.figures.run_figures; with flights also ``flight_power.png`` for the
+    primary flight against its plan and ``flight_energy.png`` for every flight) and ``report.md``.
+    """
+    from flight_sim.figures import plot_energy_predicted_vs_measured, plot_power_along_flight
+    from mavlink_bridge.recording import RECORDING_FILE, load_run, write_recording
+    from planner.figures import run_figures
+
+    d = Path(run_dir)
+    scenario, plans, flights, summary = load_run(d)
+    summary = summary or {}
+    t0 = time.perf_counter()
+    rrd = write_recording(d / RECORDING_FILE, scenario, plans, flights=flights, summary=summary, primary=primary)
+    t1 = time.perf_counter()
+    figs = run_figures(d / "figures", scenario, plans, primary=primary)
+    primary_flight = summary.get("flight") or {}
+    if "flight" in flights:
+        plan = plans.get(str(primary_flight.get("plan", primary)))
+        figs.append(plot_power_along_flight(flights["flight"], scenario, d / "figures" / "flight_power.png", plan=plan,
+                                            identified=primary_flight.get("identified")))
+    if _flights(summary):
+        figs.append(plot_energy_predicted_vs_measured(_flights(summary), d / "figures" / "flight_energy.png"))
+    t2 = time.perf_counter()
+    report = write_report(d, summary, figs)
+    return RunOutputs(rrd, tuple(figs), report, t1 - t0, t2 - t1, time.perf_counter() - t2)
