@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 
 from planner.scenario import Home
-from planner.waypoints import WaypointPlan
+from planner.waypoints import Waypoint, WaypointPlan
 
 from .geodesy import deg_to_e7, e7_to_deg, enu_to_latlon, latlon_to_enu
 
@@ -45,6 +45,7 @@ __all__ = [
     "mission_from_plan",
     "mission_waypoints_enu",
     "build_mission",
+    "waypoint_plan_from_mission",
 ]
 
 
@@ -331,15 +332,18 @@ def mission_from_plan(plan: WaypointPlan, home: Home, *, flavour: Flavour | str 
 
 
 def mission_waypoints_enu(mission: Mission, home: Home | None = None):
-    """East, north [m] and relative altitude [m] of the mission's positional items (not home).
+    """East, north [m] and relative altitude [m] of the positions the mission flies to.
 
-    Returns ``(seq, east_m, north_m, up_m)`` lists for items with a position in a relative
-    frame; used by the simulated vehicle to tell which item the flight is heading for.
+    Returns ``(seq, east_m, north_m, up_m)`` lists for NAV items with a position in a relative
+    frame, without ArduPilot's home and without NAV_TAKEOFF (a fixed-wing climbs out on its
+    launch heading; its position is not a waypoint). Used by the simulated vehicle to tell which
+    item the flight is heading for, and by :func:`waypoint_plan_from_mission`.
     """
     home = home or mission.planned_home
     seqs, lats, lons, alts = [], [], [], []
     for seq, item in enumerate(mission.items):
-        if seq < mission.first_user_seq or not item.is_nav or item.frame not in RELATIVE_FRAMES:
+        if (seq < mission.first_user_seq or not item.is_nav or item.command == MavCmd.NAV_TAKEOFF
+                or item.frame not in RELATIVE_FRAMES):
             continue
         seqs.append(seq)
         lats.append(item.latitude_deg)
@@ -349,3 +353,49 @@ def mission_waypoints_enu(mission: Mission, home: Home | None = None):
         return [], [], [], []
     e, n = latlon_to_enu(lats, lons, alts, home)
     return seqs, [float(x) for x in e], [float(x) for x in n], alts
+
+
+def waypoint_plan_from_mission(mission: Mission, *, bank_limit_deg: float = 30.0, g_mps2: float = 9.81,
+                               home: Home | None = None) -> WaypointPlan:
+    """The waypoints a mission flies, as the planner's WaypointPlan (for flight_sim's mission
+    mode, which cannot import this package): the inverse of :func:`mission_from_plan`.
+
+    Positions come from the positional items in relative frames (mission_waypoints_enu, around
+    ``home`` or the mission's planned home); each waypoint's airspeed is the last DO_CHANGE_SPEED
+    before it (the mission's cruise airspeed before any); ``periodic`` is whether the mission
+    ends with a DO_JUMP; ``t_s`` accumulates leg length / airspeed. The polyline is the plan
+    itself, so ``tolerance_m`` and ``max_cross_track_m`` are 0; ``turn_radius_m`` of a leg is
+    ``V^2 / (g tan(bank))`` at its airspeed and ``spacing_met`` says whether every leg is longer.
+    """
+    seqs, east, north, up = mission_waypoints_enu(mission, home)
+    if not seqs:
+        raise MissionError("mission has no positional items in a relative-altitude frame to fly")
+    speeds, accept = [], []
+    current = mission.cruise_airspeed_mps
+    wanted = set(seqs)
+    for seq, item in enumerate(mission.items):
+        if item.command == MavCmd.DO_CHANGE_SPEED and item.param2 > 0:
+            current = item.param2
+        if seq in wanted:
+            speeds.append(current)
+            accept.append(item.param2 if item.command == MavCmd.NAV_WAYPOINT else 0.0)
+    periodic = bool(mission.items) and mission.items[-1].command == MavCmd.DO_JUMP
+    tan_bank = math.tan(math.radians(bank_limit_deg))
+    waypoints, t, legs = [], 0.0, []
+    for k in range(len(seqs)):
+        radius = speeds[k] ** 2 / (g_mps2 * tan_bank)
+        if k > 0:
+            leg = math.hypot(east[k] - east[k - 1], north[k] - north[k - 1])
+            legs.append((leg, radius))
+            t += leg / speeds[k]
+        waypoints.append(Waypoint(east[k], north[k], up[k], speeds[k], t, k, radius if (k > 0 or periodic) else 0.0, 0.0))
+    if periodic and len(seqs) > 1:
+        legs.append((math.hypot(east[0] - east[-1], north[0] - north[-1]), speeds[0] ** 2 / (g_mps2 * tan_bank)))
+    radii = [w.turn_radius_m for w in waypoints if w.turn_radius_m > 0] or [0.0]
+    positive = [a for a in accept if a > 0]
+    return WaypointPlan(
+        waypoints=tuple(waypoints), periodic=periodic, bank_limit_rad=math.radians(bank_limit_deg),
+        min_spacing_m=min(radii), tolerance_m=0.0, max_cross_track_m=0.0,
+        acceptance_radius_m=min(positive) if positive else 0.0, tolerance_met=True,
+        spacing_met=all(leg >= r for leg, r in legs), min_leg_m=min((leg for leg, _ in legs), default=0.0),
+    )

@@ -19,7 +19,7 @@ from planner.waypoints import Waypoint, WaypointPlan
 from mavlink_bridge.geodesy import deg_to_e7, e7_to_deg, enu_to_latlon, latlon_to_enu
 from mavlink_bridge.mission_items import (
     Flavour, MavCmd, MavFrame, Mission, MissionError, MissionItem, mission_from_plan, mission_waypoints_enu,
-    waypoint_item,
+    waypoint_item, waypoint_plan_from_mission,
 )
 
 HOME = Home(47.397742, 8.545594, 488.0)
@@ -118,3 +118,18 @@ def test_loop_needs_a_periodic_plan_and_errors_name_the_rule():
         Mission((waypoint_item(47.0, 8.0, 50.0), MissionItem(command=177, frame=2, param1=5.0)), Flavour.PX4)
     with pytest.raises(TypeError):
         MissionItem(16, 6)  # keyword-only: no positional constructor
+
+
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_waypoint_plan_from_mission_inverts_mission_from_plan(flavour):
+    plan = circle_plan(speeds=(18.0, 19.0, 20.0, 19.0))
+    mission = mission_from_plan(plan, HOME, flavour=flavour, takeoff=True, loop=True)
+    back = waypoint_plan_from_mission(mission)
+    assert back.periodic and len(back.waypoints) == len(plan.waypoints)
+    for a, b in zip(back.waypoints, plan.waypoints):
+        assert math.hypot(a.east_m - b.east_m, a.north_m - b.north_m) < 0.012
+        assert a.up_m == b.up_m and a.airspeed_mps == b.airspeed_mps
+    assert back.acceptance_radius_m == plan.acceptance_radius_m
+    # legs of the 300 m octagon are 230 m, longer than the 20 m/s turn radius at 30 deg bank (70.6 m)
+    assert back.spacing_met and back.min_spacing_m == pytest.approx(18.0**2 / (9.81 * math.tan(math.radians(30))))
+    assert not waypoint_plan_from_mission(mission_from_plan(plan, HOME, flavour=flavour)).periodic
