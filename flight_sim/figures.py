@@ -183,8 +183,8 @@ def plot_power_along_flight(
     for col, label in MEASURED_POWER_COLUMNS.items():
         if col in names and col != "brake_power_W":
             line(log_column(log, col), lw=1.0, label=label)
-    line(model.paper_W, "k--", lw=1.2, label="model, paper c1 c2 (recovers energy)")
-    line(model.floored_W, "k:", lw=1.4, label="model, floored at 0 (no recovery)")
+    line(model.paper_W, "k--", lw=1.2, label="model P(v, a), paper c1 c2 (m a.v apart)")
+    line(model.floored_W, "k:", lw=1.4, label="model P + m a.v, floored at 0 (no recovery)")
     if model.identified_W is not None:
         line(model.identified_W, color="tab:purple", ls="-.", lw=1.2, label="model, identified c1 c2")
     if plan is not None:

@@ -13,8 +13,11 @@ integrators are JSBSim systems (aircraft/systems/), so they run at the full rate
 
 Wind: a steady wind vector (north, east, down; the direction it blows towards) and optional
 Dryden turbulence with a seed. ``run_ic()`` and trimming reset the wind to the initial-condition
-wind, so the wind is given to the initial conditions (trim then includes it) and set again after
-trim, with the turbulence.
+wind, and jsbsim 1.3.3's initial-condition wind did not do what it was asked (see
+:meth:`flight_sim.jsbsim_boundary.JSBSimModel.set_initial_conditions`), so the flight is trimmed
+in still air at the plan's ground velocity and the wind is ramped in linearly over
+``WIND_RAMP_S`` = 5 s after trim (a step would change the airspeed at once by the wind speed).
+The turbulence is switched on after trim.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ STALL_ALPHA_MARGIN_RAD = 0.05   # deeper than the stall angle by this much ...
 STALL_PERSIST_S = 0.5           # ... for this long is a stall
 SPIN_YAW_RATE_RAD_S = 1.5       # a stall with this yaw rate is a spin
 GROUND_CLEARANCE_M = 0.3
+WIND_RAMP_S = 5.0               # the steady wind grows from 0 over this long after trim
 
 
 @dataclass(frozen=True)
@@ -235,15 +239,13 @@ def _fly_worker(spec: _Spec) -> FlightResult:
 
     e0, n0, ve0, vn0 = _start_state(spec)
     lat0, lon0, _ = pymap3d.enu2geodetic(e0, n0, scen.altitude_m, home.lat_deg, home.lon_deg, home.alt_m)
-    air_e, air_n = ve0 - we, vn0 - wn
-    airspeed0 = max(math.hypot(air_e, air_n), 1.0)
-    heading0 = math.atan2(air_e, air_n)  # from north, clockwise
+    # Trimmed in still air at the plan's ground velocity; the wind is ramped in after trim (see
+    # _ramp_wind), so the ground velocity stays the plan's and the airspeed moves to |v - w|.
+    airspeed0 = max(math.hypot(ve0, vn0), 1.0)
+    heading0 = math.atan2(ve0, vn0)  # from north, clockwise
     for attempt in range(2):
         model.set_initial_conditions(float(lat0), float(lon0), home.alt_m + scen.altitude_m, airspeed0, heading0,
                                      terrain_alt_m=home.alt_m)
-        model.set("ic/vw-north-fps", wn / FT_TO_M)
-        model.set("ic/vw-east-fps", we / FT_TO_M)
-        model.set("ic/vw-down-fps", wd / FT_TO_M)
         model.run_ic()
         # A plan that starts below the stall speed (plus margin) starts at that speed instead,
         # as a launch would; the guidance then slows down as far as it is allowed to.
@@ -256,7 +258,7 @@ def _fly_worker(spec: _Spec) -> FlightResult:
         model.trim(1)
     except Exception as exc:  # jsbsim.TrimFailureError and friends
         return _failed_result(spec, f"failed: trim at {airspeed0:.1f} m/s: {exc}")
-    model.set_wind_ned_mps(spec.wind_ned_mps)
+    wind_on = any(w != 0.0 for w in spec.wind_ned_mps)
     if spec.turbulence_seed is not None:
         model.set_turbulence(spec.turbulence_seed, spec.turbulence_wind_20ft_mps, spec.turbulence_severity)
 
@@ -302,6 +304,7 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     rows: list[list[float]] = []
     cmds: list[tuple] = []
     steps = spec.steps_per_guidance
+    ramp_ticks = int(round(WIND_RAMP_S / (spec.dt_s * steps))) if wind_on else 0
     n_ticks = int(math.ceil(duration / (spec.dt_s * steps) - 1e-9))
     stall_limit = params.alpha_stall_rad + STALL_ALPHA_MARGIN_RAD
     stall_ticks_limit = max(1, int(round(STALL_PERSIST_S / (spec.dt_s * steps))))
@@ -310,7 +313,10 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     sim_steps = 0
     wall0 = time.perf_counter()
     try:
-        for _ in range(n_ticks + 1):
+        for tick in range(n_ticks + 1):
+            if tick <= ramp_ticks and wind_on:
+                f = tick / ramp_ticks if ramp_ticks else 1.0
+                model.set_wind_ned_mps((wn * f, we * f, wd * f))
             raw = loops.read_raw()
             dlat, dlon = raw[1] - hlat, raw[2] - hlon
             st = loops.state(raw, k_ee * dlon + k_en * dlat, k_ne * dlon + k_nn * dlat)

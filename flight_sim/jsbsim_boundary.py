@@ -208,17 +208,23 @@ class JSBSimModel:
         self, lat_deg: float, lon_deg: float, alt_msl_m: float, airspeed_mps: float, heading_rad: float,
         terrain_alt_m: float = 0.0,
     ) -> None:
-        """Straight and level flight at a geodetic position, true airspeed and heading (no wind)."""
+        """Straight and level flight at a geodetic position, true airspeed and heading, in still air.
+
+        ``heading_rad`` is the body heading from north, clockwise. No initial-condition wind:
+        with jsbsim 1.3.3 writes to ``ic/vw-north-fps`` and ``ic/vw-east-fps`` are ignored (they
+        read back 0) and ``ic/vw-mag-fps`` / ``ic/vw-dir-deg`` gave airspeeds and trims that did
+        not match the requested wind (measured). Set the wind after trim instead
+        (:meth:`set_wind_ned_mps`; ``run_ic()`` and trim reset it to the initial-condition wind).
+        """
         self.set("ic/lat-geod-deg", lat_deg)
         self.set("ic/long-gc-deg", lon_deg)
         self.set("ic/terrain-elevation-ft", terrain_alt_m * M_TO_FT)
         self.set("ic/h-sl-ft", alt_msl_m * M_TO_FT)
+        self.set("ic/vw-mag-fps", 0.0)
         self.set("ic/psi-true-deg", math.degrees(heading_rad))
         self.set("ic/vt-fps", airspeed_mps * M_TO_FT)
         self.set("ic/gamma-deg", 0.0)
         self.set("ic/phi-deg", 0.0)
-        for wind in ("ic/vw-north-fps", "ic/vw-east-fps", "ic/vw-down-fps"):
-            self.set(wind, 0.0)
 
     def run_ic(self) -> None:
         if not self.fdm.run_ic():
@@ -317,15 +323,21 @@ def _tail(path: str, n_chars: int = 600) -> str:
 def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, **kwargs: Any) -> Any:
     """Run ``fn(*args, **kwargs)`` in a fresh process and return its (picklable) result.
 
-    ``fn`` must be importable (a module-level function). A JSBSim error, a worker that dies
+    The worker is forked (start method "fork", about 10 ms and no re-import of the caller's
+    ``__main__``, so scripts need no ``if __name__ == "__main__"`` guard); set the environment
+    variable ``UAVRELAY_WORKER_START`` to "forkserver" or "spawn" for a caller whose threads
+    must not be forked (then ``fn`` must be importable and scripts need the guard). Create no
+    ``FGFDMExec`` in the caller before forking. A JSBSim error, a worker that dies
     (abort, segfault) or one that exceeds ``timeout_s`` raises :class:`FlightModelError` with the
     worker's last console output; any other exception is re-raised as the same built-in type
     (``ValueError``, ``TypeError``, ...) with the worker's traceback in the message.
     """
-    ctx = mp.get_context("forkserver")
-    # Workers fork from a server that has imported these already: about 50 ms per worker
-    # instead of a second of imports (and no fork of the caller's threads).
-    ctx.set_forkserver_preload(["numpy", "jsbsim", "pymap3d", "flight_sim.fly"])
+    method = os.environ.get("UAVRELAY_WORKER_START", "fork")
+    if method not in ("fork", "forkserver", "spawn"):
+        raise ValueError(f"UAVRELAY_WORKER_START = {method!r}, expected fork, forkserver or spawn")
+    ctx = mp.get_context(method)
+    if method == "forkserver":
+        ctx.set_forkserver_preload(["numpy", "jsbsim", "pymap3d", "flight_sim.fly"])
     parent, child = ctx.Pipe(duplex=False)
     fd, log_path = tempfile.mkstemp(prefix="uavrelay-jsbsim-", suffix=".log")
     os.close(fd)
