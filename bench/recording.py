@@ -13,7 +13,7 @@ recording time. It is also timed warm
 (in this process, second call) to separate imports from work. ``validate`` also flies, so the
 ratio against planning alone overstates the share.
 
-    python bench/recording.py [--scenario paper] [--slots N] [--all-plans]
+    python bench/recording.py [--scenario paper] [--slots N] [--all-plans] [--repeat K]
 """
 
 from __future__ import annotations
@@ -145,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--slots", type=int, default=None, help="override N (default: the scenario's)")
     p.add_argument("--all-plans", action="store_true",
                    help="baseline: every default plan (uavrelay.pipeline.run_plan) instead of Algorithm 1 alone")
+    p.add_argument("--repeat", type=int, default=3, help="cold runs of the stage; the median is reported (default 3)")
     p.add_argument("--stage", metavar="RUN_DIR", help=argparse.SUPPRESS)  # child mode: time the stage cold
     args = p.parse_args(argv)
     if args.stage:
@@ -165,13 +166,18 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-recording-") as tmp:
         run_dir = Path(tmp)
         _prepare(run_dir, plan)
-        t0 = time.perf_counter()
-        child = subprocess.run([sys.executable, __file__, "--stage", str(run_dir)], capture_output=True, text=True)
-        if child.returncode != 0:
-            print(child.stderr, file=sys.stderr)
-            raise SystemExit(f"bench: the cold stage failed (exit {child.returncode})")
-        cold_wall = time.perf_counter() - t0
-        cold = json.loads(child.stdout.strip().splitlines()[-1])
+        colds, walls = [], []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            child = subprocess.run([sys.executable, __file__, "--stage", str(run_dir)], capture_output=True, text=True)
+            if child.returncode != 0:
+                print(child.stderr, file=sys.stderr)
+                raise SystemExit(f"bench: the cold stage failed (exit {child.returncode})")
+            walls.append(time.perf_counter() - t0)
+            colds.append(json.loads(child.stdout.strip().splitlines()[-1]))
+        # the median run by total (the machine is shared: single cold runs vary by 2x)
+        order = sorted(range(len(colds)), key=lambda i: sum(colds[i][k] for k in ("recording_s", "figures_s", "report_s")))
+        cold, cold_wall = colds[order[len(order) // 2]], walls[order[len(order) // 2]]
         _stage(run_dir)  # warm-up in this process
         warm = _stage(run_dir)
         rrd_MB = (run_dir / "recording.rrd").stat().st_size / 1e6
@@ -180,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     n_log = int(math.ceil(scenario.horizon_s * 50.0))
     print(f"scenario {scenario.name}, N = {scenario.slots}, flight log {n_log} rows, recording {rrd_MB:.2f} MB, {cold['figures']} figures")
     print(f"baseline: {label}: {plan_s:.2f} s")
-    print(f"cold (fresh process, imports included): recording {cold['recording_s']:.3f} s, figures {cold['figures_s']:.3f} s, "
+    print(f"cold (fresh process, imports included; median of {args.repeat}): recording {cold['recording_s']:.3f} s, figures {cold['figures_s']:.3f} s, "
           f"report {cold['report_s']:.3f} s; total {cold_s:.3f} s (process wall incl. interpreter start {cold_wall:.2f} s)")
     print(f"warm (second call in-process):          recording {warm['recording_s']:.3f} s, figures {warm['figures_s']:.3f} s, "
           f"report {warm['report_s']:.3f} s; total {warm_s:.3f} s")
