@@ -202,10 +202,19 @@ class _Peer:
         return "; is the vehicle there (system/component id, URL), and does it require MAVLink 2 signing?"
 
 
-def _with_link(link, signing_key, fn):
+def _wait_for_peer(conn, target_system: int, timeout_s: float) -> None:
+    """A listening UDP link (udpin) can only answer someone it has heard: wait up to
+    ``timeout_s`` for the vehicle's first message (its 1 Hz HEARTBEAT) before starting."""
+    if not getattr(conn, "udp_server", False) or getattr(conn, "last_address", None) is not None:
+        return
+    recv_until(conn, time.monotonic() + timeout_s, lambda m: m.get_type() != "BAD_DATA" and m.get_srcSystem() == target_system)
+
+
+def _with_link(link, signing_key, target_system, settings, fn):
     if isinstance(link, str):
         conn = open_link(link, signing_key=signing_key)
         try:
+            _wait_for_peer(conn, target_system, max(2.5, settings.timeout_s * (settings.retries + 1)))
             return fn(conn)
         finally:
             conn.close()
@@ -213,6 +222,7 @@ def _with_link(link, signing_key, fn):
         from .signing import enable_signing
 
         enable_signing(link, signing_key)
+    _wait_for_peer(link, target_system, max(2.5, settings.timeout_s * (settings.retries + 1)))
     return fn(link)
 
 
@@ -227,7 +237,7 @@ def upload_mission(link, mission: Mission | Iterable[MissionItem], *, target_sys
     raises :class:`MissionTransferError` if the vehicle rejects the mission or stops answering.
     """
     items = tuple(mission.items if isinstance(mission, Mission) else mission)
-    return _with_link(link, signing_key, lambda conn: _upload(conn, items, target_system, target_component, settings, progress, mission_type))
+    return _with_link(link, signing_key, target_system, settings, lambda conn: _upload(conn, items, target_system, target_component, settings, progress, mission_type))
 
 
 def _upload(conn, items, target_system, target_component, settings, progress, mission_type) -> TransferReport:
@@ -301,7 +311,7 @@ def download_items(link, *, target_system: int = 1, target_component: int = 1,
                    settings: TransferSettings = TransferSettings(), progress: Callable[[int, int], None] | None = None,
                    signing_key: bytes | None = None, mission_type: int = MISSION_TYPE_MISSION) -> tuple[MissionItem, ...]:
     """Download the vehicle's mission items in wire order (see :func:`upload_mission` for ``link``)."""
-    return _with_link(link, signing_key, lambda conn: _download(conn, target_system, target_component, settings, progress, mission_type)[0])
+    return _with_link(link, signing_key, target_system, settings, lambda conn: _download(conn, target_system, target_component, settings, progress, mission_type)[0])
 
 
 def download_mission(link, *, flavour: Flavour | str = Flavour.ARDUPILOT, planned_home: Home | None = None,

@@ -193,6 +193,22 @@ def test_tcp_link_upload_and_download():
         v.stop()
 
 
+def test_ground_station_listening_like_qgc():
+    """SITL style: the vehicle sends to the ground station's port (udpout), the uploader
+    listens there (udpin) and first waits to hear the vehicle."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    v = SimulatedVehicle(f"udpout:127.0.0.1:{port}", home=HOME).start()
+    try:
+        m = mission(40)
+        upload_mission(f"udpin:127.0.0.1:{port}", m)
+        assert same(v.server.items, m.items)
+        assert download_items(f"udpin:127.0.0.1:{port}") == m.items
+    finally:
+        v.stop()
+
+
 def test_item_to_message_rounds_nothing_away():
     it = waypoint_item(47.39774199, -8.54559399, 123.25, acceptance_radius_m=7.5)
     msg = item_to_message(it, 3, 1, 1)
