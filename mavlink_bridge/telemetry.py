@@ -9,7 +9,7 @@ flight time into the messages a ground station expects:
   course over ground [cdeg];
 - ATTITUDE: roll, pitch, yaw [rad] and their rates [rad/s] (central differences of the log);
 - VFR_HUD: airspeed, groundspeed [m/s], heading [deg], throttle [%], alt AMSL [m], climb [m/s];
-- GPS_RAW_INT: a 3D fix at the same position;
+- GPS_RAW_INT: a 3D fix at the same position, ``cog`` the course over ground [cdeg];
 - SYS_STATUS and BATTERY_STATUS from the *measured* electrical power ``electrical_power_W`` of a
   constant-voltage battery (:class:`BatteryModel`): current ``I = P / V`` [cA], consumed charge
   and energy integrated over the flight (BATTERY_STATUS ``energy_consumed`` is in hJ = 100 J);
@@ -259,7 +259,7 @@ class TelemetryEncoder:
         if name == "GLOBAL_POSITION_INT":
             return mavlink2.MAVLink_global_position_int_message(
                 boot, lat_e7, lon_e7, int(round(alt * 1000)), int(round(rel * 1000)),
-                _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), int(round(course_deg * 100)) % 36000)
+                _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), int(round(math.degrees(yaw) % 360.0 * 100)) % 36000)
         if name == "ATTITUDE":
             yaw_pi = math.atan2(math.sin(yaw), math.cos(yaw))
             return mavlink2.MAVLink_attitude_message(boot, float(roll), float(pitch), yaw_pi, *rates)
