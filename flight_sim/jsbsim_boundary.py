@@ -36,6 +36,7 @@ energy (MODEL.md: gravity depends on latitude).
 
 from __future__ import annotations
 
+import faulthandler
 import math
 import multiprocessing as mp
 import os
@@ -294,6 +295,7 @@ class JSBSimModel:
 # -- worker processes -------------------------------------------------------------------------
 def _worker_main(conn: Any, fn: Callable[..., Any], args: tuple, kwargs: dict, log_path: str) -> None:
     # JSBSim writes to the C++ streams: send them to a file the parent can quote on failure.
+    faulthandler.disable()  # an abort in JSBSim is reported by the parent, not as a traceback dump
     fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     os.dup2(fd, 1)
     os.dup2(fd, 2)
