@@ -59,12 +59,25 @@ LN2 = math.log(2.0)
 #: logit floor for slots whose eavesdropper is far (rho -> 0): logistic(-30 + x) ~ 1e-13 e^x.
 _LOGIT_FLOOR = -30.0
 
+#: Clarabel's defaults for the settings the attempts change. Every attempt sets all of them:
+#: cvxpy keeps one Clarabel solver object per problem and re-uses its settings, so an attempt
+#: that leaves a key out inherits the previous attempt's value.
+_CLARABEL_DEFAULTS = {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8, "max_iter": 200,
+                      "static_regularization_constant": 1e-8}
+
 #: Clarabel settings tried in turn until one ends "optimal" (cvxpy keyword names).
 CLARABEL_ATTEMPTS: tuple[dict[str, float], ...] = (
-    {},
-    {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400},
-    {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7, "max_iter": 400, "static_regularization_constant": 1e-7},
+    dict(_CLARABEL_DEFAULTS),
+    {**_CLARABEL_DEFAULTS, "tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400},
+    {**_CLARABEL_DEFAULTS, "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7, "max_iter": 400,
+     "static_regularization_constant": 1e-7},
 )
+
+#: P1's attempts: its optimum is often flat (slots whose secrecy barely grows with zeta), where
+#: Clarabel's default 1e-8 gap stalls ("almost solved") and the retries cost more than the solve;
+#: 1e-7 with a stronger static regularisation usually succeeds at once, and the returned powers
+#: are made exactly feasible and judged exactly anyway.
+P1_ATTEMPTS: tuple[dict[str, float], ...] = (CLARABEL_ATTEMPTS[2], CLARABEL_ATTEMPTS[0], CLARABEL_ATTEMPTS[1])
 
 
 @dataclass(frozen=True)
@@ -277,7 +290,7 @@ class PowerStepProblem:
         self.avg_budget.value = self.n_fwd * s.uav_avg_W + float(np.sum(k_u))
         if s.has_bs:
             self.g_b.value = gamma / squared_distance_m2(q, s.bs_m, s.altitude_m)[:-1]
-        outcome = solve_clarabel(self.problem, reuse=self.reuse)
+        outcome = solve_clarabel(self.problem, P1_ATTEMPTS, reuse=self.reuse)
         if not outcome.usable or self.zeta.value is None:
             raise RuntimeError(
                 f"power step (P1) failed for scenario '{s.name}': Clarabel status '{outcome.status}' after "

@@ -1,9 +1,9 @@
 """P2: the trajectory step for fixed powers at iterate k (MODEL.md "Subproblems", items 2-4, 7).
 
 Variables (per slot n): position ``q``, velocity ``v``, acceleration ``a`` (N x 2), Zeng's speed
-slack ``tau`` and acceleration slack ``s``, the forwarded rate ``zeta``, per adversary a the
-worst-case squared distance ``z_a`` (with ``u_a <= log z_a``) and the S-procedure multiplier
-``e_a``, and the worst-case eavesdropper rate ``r_e``. At iterate k (``q_k``, ``v_k``, powers
+slack ``tau`` and acceleration slack ``s``, the forwarded rate ``zeta``, the worst-case squared
+distance ``z`` to the nearest adversary (``z <= z_a`` for every adversary a, with ``u <= log z``),
+per adversary the S-procedure multiplier ``e_a``, and the worst-case eavesdropper rate ``r_e``. At iterate k (``q_k``, ``v_k``, powers
 ``p_b``, ``p_u`` and Dinkelbach ratio ``lambda_k``) P2 maximises
 
     sum_n [zeta[n] - r_e[n]] - lambda_k dt sum_n [c1 |v[n]|^3 + c2 / tau[n] + c2 s[n] / g^2]
@@ -19,27 +19,27 @@ subject to
     ``R(D) = log2(1 + gamma p / D)``, which is convex in D, so a lower bound of the user rate
     (concave in q because ``R' < 0`` and ``D_u(q)`` is convex);
   - causality: the cumulative buffer of the tangent BS rates (planner.power_step's banded form);
-  - ``r_e[n] >= log2(1 + gamma p_u[n] / z_a[n])`` exactly, via ``u_a <= log z_a`` and
-    ``r_e >= logistic(log(gamma p_u) - u_a) / ln 2`` (convex; the paper's tangent of this
+  - ``r_e[n] >= log2(1 + gamma p_u[n] / z[n])`` exactly, via ``u <= log z`` and
+    ``r_e >= logistic(log(gamma p_u) - u) / ln 2`` (convex; the paper's tangent of this
     term is an upper bound and breaks monotonicity, MODEL.md item 7);
-  - the robust adversary constraint ``z_a <= |q - e|^2 + H^2`` for every ``e`` in disk a, by the
+  - the robust adversary constraint ``z <= |q - e|^2 + H^2`` for every ``e`` in disk a, by the
     S-procedure (MODEL.md item 2, with its correct sign and bracket):
 
-        [[(1 + e_a) I, c_a - q], [(c_a - q)^T, m_a(q) + H^2 - z_a - e_a R_a^2]] >= 0,  e_a >= 0,
+        [[(1 + e_a) I, c_a - q], [(c_a - q)^T, m_a(q) + H^2 - z - e_a R_a^2]] >= 0,  e_a >= 0,
 
     where ``m_a(q) = |q_k - c_a|^2 + 2 (q_k - c_a).(q - q_k) <= |q - c_a|^2`` is the tangent of the
     convex ``|q - c_a|^2``. The matrix is increasing in its corner, so the tangent makes a convex
     restriction of the exact (non-convex) LMI; at ``q = q_k`` it is the exact S-procedure, which is
-    lossless for one disk (S-lemma), so ``z_a = D_a(q_k)`` is reachable: the restriction is tight
+    lossless for one disk (S-lemma), so ``z = min_a D_a(q_k)`` is reachable: the restriction is tight
     at the iterate. By a Schur complement the LMI is the rotated cone
-    ``|q - c_a|^2 <= (1 + e_a) (m_a(q) + H^2 - z_a - e_a R_a^2)`` (``robust_form="cone"``, the
+    ``|q - c_a|^2 <= (1 + e_a) (m_a(q) + H^2 - z - e_a R_a^2)`` (``robust_form="cone"``, the
     default, much cheaper); ``robust_form="lmi"`` keeps the paper's 3x3 LMIs. With ``R_a = 0`` the
     multiplier is unbounded (the LMI degenerates), so that adversary gets its own path:
-    ``z_a <= m_a(q) + H^2``.
+    ``z <= m_a(q) + H^2``.
 
 Deviation (documented): MODEL.md lists ``z >= H^2``. With the tangent restriction and an
-iterate over (or inside the shadow of) a disk, ``z_a >= H^2`` leaves exactly one feasible
-``q`` (the iterate) and pins the trajectory; the step here uses ``z_a >= H^2 / 4`` instead, which
+iterate over (or inside the shadow of) a disk, ``z >= H^2`` leaves exactly one feasible
+``q`` (the iterate) and pins the trajectory; the step here uses ``z >= H^2 / 4`` instead, which
 is still a valid restriction, tight at the iterate (``D_a(q_k) >= H^2``), and bounds ``r_e``.
 
 Modes: ``mode="secrecy"`` (Algorithms 1 and 2; ``lambda = 0`` is Algorithm 2) or
@@ -85,7 +85,7 @@ __all__ = [
 #: Lengths inside the convex problems are in units of 100 m (metres made Clarabel fail).
 LENGTH_UNIT_M = 100.0
 _RATE_CAP = 64.0  # bit/s/Hz: an inactive box on zeta and r_e (keeps masked slots bounded)
-_Z_FLOOR_FRACTION = 0.25  # z_a >= H^2 / 4 (see the module docstring)
+_Z_FLOOR_FRACTION = 0.25  # z >= H^2 / 4 (see the module docstring)
 
 Mode = Literal["secrecy", "user_rate"]
 RobustForm = Literal["cone", "lmi"]
@@ -245,28 +245,34 @@ class TrajectoryStepProblem:
         self.solves = 0
 
     def _adversary_constraints(self, q_f: cp.Expression) -> list[cp.Constraint]:
-        """Exact leakage in z and the robust (S-procedure) constraint, per adversary, vectorised over slots."""
+        """Exact leakage in z and the robust (S-procedure) constraint per adversary, vectorised over slots.
+
+        ``R_e = max_a log2(1 + gamma p / D_a) = log2(1 + gamma p / min_a D_a)``, so one ``z`` per
+        slot below every adversary's restriction (``z <= D_a`` for all a) is exact and needs one
+        ``u <= log z`` and one logistic (three exponential cones) per slot, whatever the number
+        of adversaries.
+        """
         s, m, h2, L = self.scenario, self.m, self.h2, LENGTH_UNIT_M
         k = len(s.adversaries)
-        self.z = cp.Variable((k, m))
-        self.u = cp.Variable((k, m))
+        self.z = cp.Variable(m)
+        self.u = cp.Variable(m)
         self.r_e = cp.Variable(m)
         self.log_gp = cp.Parameter(m)  # log(gamma p_u) (0 where masked)
         self.dk2 = cp.Parameter((k, m), nonneg=True)  # |q_k - c_a|^2
         z_floor = _Z_FLOOR_FRACTION * h2
-        cons = [self.z >= z_floor, self.u >= math.log(z_floor), self.u <= cp.log(self.z), self.r_e <= _RATE_CAP]
+        cons = [self.z >= z_floor, self.u >= math.log(z_floor), self.u <= cp.log(self.z), self.r_e <= _RATE_CAP,
+                self.r_e >= cp.logistic(self.log_gp - self.u) / LN2]
         q_kf = self.q_k[self.fwd]
         self.e = {}
         for i, disk in enumerate(s.adversaries):
             c = np.asarray(disk.center_m, dtype=float) / L
             r2 = (disk.radius_m / L) ** 2
-            cons.append(self.r_e >= cp.logistic(self.log_gp - self.u[i]) / LN2)
             m_lin = 2 * cp.sum(cp.multiply(q_kf - c, q_f - c), axis=1) - self.dk2[i]
-            if disk.radius_m == 0.0:  # R_a = 0: z_a <= |q - c|^2 + H^2, tangent restriction
-                cons.append(self.z[i] <= m_lin + h2)
+            if disk.radius_m == 0.0:  # R_a = 0: z <= |q - c|^2 + H^2, tangent restriction
+                cons.append(self.z <= m_lin + h2)
                 continue
             e = self.e[i] = cp.Variable(m, nonneg=True)
-            corner = m_lin + h2 - self.z[i] - r2 * e
+            corner = m_lin + h2 - self.z - r2 * e
             if self.robust_form == "cone":
                 # |q - c|^2 <= (1 + e) corner  <=>  ||(2 (q - c), (1 + e) - corner)|| <= (1 + e) + corner
                 x = cp.hstack([2 * (q_f - c), cp.reshape(1 + e - corner, (m, 1), order="C")])

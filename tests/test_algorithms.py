@@ -1,0 +1,100 @@
+"""Algorithm 1, Algorithm 2 and the SCA baselines on the `paper` preset (planner.algorithms).
+
+Each plan is computed once (module fixture) and judged by planner.evaluate, the one evaluator.
+Reference values: MODEL.md item 11 caps the paper geometry's EE near 10 kbit/J
+(planner.bound.ee_upper_bound), so a plan above the bound would be a bug, and the paper's
+74.55 kbit/J is out of reach by construction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.algorithms import algorithm1, algorithm2, non_robust, zeng_ee
+from planner.bound import ee_upper_bound
+from planner.evaluate import evaluate
+from planner.scenario import load_scenario
+from planner.trajectory import Trajectory
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_scenario("paper")
+
+
+@pytest.fixture(scope="module")
+def plans(paper):
+    records = []
+    a1 = algorithm1(paper, progress=records.append)
+    return {
+        "algorithm1": a1,
+        "progress": records,
+        "algorithm2": algorithm2(paper),
+        "non_robust": non_robust(paper),
+        "zeng_ee": zeng_ee(paper),
+    }
+
+
+def test_algorithm1_converges_monotonically(plans):
+    a1 = plans["algorithm1"]
+    assert a1.algorithm == "algorithm1"
+    assert a1.converged and a1.status == "optimal"
+    ee = np.array([h.ee_bit_per_J for h in a1.history])
+    assert len(ee) >= 3
+    assert np.all(np.diff(ee) >= -1e-9 * ee[:-1])  # never accepts a worse iterate
+    assert ee[-1] > ee[0]  # and it does improve on the start
+    # every convex lower bound is below the exact EE it was computed for
+    lower = np.array([h.lower_bound for h in a1.history[1:]])
+    assert np.all(lower <= ee[1:] * (1 + 1e-7))
+    assert [r.iteration for r in plans["progress"]] == [h.iteration for h in a1.history]
+
+
+def test_algorithm1_satisfies_every_constraint(plans, paper):
+    m = evaluate(plans["algorithm1"])
+    assert m.speed_violation_mps < 1e-6
+    assert m.accel_violation_mps2 < 1e-6
+    assert m.kinematics_residual < 1e-6
+    assert m.icc_max_violation_bits <= 1e-6
+    assert m.power_violation_W <= 1e-9
+    assert np.allclose(plans["algorithm1"].q_m[0], paper.start_m, atol=1e-6)
+    # MODEL.md item 11: below the geometry's bound (about 9.9 kbit/J), far below the paper's 74.55
+    assert 0 < m.ee_bit_per_J <= ee_upper_bound(paper).ee_max_bit_per_J
+
+
+def test_algorithm1_beats_the_baselines(plans, paper):
+    ee1 = evaluate(plans["algorithm1"]).ee_bit_per_J
+    nr = plans["non_robust"]
+    assert nr.scenario == paper  # judged under the TRUE worst case
+    assert ee1 >= evaluate(nr).ee_bit_per_J
+    assert ee1 >= evaluate(plans["zeng_ee"]).ee_bit_per_J
+    assert ee1 >= evaluate(plans["algorithm2"]).ee_bit_per_J
+
+
+def test_algorithm2_maximises_secrecy(plans):
+    a2 = plans["algorithm2"]
+    assert a2.algorithm == "algorithm2" and a2.converged
+    assert evaluate(a2).secrecy_bits >= evaluate(plans["algorithm1"]).secrecy_bits
+    sec = np.array([h.secrecy_bits for h in a2.history])
+    assert np.all(np.diff(sec) >= -1e-9 * sec[:-1])
+
+
+def test_baselines_are_named_and_feasible(plans, paper):
+    for name in ("non_robust", "zeng_ee"):
+        plan = plans[name]
+        assert plan.algorithm == name and plan.history
+        m = evaluate(plan)
+        assert m.kinematics_residual < 1e-6 and m.speed_violation_mps < 1e-6 and m.accel_violation_mps2 < 1e-6
+        assert m.power_violation_W <= 1e-9 and m.icc_max_violation_bits <= 1e-6
+    z = plans["zeng_ee"]
+    assert np.allclose(z.p_u_W[1:], paper.uav_avg_W) and np.allclose(z.p_b_W[:-1], paper.bs_avg_W)
+
+
+def test_saved_plan_is_a_valid_start(plans, paper, tmp_path):
+    # Starting from a saved converged plan, Algorithm 1 stops at once without losing EE.
+    path = tmp_path / "a1.json"
+    plans["algorithm1"].save(path)
+    again = algorithm1(paper, Trajectory.load(path), max_iterations=3)
+    assert evaluate(again).ee_bit_per_J >= evaluate(plans["algorithm1"]).ee_bit_per_J * (1 - 1e-9)
