@@ -31,6 +31,7 @@ from __future__ import annotations
 import io
 import math
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -203,6 +204,11 @@ def run_plans(plan_fn: PlanFn, scenarios: Mapping[str, Scenario], jobs: int = 1,
                     done[key] = fut.result()
                     if progress is not None:
                         progress(key, done[key])
+            except BrokenProcessPool as exc:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise RuntimeError(f"run_plans: a worker process died while planning ({exc}); spawned workers "
+                                   "re-import the main module, so run from a file or the uavrelay command, "
+                                   "not from stdin, or use jobs=1") from None
             except BaseException:  # one plan failed or Ctrl-C: do not wait for the others to finish
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
