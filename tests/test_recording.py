@@ -216,6 +216,16 @@ def test_native_viewer_needs_a_display(rrd, monkeypatch):
             start_viewer(rrd)
 
 
+def test_the_viewer_can_load_it(rrd):
+    """The bundled viewer's own loader checks every archetype of the file (``rerun rrd verify``)."""
+    import subprocess
+
+    from mavlink_bridge.recording import rerun_executable
+
+    res = subprocess.run([str(rerun_executable()), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and "verified without error" in (res.stdout + res.stderr), res.stdout + res.stderr
+
+
 def test_viewer_command_binds_loopback(rrd):
     cmd = viewer_command(rrd, web=True, web_port=9999, grpc_port=9998)
     assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and "--web-viewer" in cmd
