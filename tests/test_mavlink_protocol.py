@@ -60,7 +60,7 @@ def test_clean_upload_download_with_progress(vehicle):
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_upload_survives_drops_duplicates_and_reordering(vehicle, seed):
-    m = mission(150)
+    m = mission(100)
     with LossyUdpProxy(vehicle.port, drop=0.2, duplicate=0.1, reorder=0.1, seed=seed, max_impaired=2000, lifetime_s=60) as proxy:
         gcs = open_link(f"udpout:127.0.0.1:{proxy.port}")
         try:

@@ -16,7 +16,6 @@ from mavlink_bridge.mission_export import export_mission, mission_from_trajector
 from mavlink_bridge.mission_file import read_plan, read_waypoints
 from mavlink_bridge.mission_items import MavCmd, mission_waypoints_enu
 from mavlink_bridge.synthetic import circle_flight
-from mavlink_bridge.tlog import write_tlog  # noqa: F401  (write_run_outputs uses it)
 
 ROUNDING_M = 0.02   # two 1e-7 degree steps (1.1 cm each) of slack for the integer positions
 

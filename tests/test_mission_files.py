@@ -15,7 +15,7 @@ from mavlink_bridge.mission_file import (
     MissionFileError, plan_to_dict, read_mission, read_plan, read_waypoints, waypoints_from_text, write_plan,
     write_waypoints,
 )
-from mavlink_bridge.mission_items import MavCmd, Mission, mission_from_plan
+from mavlink_bridge.mission_items import MavCmd, mission_from_plan
 
 HOME = Home(47.397742, 8.545594, 488.0)
 
@@ -126,8 +126,6 @@ def test_mavsdk_reads_our_plan_file_item_for_item(tmp_path: Path):
     it writes ArduPilot's home as MAV_FRAME_GLOBAL_INT (5) and keeps QGC's frame 3 where we use
     its _INT twin 6 on the wire."""
     import asyncio
-
-    from mavsdk.plugins.mission_raw import MissionRaw
 
     mission = mission_from_plan(odd_plan(), HOME, flavour="ardupilot", takeoff=True, loop=True)
     path = tmp_path / "m.plan"
