@@ -31,6 +31,8 @@ from planner.figures import save_figure
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
+from .flight_log import FlightLogError
+
 __all__ = [
     "FlightLogError",
     "ModelledPower",
@@ -51,10 +53,6 @@ MEASURED_POWER_COLUMNS = {
     "electrical_power_W": "measured electrical power",
     "brake_power_W": "measured brake share",
 }
-
-
-class FlightLogError(ValueError):
-    """A flight log lacks a contract column or holds an unusable one."""
 
 
 def as_table(log: Any) -> Any:
