@@ -54,7 +54,7 @@ def alternate(aircraft: str, traj, laps: int, repeats: int) -> tuple[list[float]
     from flight_sim.jsbsim_boundary import DEFAULT_DT_S, REPO_ROOT
 
     spec = _Spec(traj, aircraft, "tracking", None, (0.0, 0.0, 0.0), None, 5.0, 3, laps, None, str(REPO_ROOT),
-                 DEFAULT_DT_S, 5, True, None)
+                 DEFAULT_DT_S, 5, True, None, "speed_brake")
     seconds = traj.scenario.horizon_s * laps
     bare, auto, rms = [], [], 0.0
     for _ in range(repeats):

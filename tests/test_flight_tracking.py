@@ -142,3 +142,20 @@ def _square_plan(scen, corners, speed):
     q, v, a = closed_loop_kinematics(pos[0], np.array(vel), dt)
     z = np.zeros(n)
     return Trajectory("square", sc, q, v, a, z, z, z)
+
+
+def test_propeller_braking_alone_cannot_follow_the_racetrack(racetrack, tracked):
+    """Without the speed brake only the windmilling propeller brakes (closed throttle).
+
+    Finding (jsbsim 1.3.3): the freewheeling propeller gives about 1 N of drag, far from the
+    10 N that 1 m/s^2 needs, and JSBSim's brushless_dc_motor cannot load the propeller to
+    regenerate (it takes the absolute value of the propeller torque), so the lap falls behind
+    its schedule and no energy comes back.
+    """
+    prop = fly(racetrack, braking="propeller", laps=2)
+    assert prop.status == "ok"
+    assert prop.measured_energy_J["brake"] == 0.0
+    assert float(prop.log.brake_power_W.max()) == 0.0
+    assert float(prop.log.thrust_N.min()) < 0.0            # the windmilling region is reached
+    assert prop.track_error_rms_m > 3.0 * tracked.track_error_rms_m
+    assert prop.regenerated_J >= 0.0
