@@ -348,20 +348,24 @@ def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, 
         proc.start()
         child.close()
         message = None
-        if parent.poll(timeout_s):
+        answered = parent.poll(timeout_s)
+        if answered:
             try:
                 message = parent.recv()
             except EOFError:
                 message = None
-        proc.join(timeout=10.0)
+        proc.join(timeout=10.0 if answered else 0.0)
         if proc.is_alive():
             proc.kill()
             proc.join()
         if message is None:
             code = proc.exitcode
-            how = f"was killed by signal {-code}" if code is not None and code < 0 else f"exited with status {code}"
-            if code is None or (code == 0 and not parent.closed):
-                how = f"did not answer within {timeout_s:.0f} s" if code is None else how
+            if not answered:
+                how = f"did not finish within {timeout_s:.0f} s (killed)"
+            elif code is not None and code < 0:
+                how = f"was killed by signal {-code}"
+            else:
+                how = f"exited with status {code}"
             raise FlightModelError(f"JSBSim worker {how} without a result; last output: {_tail(log_path) or '(none)'}")
         if message[0] == "ok":
             return message[1]

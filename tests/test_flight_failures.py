@@ -107,3 +107,14 @@ def test_trim_failure_is_a_status(tmp_path, racetrack):
     result = fly(racetrack, aircraft="weak", root=tmp_path)
     assert result.status.startswith("failed: trim"), result.status
     assert len(result.log) == 0
+
+
+def _sleep(seconds: float) -> None:
+    import time
+
+    time.sleep(seconds)
+
+
+def test_a_worker_that_hangs_is_killed_after_its_timeout():
+    with pytest.raises(FlightModelError, match="did not finish within"):
+        run_in_worker(_sleep, 30.0, timeout_s=0.5)
