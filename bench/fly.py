@@ -6,7 +6,7 @@ Prints simulated seconds per wall second (the real-time factor) of
 
 - bare JSBSim: the airframe (with its XML systems: inner loops, actuators, energy meter) trimmed
   and stepped at 120 Hz in a Python loop that only calls ``run()``;
-- the autopilot: :func:`flight_sim.fly.fly`'s flight loop (guidance at 24 Hz, logging, failure
+- the autopilot: :func:`flight_sim.fly.fly`'s flight loop (guidance at 20 Hz, logging, failure
   checks) on a racetrack with speed changes, timed inside the worker (process start, trim and
   log assembly excluded; they are reported apart as the end-to-end time);
 
@@ -54,7 +54,7 @@ def alternate(aircraft: str, traj, laps: int, repeats: int) -> tuple[list[float]
     from flight_sim.jsbsim_boundary import DEFAULT_DT_S, REPO_ROOT
 
     spec = _Spec(traj, aircraft, "tracking", None, (0.0, 0.0, 0.0), None, 5.0, 3, laps, None, str(REPO_ROOT),
-                 DEFAULT_DT_S, 5, True, None, "speed_brake")
+                 DEFAULT_DT_S, 6, True, None, "speed_brake")
     seconds = traj.scenario.horizon_s * laps
     bare, auto, rms = [], [], 0.0
     for _ in range(repeats):

@@ -8,7 +8,7 @@ before it (empty when the worker died). Exceptions are for programming errors on
 arguments, a mission mode without waypoints, ...).
 
 The simulation steps at 120 Hz in a tight loop; guidance (:mod:`flight_sim.guidance`) and the
-log run every ``steps_per_guidance`` steps (5: 24 Hz). The inner loops and the energy
+log run every ``steps_per_guidance`` steps (default 6: 20 Hz; 5 gives 24 Hz). The inner loops and the energy
 integrators are JSBSim systems (aircraft/systems/), so they run at the full rate in C++.
 
 Wind: a steady wind vector (north, east, down; the direction it blows towards) and optional
@@ -162,7 +162,7 @@ def fly(
     turbulence_severity: int = 3,
     root: str | Path = REPO_ROOT,
     dt_s: float = DEFAULT_DT_S,
-    steps_per_guidance: int = 5,
+    steps_per_guidance: int = 6,
     stall_protection: bool = True,
     max_seconds: float | None = None,
     braking: str = "speed_brake",

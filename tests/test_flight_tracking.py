@@ -61,7 +61,7 @@ def test_energy_meter_balances(tracked):
     residual = e["thrust_power"] - e["drag_power"] - tracked.kinetic_change_J - tracked.potential_change_J
     assert residual == pytest.approx(tracked.energy_balance_residual_J, abs=1e-6)
     assert abs(residual) < 0.005 * e["thrust_power"]
-    # Energies against the log's powers (24 Hz trapezoid): the meter integrates what is logged.
+    # Energies against the log's powers (20 Hz trapezoid): the meter integrates what is logged.
     t = tracked.log.t_s
     logged = float(np.sum(0.5 * (tracked.log.thrust_power_W[1:] + tracked.log.thrust_power_W[:-1]) * np.diff(t)))
     assert logged == pytest.approx(e["thrust_power"], rel=0.02)
