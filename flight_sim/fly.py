@@ -60,6 +60,7 @@ STALL_ALPHA_MARGIN_RAD = 0.05   # deeper than the stall angle by this much ...
 STALL_PERSIST_S = 0.5           # ... for this long is a stall
 SPIN_YAW_RATE_RAD_S = 1.5       # a stall with this yaw rate is a spin
 GROUND_CLEARANCE_M = 0.3
+CONTACT_CHECK_AGL_FT = 10.0     # contact points are polled only this close to the ground
 WIND_RAMP_S = 5.0               # the steady wind grows from 0 over this long after trim
 
 
@@ -324,6 +325,7 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     stall_ticks = 0
     status = "ok"
     sim_steps = 0
+    is_mission = isinstance(guidance, MissionGuidance)
     wall0 = time.perf_counter()
     try:
         for tick in range(n_ticks + 1):
@@ -339,7 +341,8 @@ def _fly_worker(spec: _Spec) -> FlightResult:
             if raw[7] != raw[7] or raw[1] != raw[1] or raw[8] != raw[8]:
                 status = f"failed: NaN state at t = {raw[0] - t_start:.2f} s"
                 break
-            if raw[21] * FT_TO_M < GROUND_CLEARANCE_M or any(c.get_double_value() > 0.5 for c in contact_nodes):
+            if raw[21] < CONTACT_CHECK_AGL_FT and (raw[21] * FT_TO_M < GROUND_CLEARANCE_M
+                                                   or any(c.get_double_value() > 0.5 for c in contact_nodes)):
                 status = f"failed: ground contact at t = {raw[0] - t_start:.2f} s"
                 break
             if raw[11] > stall_limit:
@@ -351,10 +354,10 @@ def _fly_worker(spec: _Spec) -> FlightResult:
                     break
             else:
                 stall_ticks = 0
-            if isinstance(guidance, MissionGuidance) and guidance.done:
+            if is_mission and guidance.done:
                 break
-            if len(rows) > n_ticks:
-                if isinstance(guidance, MissionGuidance):
+            if tick == n_ticks:
+                if is_mission:
                     status = f"failed: mission not completed within {duration:.0f} s ({guidance.reached} waypoints reached)"
                 break
             loops.command(cmd)

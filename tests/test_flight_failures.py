@@ -118,3 +118,11 @@ def _sleep(seconds: float) -> None:
 def test_a_worker_that_hangs_is_killed_after_its_timeout():
     with pytest.raises(FlightModelError, match="did not finish within"):
         run_in_worker(_sleep, 30.0, timeout_s=0.5)
+
+
+def test_ground_contact_is_a_failure_with_its_time():
+    """A plan 0.25 m above the ground starts inside the 0.3 m clearance of the contact points."""
+    low = racetrack_trajectory(load_scenario("paper").with_changes(altitude_m=0.25))
+    result = fly(low)
+    assert result.status.startswith("failed: ground contact at t = 0.00 s"), result.status
+    assert len(result.log) >= 1
