@@ -37,7 +37,7 @@ from planner.trajectory import Trajectory
 from planner.waypoints import WaypointPlan
 
 from .autopilot import InnerLoops
-from .energy_meter import MeasuredEnergy, electrical_power_W, predict_energies, trapezoid_J
+from .energy_meter import MeasuredEnergy, PhaseEnergy, electrical_power_W, energy_by_phase, predict_energies, trapezoid_J
 from .flight_log import FlightLog
 from .guidance import AIRSPEED_FLOOR_MARGIN, STALL_SPEED_MARGIN, MissionGuidance, ReferencePath, TrackingGuidance
 from .jsbsim_boundary import (
@@ -76,6 +76,9 @@ class FlightResult:
     (None when none were given). ``energy_error_pct`` compares the model with the measured
     thrust-power energy (a finding, not a target). ``energy_balance_residual_J`` is the energy
     meter's closure error (thrust work - drag work - change of kinetic and potential energy).
+    ``energy_by_phase`` splits thrust work, brake work and the model's required-power energy
+    (plain and floored) by straight flight, turns, accelerations and decelerations
+    (:func:`flight_sim.energy_meter.energy_by_phase`).
     """
 
     aircraft: str
@@ -106,6 +109,7 @@ class FlightResult:
     waypoints_reached: int = 0
     braking: str = "speed_brake"
     regenerated_J: float = 0.0
+    energy_by_phase: dict[str, PhaseEnergy] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -434,6 +438,7 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
         wind_ned_mps=spec.wind_ned_mps, turbulence_seed=spec.turbulence_seed, sim_steps=sim_steps,
         guidance_rate_Hz=1.0 / (spec.dt_s * spec.steps_per_guidance), waypoints_reached=reached,
         braking=spec.braking, regenerated_J=-trapezoid_J(t, np.minimum(elec_W, 0.0)),
+        energy_by_phase=energy_by_phase(t, ve, vn, log.thrust_power_W, log.brake_power_W, scen),
     )
 
 

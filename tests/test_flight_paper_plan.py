@@ -42,6 +42,10 @@ def test_the_paper_plan_needs_braking_the_model_assumes_free(tracked):
     assert tracked.model_energy_J < e["thrust_power"]
     assert abs(tracked.model_energy_floored_J - e["thrust_power"]) < abs(tracked.model_energy_J - e["thrust_power"])
     assert abs(tracked.energy_balance_residual_J) < 0.005 * e["thrust_power"]
+    # Where the gap is: in the decelerations the model's required power is negative (it assumes
+    # the kinetic energy comes back) while the airframe dissipates it in the brake.
+    dec = tracked.energy_by_phase["decelerating"]
+    assert dec.model_J < 0.0 < dec.brake_J
 
 
 def test_mission_mode_on_the_paper_plan(paper_plan):

@@ -159,3 +159,16 @@ def test_propeller_braking_alone_cannot_follow_the_racetrack(racetrack, tracked)
     assert float(prop.log.thrust_N.min()) < 0.0            # the windmilling region is reached
     assert prop.track_error_rms_m > 3.0 * tracked.track_error_rms_m
     assert prop.regenerated_J >= 0.0
+
+
+def test_energy_split_by_phase_adds_up(tracked):
+    phases = tracked.energy_by_phase
+    assert set(phases) == {"straight", "turning", "accelerating", "decelerating"}
+    assert sum(p.thrust_J for p in phases.values()) == pytest.approx(tracked.measured_energy_J["thrust_power"], rel=0.01)
+    assert sum(p.model_J for p in phases.values()) == pytest.approx(tracked.model_energy_J, rel=1e-9)
+    assert sum(p.floored_J for p in phases.values()) == pytest.approx(tracked.model_energy_floored_J, rel=1e-9)
+    assert sum(p.seconds for p in phases.values()) == pytest.approx(tracked.flight_seconds, rel=1e-9)
+    # The racetrack brakes before each turn: that is where the brake works and the model's
+    # required power goes negative (energy it assumes comes back).
+    assert phases["decelerating"].brake_J > 0.5 * tracked.measured_energy_J["brake"]
+    assert phases["decelerating"].model_J < phases["decelerating"].floored_J
