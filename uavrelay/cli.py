@@ -67,6 +67,104 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _signing_key(path: str | None) -> bytes | None:
+    from mavlink_bridge import load_signing_key
+
+    return load_signing_key(path)
+
+
+def _aircraft(name: str) -> str:
+    """An airframe name that exists under aircraft/ (a typo is bad input, not a failed flight)."""
+    from flight_sim.jsbsim_boundary import REPO_ROOT
+
+    known = sorted(p.parent.name for p in (REPO_ROOT / "aircraft").glob("*/*.xml") if p.stem == p.parent.name)
+    if name not in known:
+        raise UsageError(f"unknown aircraft '{name}': choose from {', '.join(known)}")
+    return name
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from flight_sim.identify import identify
+
+    ident = identify(_aircraft(args.aircraft))
+    print(f"{ident.aircraft}: identified at {ident.altitude_msl_m:.0f} m MSL, rho = {ident.density_kg_m3:.4f} kg/m^3, "
+          f"g = {ident.gravity_mps2:.5f} m/s^2, mass {ident.mass_kg:.2f} kg")
+    print(f"  drag-power fit   c1 = {ident.c1:.6g} kg/m   c2 = {ident.c2:.6g} kg m^3/s^4   rms {ident.fit_rms_W:.3g} W")
+    print(f"  thrust-power fit c1 = {ident.thrust_c1:.6g} kg/m   c2 = {ident.thrust_c2:.6g} kg m^3/s^4   rms {ident.thrust_fit_rms_W:.3g} W")
+    print(f"  drag polar (analytic) c1 = {ident.analytic_c1:.6g}   c2 = {ident.analytic_c2:.6g}")
+    print(f"  stall speed {ident.stall_speed_mps:.2f} m/s (CLmax); lowest trimmed level speed {ident.min_trim_speed_mps:.2f} m/s")
+    tc = ident.turn_check
+    for bank, measured, predicted in zip(tc.bank_deg, tc.factor_measured, tc.factor_predicted):
+        print(f"  turn at {bank:4.1f} deg bank: induced-power factor {measured:.3f} measured, {predicted:.3f} modelled "
+              f"(1/cos^2), {100 * (measured / predicted - 1):+.1f} %")
+    if args.out:
+        import json
+
+        from planner.files import atomic_write_text
+
+        atomic_write_text(args.out, json.dumps(ident.to_summary(), indent=1))
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_mission(args: argparse.Namespace) -> int:
+    from mavlink_bridge import export_mission, upload_mission
+
+    traj_path = Path(args.trajectory)
+    suffix = ".plan" if args.format == "plan" else ".waypoints"
+    out = Path(args.out) if args.out else traj_path.with_name("mission" + suffix)
+    exp = export_mission(traj_path, out, format=args.format, flavour=args.flavour, takeoff=args.takeoff,
+                         loop=not args.no_loop, bank_limit_deg=args.bank_limit_deg, tolerance_m=args.tolerance_m)
+    plan = exp.plan
+    print(f"wrote {out}: {len(exp.mission.items)} mission items from {len(plan.waypoints)} waypoints "
+          f"(min spacing {plan.min_spacing_m:.0f} m, max cross-track {plan.max_cross_track_m:.1f} m "
+          f"{'within' if plan.tolerance_met else 'ABOVE'} the {plan.tolerance_m:g} m tolerance)")
+    if args.upload:
+        from rich.console import Console
+
+        console = Console(stderr=True)
+        with console.status("uploading") as status:
+            report = upload_mission(args.upload, exp.mission, signing_key=_signing_key(args.signing_key),
+                                    progress=lambda done, total: status.update(f"uploading: item {done}/{total}"))
+        print(f"uploaded {report.items} items to {args.upload} in {report.seconds:.2f} s ({report.resent} resent)")
+    return 0
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from mavlink_bridge import serve
+
+    print(f"serving {args.run_dir} on {args.listen} (speed x{args.speed:g}"
+          f"{f', for {args.duration:g} s' if args.duration else ', until Ctrl-C'})", file=sys.stderr)
+    report = serve(args.run_dir, args.listen, speed=args.speed, duration_s=args.duration,
+                   signing_key=_signing_key(args.signing_key))
+    print(f"stopped ({report.stopped_by}) after {report.wall_s:.1f} s: {report.sent} messages sent, "
+          f"{report.uploads_accepted} uploads accepted, {report.refused_frames} frames refused", file=sys.stderr)
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from mavlink_bridge.recording import read_recording, resolve_recording, view
+
+    rrd = resolve_recording(args.target)
+    print(read_recording(rrd).describe(), file=sys.stderr)
+    return view(rrd, web=args.web)
+
+
+def _cmd_figures(args: argparse.Namespace) -> int:
+    from planner.algorithms import algorithm1
+    from planner.figures import paper_figures
+
+    scenario = _scenario(args.scenario)
+    out = Path(args.out) if args.out else Path("runs") / scenario.name / "paper_figures"
+    reporter = RichReporter()
+    reporter.note(f"planning the paper's sweeps in {args.jobs} worker process(es)")
+    paths = paper_figures(scenario, algorithm1, out, jobs=args.jobs,
+                          progress=lambda key, traj: reporter.note(f"done {key}: {traj.iterations} iterations"))
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 def _not_yet(args: argparse.Namespace) -> int:
     raise UsageError(f"'uavrelay {args.command}' is not available in this version yet (see README.md, 'Status')")
 
@@ -79,6 +177,10 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--scenario", default="paper", metavar="NAME_OR_TOML",
                         help="preset name (paper, zeng2017) or a scenario TOML file (default: paper)")
 
+    def signing_arg(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--signing-key", metavar="FILE",
+                        help="MAVLink 2 signing key file (64 hex characters or 32 bytes); default: $UAVRELAY_SIGNING_KEY if set")
+
     sp = sub.add_parser("plan", help="planning only: Algorithm 1, Algorithm 2 and the baselines")
     scenario_arg(sp)
     sp.add_argument("--algorithm", action="append", metavar="NAME",
@@ -86,14 +188,47 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
     sp.set_defaults(func=_cmd_plan)
 
+    sp = sub.add_parser("identify", help="fit c1, c2 of an airframe from steady level flights and turns")
+    sp.add_argument("--aircraft", default="paper_uav", help="airframe under aircraft/ (paper_uav, aerosonde)")
+    sp.add_argument("--out", metavar="FILE", help="also write the identified coefficients as JSON")
+    sp.set_defaults(func=_cmd_identify)
+
+    sp = sub.add_parser("mission", help="export or upload a MAVLink mission")
+    sp.add_argument("trajectory", metavar="TRAJECTORY", help="a trajectory JSON file (e.g. runs/paper/trajectory.json)")
+    sp.add_argument("--format", choices=("plan", "waypoints"), default="plan", help="QGroundControl .plan or QGC WPL 110 text")
+    sp.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot")
+    sp.add_argument("--out", metavar="FILE", help="mission file (default: mission.plan or mission.waypoints beside TRAJECTORY)")
+    sp.add_argument("--upload", metavar="URL", help="also upload over this pymavlink connection, e.g. udpout:127.0.0.1:14540")
+    sp.add_argument("--takeoff", action="store_true", help="start the mission with a takeoff item")
+    sp.add_argument("--no-loop", action="store_true", help="no DO_JUMP back to the first waypoint for periodic plans")
+    sp.add_argument("--bank-limit-deg", type=float, default=30.0, help="bank limit setting the minimum waypoint spacing")
+    sp.add_argument("--tolerance-m", type=float, default=10.0, help="cross-track tolerance of the thinned path")
+    signing_arg(sp)
+    sp.set_defaults(func=_cmd_mission)
+
+    sp = sub.add_parser("serve", help="a simulated MAVLink vehicle that serves the mission and streams the flight")
+    sp.add_argument("run_dir", metavar="RUN_DIR")
+    sp.add_argument("--listen", default="udpout:127.0.0.1:14550",
+                    help="pymavlink connection string (default: udpout:127.0.0.1:14550, where QGroundControl listens)")
+    sp.add_argument("--speed", type=float, default=1.0, help="replay speed, times real time")
+    sp.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
+    signing_arg(sp)
+    sp.set_defaults(func=_cmd_serve)
+
+    sp = sub.add_parser("view", help="open the Rerun recording")
+    sp.add_argument("target", metavar="RUN_DIR_OR_RRD")
+    sp.add_argument("--web", action="store_true", help="serve the web viewer on http://127.0.0.1:9090 (loopback only)")
+    sp.set_defaults(func=_cmd_view)
+
+    sp = sub.add_parser("figures", help="the paper's figures that need several optimisations, run in parallel")
+    scenario_arg(sp)
+    sp.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
+    sp.add_argument("--out", metavar="DIR", help="output directory (default: runs/SCENARIO_NAME/paper_figures)")
+    sp.set_defaults(func=_cmd_figures)
+
     for name, helptext in (
         ("validate", "the main job: plan, fly in JSBSim, compare energies, export, record"),
         ("fly", "fly a saved trajectory or mission file in JSBSim"),
-        ("identify", "fit c1, c2 of an airframe from steady level flights and turns"),
-        ("mission", "export or upload a MAVLink mission"),
-        ("serve", "a simulated MAVLink vehicle that serves the mission and streams the flight"),
-        ("view", "open the Rerun recording"),
-        ("figures", "the paper's figures that need several optimisations"),
         ("sweep", "parameter sweeps (a later capability)"),
     ):
         sp = sub.add_parser(name, help=helptext)
