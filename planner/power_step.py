@@ -73,10 +73,11 @@ CLARABEL_ATTEMPTS: tuple[dict[str, float], ...] = (
      "static_regularization_constant": 1e-7},
 )
 
-#: P1's attempts: its optimum is often flat (slots whose secrecy barely grows with zeta), where
-#: Clarabel's default 1e-8 gap stalls ("almost solved") and the retries cost more than the solve;
-#: 1e-7 with a stronger static regularisation usually succeeds at once, and the returned powers
-#: are made exactly feasible and judged exactly anyway.
+#: P1's attempts. With both the UAV's average power and causality binding, Clarabel often stalls
+#: just short of its 1e-8 gap ("almost solved", gap about 1e-6 relative; measured: removing
+#: either constraint makes it converge, rescaling the buffer does not). Retries cost more than
+#: they gain: P1 takes the first usable point (1e-7 tolerances, stronger static
+#: regularisation), and its powers are then made exactly feasible and judged exactly.
 P1_ATTEMPTS: tuple[dict[str, float], ...] = (CLARABEL_ATTEMPTS[2], CLARABEL_ATTEMPTS[0], CLARABEL_ATTEMPTS[1])
 
 
@@ -108,7 +109,7 @@ DPP_REUSE_MAX_SLOTS = 100
 
 
 def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS,
-                   reuse: bool = True) -> SolveOutcome:
+                   reuse: bool = True, accept_inaccurate: bool = False) -> SolveOutcome:
     """Solve ``problem`` with Clarabel, retrying with other tolerances until "optimal".
 
     Clarabel sometimes ends "almost solved" (cvxpy: "optimal_inaccurate") or with insufficient
@@ -117,6 +118,8 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     re-solved and kept, and if none is usable the status says what failed. The caller decides
     whether to accept the point (planner.algorithms judges it by the exact evaluator).
     ``reuse=False`` compiles the problem afresh (cvxpy ``ignore_dpp``; see DPP_REUSE_MAX_SLOTS).
+    ``accept_inaccurate=True`` stops at the first usable attempt ("optimal_inaccurate" included),
+    for callers that repair and judge the point exactly themselves (P1).
     Clarabel's time is also added to :func:`clarabel_seconds`'s running total.
     """
     t0 = time.perf_counter()
@@ -136,7 +139,7 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
         stats = problem.solver_stats
         if stats is not None and stats.solve_time is not None:
             solver_s += float(stats.solve_time)
-        if status == "optimal":
+        if status == "optimal" or (accept_inaccurate and status == "optimal_inaccurate"):
             _CLARABEL_SECONDS[0] += solver_s
             return SolveOutcome(status, solver_s, time.perf_counter() - t0, n)
         if status == "optimal_inaccurate":
@@ -290,7 +293,7 @@ class PowerStepProblem:
         self.avg_budget.value = self.n_fwd * s.uav_avg_W + float(np.sum(k_u))
         if s.has_bs:
             self.g_b.value = gamma / squared_distance_m2(q, s.bs_m, s.altitude_m)[:-1]
-        outcome = solve_clarabel(self.problem, P1_ATTEMPTS, reuse=self.reuse)
+        outcome = solve_clarabel(self.problem, P1_ATTEMPTS, reuse=self.reuse, accept_inaccurate=True)
         if not outcome.usable or self.zeta.value is None:
             raise RuntimeError(
                 f"power step (P1) failed for scenario '{s.name}': Clarabel status '{outcome.status}' after "

@@ -214,14 +214,18 @@ class TrajectoryStepProblem:
             + (c2 * L / g**2) * cp.sum(acc)
         energy = s.dt_s * power
         weighted = self.lam * energy  # lambda E, kept DPP (parameter x parameter-free)
-        if not s.periodic:  # m (|v_end|^2 - |v_1|^2) / 2 with -|v_1|^2 replaced by its tangent (upper bound)
+        if not s.periodic:
+            # m (|v_end|^2 - |v_1|^2) / 2. Left free, the launch speed turns the kinetic term into
+            # an energy source (start at v_max, end slow: E < 0), so the launch velocity is held at
+            # the start trajectory's (a mission input) and the term is convex in v_end.
+            self.v_launch = cp.Parameter(2)
+            self.v_launch2 = cp.Parameter(nonneg=True)
+            cons.append(v[0] == self.v_launch)
             v_end = v[-1] + s.dt_s * a[-1]
             half_m = 0.5 * s.mass_kg * L**2
-            kinetic = half_m * (cp.sum_squares(v_end) - 2 * self.v_k[0] @ v[0] + self.v_k2[0])
-            self.lam_v1 = cp.Parameter(2)  # lambda v_k[1]
-            self.lam_v12 = cp.Parameter(nonneg=True)  # lambda |v_k[1]|^2
-            weighted = weighted + half_m * (self.lam * cp.sum_squares(v_end) - 2 * self.lam_v1 @ v[0] + self.lam_v12)
-            energy = energy + kinetic
+            energy = energy + half_m * (cp.sum_squares(v_end) - self.v_launch2)
+            self.lam_launch2 = cp.Parameter(nonneg=True)  # lambda |v_launch|^2
+            weighted = weighted + half_m * (self.lam * cp.sum_squares(v_end) - self.lam_launch2)
         self.energy = energy
 
         secrecy = cp.sum(zeta_eff)
@@ -283,10 +287,12 @@ class TrajectoryStepProblem:
 
     # ------------------------------------------------------------------------------------------
     def solve(self, q_m: np.ndarray, v_mps: np.ndarray, p_b_W: np.ndarray, p_u_W: np.ndarray,
-              lam: float, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS) -> TrajectoryStep:
+              lam: float, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS,
+              launch_mps: np.ndarray | None = None) -> TrajectoryStep:
         """P2 at the iterate ``(q_m, v_mps)`` [m, m/s] with powers ``p_b_W``, ``p_u_W`` (N,) [W]
         and Dinkelbach ratio ``lam`` [(bit/s/Hz slot) per J] (0: secrecy or rate only);
-        ``attempts``: the Clarabel settings tried in turn (planner.power_step.solve_clarabel)."""
+        ``attempts``: the Clarabel settings tried in turn (planner.power_step.solve_clarabel);
+        ``launch_mps`` (2,): the launch velocity of a non-periodic mission (default ``v_mps[0]``)."""
         t0 = time.perf_counter()
         s, L = self.scenario, LENGTH_UNIT_M
         q_k = np.asarray(q_m, dtype=float) / L
@@ -296,8 +302,10 @@ class TrajectoryStepProblem:
         self.v_k2.value = np.sum(v_k * v_k, axis=1)
         self.lam.value = float(lam)
         if not s.periodic:
-            self.lam_v1.value = float(lam) * v_k[0]
-            self.lam_v12.value = float(lam) * float(v_k[0] @ v_k[0])
+            v_launch = np.asarray(launch_mps if launch_mps is not None else v_mps[0], dtype=float) / L
+            self.v_launch.value = v_launch
+            self.v_launch2.value = float(v_launch @ v_launch)
+            self.lam_launch2.value = float(lam) * float(v_launch @ v_launch)
         p_u = np.asarray(p_u_W, dtype=float)[self.fwd]
         mask = p_u > 0
         self.mask.value = mask.astype(float)
