@@ -52,8 +52,8 @@ class InnerLoops:
     """Engage the XML autopilot, send it guidance commands, read the state back.
 
     ``home_alt_m`` is the geodetic height of the scenario origin; guidance altitudes are above it.
-    Positions come from a local linearisation at ``to_enu`` (a callable ``(lat, lon) -> (e, n)``
-    set by the caller; the flight log recomputes them exactly with pymap3d).
+    The caller supplies the east/north position (flight_sim.fly linearises pymap3d's geodesy
+    about home for guidance; the flight log recomputes positions exactly with pymap3d).
     """
 
     def __init__(self, model: JSBSimModel, home_alt_m: float) -> None:

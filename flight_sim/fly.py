@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +39,7 @@ from planner.waypoints import WaypointPlan
 from .autopilot import InnerLoops
 from .energy_meter import MeasuredEnergy, PhaseEnergy, electrical_power_W, energy_by_phase, predict_energies, trapezoid_J
 from .flight_log import FlightLog
-from .guidance import AIRSPEED_FLOOR_MARGIN, STALL_SPEED_MARGIN, MissionGuidance, ReferencePath, TrackingGuidance
+from .guidance import AIRSPEED_FLOOR_MARGIN, MissionGuidance, ReferencePath, TrackingGuidance
 from .jsbsim_boundary import (
     DEFAULT_DT_S,
     FT_TO_M,
@@ -267,7 +267,7 @@ def _fly_worker(spec: _Spec) -> FlightResult:
         model.run_ic()
         # A plan that starts below the stall speed (plus margin) starts at that speed instead,
         # as a launch would; the guidance then slows down as far as it is allowed to.
-        v_start = STALL_SPEED_MARGIN * params.stall_speed_mps(model.density_kg_m3(), model.effective_gravity_mps2())
+        v_start = AIRSPEED_FLOOR_MARGIN * params.stall_speed_mps(model.density_kg_m3(), model.effective_gravity_mps2())
         if airspeed0 >= v_start:
             break
         airspeed0 = v_start

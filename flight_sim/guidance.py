@@ -162,8 +162,8 @@ class TrackingGuidance:
     the scheduled point), feed-forward thrust ``D(V, n) + m a_ref . u`` (``u`` the unit ground
     velocity). Across track: lateral acceleration ``a_ref . n_ref + k_cross e_cross + k_cross_rate
     de_cross/dt`` (``n_ref`` the reference's left normal), bank ``-atan(a_left / g)`` limited by
-    :func:`bank_limit_rad`. ``wind_ne_mps`` is the steady wind (east, north) the airspeed
-    reference subtracts.
+    :func:`bank_limit_rad`. ``wind_en_mps`` is the steady wind (east, north) [m/s] the airspeed
+    reference subtracts; ``stall_speed_1g_mps`` None turns the stall protection off.
     """
 
     def __init__(self, ref: ReferencePath, params: AirframeParams, g_mps2: float, up_m: float,
