@@ -1,6 +1,7 @@
 """paper_uav's level-flight power curve, measured in flight by the energy meter.
 
-Straight level legs at constant ground speed (no wind) from 10 to 35 m/s. The aerodynamic drag
+Straight level legs at constant ground speed (no wind) from 10 to 40 m/s (40 m/s is VNE, where the
+120 Hz integration of the pitch damping is closest to its stability limit). The aerodynamic drag
 power must follow the paper's ``P = c1 V^3 + c2 / V`` (c1 = 9.26e-4, c2 = 2250): the airframe's
 polar was derived from them at the flight altitude's density (aircraft/paper_uav/paper_uav.xml).
 
@@ -21,7 +22,7 @@ from planner.scenario import load_scenario
 from planner.trajectory import Trajectory
 from flight_sim.fly import fly
 
-SPEEDS = (10.0, 12.0, 16.0, 20.0, 25.0, 30.0, 35.0)
+SPEEDS = (10.0, 12.0, 16.0, 20.0, 25.0, 30.0, 35.0, 40.0)
 C1, C2, MASS, G = 9.26e-4, 2250.0, 10.0, 9.81
 
 
