@@ -1,0 +1,674 @@
+"""What ``uavrelay validate`` reports about flown plans: pure functions over flight results.
+
+Nothing here runs JSBSim; every function takes finished :class:`~flight_sim.fly.FlightResult`\\ s,
+plans (:class:`planner.trajectory.Trajectory`) and identifications
+(:class:`~flight_sim.identify.Identification`) and returns a frozen dataclass (with ``as_dict()``
+for ``summary.json``), so the pipeline only calls them. MODEL.md "What the energy model leaves
+out" is the subject; the functions are:
+
+- :func:`energy_breakdown`: measured energy (thrust, drag, brake, shaft, electrical power) against
+  the paper's model, its floored form and the model with identified c1, c2, split by flight
+  segment (straight, turn, accelerating, decelerating; :func:`classify_segments`), and how much of
+  the gap between measured thrust energy and the model is braking the model assumed free.
+- :func:`timing_error`: along-track lag of the flown position behind the scheduled point
+  (tracking mode).
+- :func:`stall_check`: the slots where a plan asks for less than the stall speed times a margin.
+- :func:`airframe_scenario`: the scenario re-parameterised for an identified airframe (its c1,
+  c2, mass and gravity, ``v_min`` = margin x stall speed, ``v_max`` capped at its envelope), to
+  re-plan for it.
+- :func:`ee_ranking`: each plan's energy efficiency as the model predicts it and as measured in
+  flight, and whether the two orders agree (Kendall tau).
+- :func:`flight_entry`: one CONTRACT.md ``flight`` / ``flights`` entry.
+
+Per-step energies (the breakdown's unit of account). A log of ``n`` rows at times ``t_0..t_{n-1}``
+(uniform step ``dt``, :mod:`flight_sim.fly` logs at the guidance rate) has ``n - 1`` steps; step k
+runs from ``t_k`` to ``t_{k+1}``. On the flown horizontal ground velocities ``v_k = (ve, vn)``
+with ``a_k = (v_{k+1} - v_k) / dt`` (as :func:`flight_sim.energy_meter.predict_energies`):
+
+    model_k    = dt [P(v_k, a_k) + m a_k . (v_k + a_k dt / 2)]      (required thrust power)
+    floored_k  = max(model_k, 0)                                     (no energy recovery)
+    credited_k = max(-model_k, 0)                                    (what the model gets back)
+
+``P`` is MODEL.md's exact propulsion power (:func:`planner.energy.propulsion_power_W`). The kinetic
+term ``m a_k . (v_k + a_k dt/2) dt`` is exactly ``m (|v_{k+1}|^2 - |v_k|^2) / 2``, so
+``sum_k model_k`` equals :func:`planner.energy.mission_energy_J` (with ``v_end`` the last logged
+velocity) and ``sum_k floored_k`` equals :func:`planner.energy.floored_energy_J`; hence
+``floored - model = credited`` exactly. Measured step energies are the trapezoid of the logged
+powers over the step (``sum`` = :func:`flight_sim.energy_meter.trapezoid_J`); they differ slightly
+from the meter's totals (integrated by JSBSim at the simulation rate), and the breakdown reports
+that difference (``log_vs_meter_pct``).
+
+Segment thresholds (:func:`classify_segments`; on accelerations smoothed over ``smooth_s``, the
+energies use the raw ones): ``|a_n| > TURN_ACCEL_MPS2`` (0.5 m/s^2, about a 3 degree bank) is a
+turn; otherwise ``a_t > ACCEL_THRESHOLD_MPS2`` (+0.2 m/s^2) is accelerating, ``a_t <
+-ACCEL_THRESHOLD_MPS2`` decelerating, and the rest straight. ``a_t = a.v/|v|`` is the along-track
+and ``a_n = (a x v)/|v|`` the normal acceleration of the flown ground track.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from planner.energy import propulsion_power_W
+from planner.evaluate import evaluate, slot_rates
+from planner.scenario import Scenario
+from planner.trajectory import Trajectory
+
+from .energy_meter import predict_energies
+from .flight_log import FlightLog
+from .fly import FlightResult
+from .identify import Identification
+
+__all__ = [
+    "SEGMENTS",
+    "TURN_ACCEL_MPS2",
+    "ACCEL_THRESHOLD_MPS2",
+    "SMOOTH_S",
+    "DEFAULT_STALL_MARGIN",
+    "MEASURED_KEYS",
+    "SegmentEnergy",
+    "EnergyBreakdown",
+    "TimingError",
+    "StallCheck",
+    "PlanEE",
+    "Ranking",
+    "ValidationError",
+    "flown_kinematics",
+    "classify_segments",
+    "energy_breakdown",
+    "timing_error",
+    "stall_check",
+    "airframe_scenario",
+    "flown_secrecy_bits",
+    "ee_ranking",
+    "kendall_tau",
+    "flight_entry",
+]
+
+#: Segment names, in the order the breakdown lists them.
+SEGMENTS = ("straight", "turn", "accelerating", "decelerating")
+#: ``|a_n|`` above this [m/s^2] is a turn (0.5 m/s^2 is a bank of about 2.9 deg).
+TURN_ACCEL_MPS2 = 0.5
+#: ``|a_t|`` above this [m/s^2] (and not a turn) is accelerating or decelerating.
+ACCEL_THRESHOLD_MPS2 = 0.2
+#: Centred moving-average window [s] applied to the flown accelerations before classifying.
+SMOOTH_S = 0.5
+#: Default stall margin: plans should not ask for less than 1.3 x the 1 g stall speed.
+DEFAULT_STALL_MARGIN = 1.3
+#: CONTRACT.md's ``measured_energy_J`` keys, paired with the flight-log power columns.
+MEASURED_KEYS = {"thrust_power": "thrust_power_W", "drag_power": "drag_power_W", "shaft": "shaft_power_W",
+                 "electrical": "electrical_power_W", "brake": "brake_power_W"}
+
+
+class ValidationError(ValueError):
+    """A validation cannot be computed from what it was given (the message says what and why)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Flown kinematics and segments
+def flown_kinematics(log: FlightLog) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(dt, v, a)`` of the flown ground track: ``v`` the (n-1, 2) east/north velocities at the
+    step starts [m/s] and ``a = (v_{k+1} - v_k) / dt`` (n-1, 2) [m/s^2] (module docstring).
+
+    Raises :class:`ValidationError` for fewer than 3 rows or a non-uniform time step (the log of
+    :func:`flight_sim.fly.fly` is uniform).
+    """
+    t = np.asarray(log.t_s, dtype=float)
+    if len(t) < 3:
+        raise ValidationError(f"flight log has {len(t)} rows, expected >= 3 to form accelerations")
+    steps = np.diff(t)
+    dt = float(steps.mean())
+    if not dt > 0 or np.max(np.abs(steps - dt)) > 1e-6 * max(dt, 1.0) + 1e-9:
+        raise ValidationError(f"flight log time step varies from {steps.min():.6g} to {steps.max():.6g} s, expected uniform")
+    vel = np.column_stack([log.ve_mps, log.vn_mps]).astype(float)
+    return dt, vel[:-1], np.diff(vel, axis=0) / dt
+
+
+def _along_normal(v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Along-track ``a.v/|v|`` and signed normal ``(v x a)/|v|`` (positive: turning left) [m/s^2]."""
+    speed = np.maximum(np.hypot(v[:, 0], v[:, 1]), 1e-9)
+    along = (a[:, 0] * v[:, 0] + a[:, 1] * v[:, 1]) / speed
+    normal = (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / speed
+    return along, normal
+
+
+def _smooth(x: np.ndarray, dt_s: float, smooth_s: float) -> np.ndarray:
+    """Centred moving average over ``round(smooth_s / dt_s)`` steps (at least 1; shrinking at the ends)."""
+    w = max(1, int(round(smooth_s / dt_s)))
+    if w == 1 or len(x) < 2:
+        return x
+    kernel = np.ones(w)
+    return np.convolve(x, kernel, mode="same") / np.convolve(np.ones(len(x)), kernel, mode="same")
+
+
+def _smoothed_along(v: np.ndarray, a: np.ndarray, dt_s: float, smooth_s: float) -> np.ndarray:
+    return _smooth(_along_normal(v, a)[0], dt_s, smooth_s)
+
+
+def classify_segments(v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float, *,
+                      turn_mps2: float = TURN_ACCEL_MPS2, accel_mps2: float = ACCEL_THRESHOLD_MPS2,
+                      smooth_s: float = SMOOTH_S) -> np.ndarray:
+    """Segment index (into :data:`SEGMENTS`) of each step, shape (m,), from velocity and acceleration (m, 2).
+
+    The along-track ``a_t`` and normal ``a_n`` accelerations are averaged over a centred window of
+    ``round(smooth_s / dt_s)`` steps (at least 1; the window shrinks at the ends), then
+    ``|a_n| > turn_mps2`` is a turn, else ``a_t > accel_mps2`` accelerating, ``a_t < -accel_mps2``
+    decelerating, else straight (module docstring).
+    """
+    v = np.asarray(v_mps, dtype=float)
+    a = np.asarray(a_mps2, dtype=float)
+    if v.shape != a.shape or v.ndim != 2 or v.shape[1] != 2:
+        raise ValidationError(f"classify_segments: velocity {v.shape} and acceleration {a.shape}, expected equal (m, 2)")
+    along, normal = (_smooth(x, dt_s, smooth_s) for x in _along_normal(v, a))
+    seg = np.zeros(len(along), dtype=int)
+    seg[along > accel_mps2] = SEGMENTS.index("accelerating")
+    seg[along < -accel_mps2] = SEGMENTS.index("decelerating")
+    seg[np.abs(normal) > turn_mps2] = SEGMENTS.index("turn")
+    return seg
+
+
+# --------------------------------------------------------------------------------------------
+# Energy breakdown
+@dataclass(frozen=True)
+class SegmentEnergy:
+    """Energies [J] of one segment (or the whole flight) and its time.
+
+    ``measured_J`` has CONTRACT.md's ``measured_energy_J`` keys (log-integrated); ``model_J`` is
+    the paper's model, ``floored_J`` its no-recovery form, ``identified_J`` the model with the
+    identified c1, c2 (None without), ``credited_J`` the negative required energy the model
+    counts as recovered (``floored_J - model_J``). ``gap_J`` = measured thrust - model.
+    """
+
+    segment: str
+    steps: int
+    time_s: float
+    time_share: float
+    measured_J: dict[str, float]
+    model_J: float
+    floored_J: float
+    identified_J: float | None
+    credited_J: float
+
+    @property
+    def gap_J(self) -> float:
+        return self.measured_J["thrust_power"] - self.model_J
+
+    def as_dict(self) -> dict[str, Any]:
+        return {**asdict(self), "gap_J": self.gap_J}
+
+
+@dataclass(frozen=True)
+class EnergyBreakdown:
+    """Measured energy against each prediction, by segment, and the braking share of the gap.
+
+    ``segments`` follows :data:`SEGMENTS`; ``total`` is their sum (the same definitions, so the
+    sums match to rounding). ``turn_detail`` splits the turn segment by its (smoothed) along-track
+    acceleration with the same threshold (``turn_accelerating``, ``turn_decelerating``,
+    ``turn_steady``): optimised plans turn almost all the time, and brake in the turns. ``meter_J`` is the flight's own measured totals (JSBSim's integrators,
+    :attr:`FlightResult.measured_energy_J`); ``log_vs_meter_pct`` the log-integrated thrust energy
+    against the meter's (the step-rate discretisation error, %). Gap attribution, all [J], on the
+    log-integrated totals:
+
+    - ``gap_J`` = measured thrust energy - model energy (what the model misses);
+    - ``credited_J`` = energy the model books as recovered while the required power is negative
+      (``floored - model``), i.e. braking it assumed free; ``credited_share`` = ``credited / gap``;
+    - ``brake_J``: the measured brake (speed brake) dissipation; ``brake_share`` = ``brake / gap``;
+    - ``regenerated_J``: electrical energy regenerated by a windmilling propeller (>= 0);
+    - ``residual_J`` = measured thrust - floored: what no-recovery accounting still leaves
+      (installation effect, drag polar vs c1, c2, tracking).
+    Shares are None when the gap is not positive.
+    """
+
+    aircraft: str
+    plan: str
+    mode: str
+    dt_s: float
+    segments: tuple[SegmentEnergy, ...]
+    total: SegmentEnergy
+    turn_detail: tuple[SegmentEnergy, ...]
+    meter_J: dict[str, float]
+    log_vs_meter_pct: float | None
+    regenerated_J: float
+    thresholds: dict[str, float]
+
+    @property
+    def gap_J(self) -> float:
+        return self.total.gap_J
+
+    @property
+    def credited_J(self) -> float:
+        return self.total.credited_J
+
+    @property
+    def brake_J(self) -> float:
+        return self.total.measured_J["brake"]
+
+    @property
+    def residual_J(self) -> float:
+        return self.total.measured_J["thrust_power"] - self.total.floored_J
+
+    @property
+    def credited_share(self) -> float | None:
+        return self.credited_J / self.gap_J if self.gap_J > 0 else None
+
+    @property
+    def brake_share(self) -> float | None:
+        return self.brake_J / self.gap_J if self.gap_J > 0 else None
+
+    def segment(self, name: str) -> SegmentEnergy:
+        """The entry of segment ``name`` (one of :data:`SEGMENTS`)."""
+        if name not in SEGMENTS:
+            raise ValidationError(f"segment {name!r}: expected one of {SEGMENTS}")
+        return self.segments[SEGMENTS.index(name)]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "dt_s": self.dt_s, "thresholds": dict(self.thresholds),
+            "segments": {s.segment: s.as_dict() for s in self.segments}, "total": self.total.as_dict(),
+            "turn_detail": {s.segment: s.as_dict() for s in self.turn_detail},
+            "meter_J": dict(self.meter_J), "log_vs_meter_pct": self.log_vs_meter_pct,
+            "gap_J": self.gap_J, "credited_J": self.credited_J, "credited_share": self.credited_share,
+            "brake_J": self.brake_J, "brake_share": self.brake_share, "regenerated_J": self.regenerated_J,
+            "residual_J": self.residual_J,
+        }
+
+
+def _c1_c2(identified: Identification | tuple[float, float] | None) -> tuple[float, float] | None:
+    if identified is None:
+        return None
+    if isinstance(identified, Identification):
+        return identified.c1, identified.c2
+    c1, c2 = identified
+    return float(c1), float(c2)
+
+
+def _required_step_J(v: np.ndarray, a: np.ndarray, dt: float, c1: float, c2: float, g: float, m: float) -> np.ndarray:
+    """``model_k`` of the module docstring [J], shape (m,)."""
+    p = propulsion_power_W(v, a, c1, c2, g)
+    return dt * (p + m * np.sum(a * (v + 0.5 * dt * a), axis=1))
+
+
+def energy_breakdown(result: FlightResult, scenario: Scenario, *,
+                     identified: Identification | tuple[float, float] | None = None,
+                     turn_mps2: float = TURN_ACCEL_MPS2, accel_mps2: float = ACCEL_THRESHOLD_MPS2,
+                     smooth_s: float = SMOOTH_S) -> EnergyBreakdown:
+    """Measured against predicted energy of ``result`` by flight segment (module docstring).
+
+    ``scenario`` gives the model's c1, c2, mass and gravity (the plan's scenario, as
+    :func:`flight_sim.energy_meter.predict_energies` uses); ``identified`` an
+    :class:`~flight_sim.identify.Identification` or ``(c1, c2)`` for the identified prediction
+    (same mass and gravity). Thresholds as :func:`classify_segments`. Raises
+    :class:`ValidationError` for a log too short to form accelerations (a flight failed at once).
+    """
+    log = result.log
+    dt, v, a = flown_kinematics(log)
+    seg = classify_segments(v, a, dt, turn_mps2=turn_mps2, accel_mps2=accel_mps2, smooth_s=smooth_s)
+    s = scenario
+    model = _required_step_J(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
+    cc = _c1_c2(identified)
+    ident = None if cc is None else _required_step_J(v, a, dt, cc[0], cc[1], s.g_mps2, s.mass_kg)
+    t = np.asarray(log.t_s, dtype=float)
+    step_t = np.diff(t)
+    measured = {k: 0.5 * (getattr(log, col)[1:] + getattr(log, col)[:-1]) * step_t for k, col in MEASURED_KEYS.items()}
+    total_time = float(step_t.sum())
+
+    def entry(name: str, mask: np.ndarray) -> SegmentEnergy:
+        time_s = float(step_t[mask].sum())
+        return SegmentEnergy(
+            segment=name, steps=int(mask.sum()), time_s=time_s,
+            time_share=time_s / total_time if total_time > 0 else 0.0,
+            measured_J={k: float(e[mask].sum()) for k, e in measured.items()},
+            model_J=float(model[mask].sum()), floored_J=float(np.maximum(model[mask], 0.0).sum()),
+            identified_J=None if ident is None else float(ident[mask].sum()),
+            credited_J=float(np.maximum(-model[mask], 0.0).sum()),
+        )
+
+    segments = tuple(entry(name, seg == i) for i, name in enumerate(SEGMENTS))
+    total = entry("total", np.ones(len(seg), dtype=bool))
+    along = _smoothed_along(v, a, dt, smooth_s)
+    turning = seg == SEGMENTS.index("turn")
+    turn_detail = (entry("turn_accelerating", turning & (along > accel_mps2)),
+                   entry("turn_decelerating", turning & (along < -accel_mps2)),
+                   entry("turn_steady", turning & (np.abs(along) <= accel_mps2)))
+    meter = dict(result.measured_energy_J)
+    log_thrust = total.measured_J["thrust_power"]
+    pct = 100.0 * (log_thrust - meter["thrust_power"]) / meter["thrust_power"] if meter.get("thrust_power", 0.0) > 0 else None
+    regen = float(np.sum(np.maximum(-measured["electrical"], 0.0)))
+    return EnergyBreakdown(
+        aircraft=result.aircraft, plan=result.plan, mode=result.mode, dt_s=dt, segments=segments, total=total,
+        turn_detail=turn_detail, meter_J=meter, log_vs_meter_pct=pct, regenerated_J=regen,
+        thresholds={"turn_mps2": turn_mps2, "accel_mps2": accel_mps2, "smooth_s": smooth_s},
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Timing error (tracking mode)
+@dataclass(frozen=True)
+class TimingError:
+    """Along-track error of a tracking flight against its schedule.
+
+    ``along_m`` (n,) is ``(q_ref - q) . t_ref`` (positive: behind the scheduled point), ``lag_s``
+    (n,) is ``along_m / |v_ref|`` (positive: late) at the rows where the reference moves faster
+    than ``min_speed_mps`` (elsewhere NaN); the figures summarise the finite rows.
+    """
+
+    along_m: np.ndarray
+    lag_s: np.ndarray
+    along_rms_m: float
+    lag_rms_s: float
+    lag_mean_s: float
+    lag_max_abs_s: float
+    lag_final_s: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {"along_rms_m": self.along_rms_m, "lag_rms_s": self.lag_rms_s, "lag_mean_s": self.lag_mean_s,
+                "lag_max_abs_s": self.lag_max_abs_s, "lag_final_s": self.lag_final_s}
+
+
+def timing_error(result: FlightResult, min_speed_mps: float = 1.0) -> TimingError | None:
+    """Along-track lag of a tracking-mode flight behind the reference schedule, or None.
+
+    The reference's position is the logged scheduled point (``ref_east_m, ref_north_m``), its
+    velocity the central difference of it (``numpy.gradient``); ``t_ref = v_ref / |v_ref|``. None
+    for a mission-mode flight (no schedule) or a log of fewer than 3 rows.
+    """
+    log = result.log
+    if result.mode != "tracking" or len(log) < 3:
+        return None
+    t = np.asarray(log.t_s, dtype=float)
+    vre = np.gradient(np.asarray(log.ref_east_m, float), t)
+    vrn = np.gradient(np.asarray(log.ref_north_m, float), t)
+    speed = np.hypot(vre, vrn)
+    moving = speed > min_speed_mps
+    safe = np.where(moving, speed, 1.0)
+    along = ((log.ref_east_m - log.east_m) * vre + (log.ref_north_m - log.north_m) * vrn) / safe
+    along = np.where(moving, along, np.nan)
+    lag = along / safe
+    fin = lag[np.isfinite(lag)]
+    if len(fin) == 0:
+        return None
+    return TimingError(
+        along_m=along, lag_s=lag, along_rms_m=float(np.sqrt(np.nanmean(along**2))),
+        lag_rms_s=float(np.sqrt(np.mean(fin**2))), lag_mean_s=float(fin.mean()),
+        lag_max_abs_s=float(np.abs(fin).max()), lag_final_s=float(fin[-1]),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Stall check
+@dataclass(frozen=True)
+class StallCheck:
+    """Where a plan asks for speeds below ``margin`` x the airframe's stall speed.
+
+    ``limit_mps`` = margin x ``stall_speed_mps`` (1 g). ``slots_below`` are the 0-based slot
+    indices (slot n at index n-1, CONTRACT.md) with planned speed ``|v[n]| < limit_mps``;
+    ``fraction_below`` their share of the N slots (= share of the time: slots are equal), and
+    ``time_below_s`` that time. ``slots_below_turning`` applies the load factor of the planned
+    centripetal acceleration: stall speed in a turn is ``V_s sqrt(n)``, ``n = sqrt(1 + a_n^2/g^2)``
+    (the plan's own g). ``min_speed_mps`` is the slowest planned speed, at ``min_speed_slot``.
+    """
+
+    plan: str
+    stall_speed_mps: float
+    margin: float
+    limit_mps: float
+    min_speed_mps: float
+    min_speed_slot: int
+    slots_below: tuple[int, ...]
+    fraction_below: float
+    time_below_s: float
+    slots_below_turning: tuple[int, ...]
+    fraction_below_turning: float
+
+    @property
+    def ok(self) -> bool:
+        """True when no slot asks for less than the limit (load factor included)."""
+        return not self.slots_below and not self.slots_below_turning
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["slots_below"] = list(self.slots_below)
+        d["slots_below_turning"] = list(self.slots_below_turning)
+        d["ok"] = self.ok
+        return d
+
+
+def stall_check(traj: Trajectory, stall_speed_mps: float, margin: float = DEFAULT_STALL_MARGIN) -> StallCheck:
+    """Check the plan's speeds against ``margin`` x ``stall_speed_mps`` [m/s] (see :class:`StallCheck`).
+
+    Raises :class:`ValidationError` for a non-positive or non-finite stall speed or a margin < 1.
+    """
+    if not (math.isfinite(stall_speed_mps) and stall_speed_mps > 0):
+        raise ValidationError(f"stall_check: stall_speed_mps = {stall_speed_mps!r}, expected a finite value > 0")
+    if not (math.isfinite(margin) and margin >= 1.0):
+        raise ValidationError(f"stall_check: margin = {margin!r}, expected a finite value >= 1")
+    v, a = traj.v_mps, traj.a_mps2
+    speed = np.hypot(v[:, 0], v[:, 1])
+    _, normal = _along_normal(v, a)
+    g = traj.scenario.g_mps2
+    load = np.sqrt(1.0 + (normal / g) ** 2)
+    limit = margin * stall_speed_mps
+    below = np.flatnonzero(speed < limit)
+    below_turning = np.flatnonzero(speed < limit * np.sqrt(load))
+    n = len(speed)
+    i_min = int(np.argmin(speed))
+    return StallCheck(
+        plan=traj.algorithm, stall_speed_mps=float(stall_speed_mps), margin=float(margin), limit_mps=float(limit),
+        min_speed_mps=float(speed[i_min]), min_speed_slot=i_min,
+        slots_below=tuple(int(i) for i in below), fraction_below=len(below) / n,
+        time_below_s=len(below) * traj.dt_s,
+        slots_below_turning=tuple(int(i) for i in below_turning), fraction_below_turning=len(below_turning) / n,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# The scenario for an airframe
+def _envelope_max_mps(identification: Identification) -> float | None:
+    """Fastest level speed the identification trimmed [m/s], or None.
+
+    :func:`flight_sim.identify.identify` sweeps level flight up to 0.97 x the fastest speed that
+    trims with the throttle at most full (its ``HIGH_SPEED_FRACTION``); that fastest swept speed is
+    the highest speed at which the airframe is known to hold level flight. (Identify does not
+    expose the bisected maximum itself; with explicit ``speeds_mps`` this is their maximum.)
+    """
+    speeds = np.asarray(identification.level.airspeed_mps, dtype=float)
+    return float(speeds.max()) if len(speeds) else None
+
+
+def airframe_scenario(scenario: Scenario, identification: Identification,
+                      margin: float = DEFAULT_STALL_MARGIN) -> Scenario:
+    """``scenario`` re-parameterised for the identified airframe, to re-plan for it (issue 3).
+
+    Replaces c1, c2 by the drag-power fit (``identification.c1, .c2``: the airframe's
+    aerodynamics, eq. (1) of :mod:`flight_sim.identify`), ``mass_kg`` and ``g_mps2`` by the
+    airframe's mass and JSBSim's effective gravity there (the same g the fit used; MODEL.md),
+    ``v_min_mps`` by ``margin`` x its 1 g stall speed, and caps ``v_max_mps`` at the fastest level
+    speed the identification trimmed (:func:`_envelope_max_mps`). The name becomes
+    ``f"{scenario.name}-{aircraft}"``. Raises :class:`ValidationError` (a ValueError) when the
+    stall margin leaves no speed range, and :class:`planner.scenario.ScenarioError` if the result
+    breaks another scenario rule (e.g. the loop cannot be closed at the capped v_max).
+    """
+    if not (math.isfinite(margin) and margin >= 1.0):
+        raise ValidationError(f"airframe_scenario: margin = {margin!r}, expected a finite value >= 1")
+    ident = identification
+    v_min = margin * ident.stall_speed_mps
+    v_cap = _envelope_max_mps(ident)
+    v_max = scenario.v_max_mps if v_cap is None else min(scenario.v_max_mps, v_cap)
+    if v_min >= v_max:
+        raise ValidationError(f"airframe_scenario: '{ident.aircraft}' needs v_min = {margin} x stall speed "
+                              f"{ident.stall_speed_mps:.2f} = {v_min:.2f} m/s, but v_max is {v_max:.2f} m/s")
+    return scenario.with_changes(
+        name=f"{scenario.name}-{ident.aircraft}", c1_kg_per_m=float(ident.c1), c2_kg_m3_per_s4=float(ident.c2),
+        v_min_mps=float(v_min), v_max_mps=float(v_max), mass_kg=float(ident.mass_kg), g_mps2=float(ident.gravity_mps2),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# EE ranking: model vs flight
+@dataclass(frozen=True)
+class PlanEE:
+    """One plan's energy efficiency [bit/J], predicted and measured.
+
+    ``model_ee`` = ``planner.evaluate`` (worst-case secrecy / model energy);
+    ``flown_ee`` = worst-case secrecy on the flown positions / measured thrust-power energy;
+    ``planned_secrecy_flown_ee`` = the plan's own secrecy / measured thrust-power energy (what the
+    energy alone changes). None when the flight failed. Energies per lap.
+    """
+
+    plan: str
+    status: str
+    model_ee_bit_per_J: float
+    model_energy_J: float
+    planned_secrecy_bits: float
+    flown_secrecy_bits: float | None
+    measured_energy_J: float | None
+    flown_ee_bit_per_J: float | None
+    planned_secrecy_flown_ee_bit_per_J: float | None
+
+
+@dataclass(frozen=True)
+class Ranking:
+    """Plans ranked by EE as the model predicts and as measured in flight (best first).
+
+    ``model_order`` ranks every plan with a successful flight by ``model_ee``; ``flown_order``
+    the same plans by ``flown_ee`` and ``planned_secrecy_order`` by the plan's secrecy over the
+    measured energy. ``kendall_tau`` compares model and flown orders (1: same order, -1:
+    reversed; None for fewer than two plans); ``agree`` is True when the orders are identical.
+    """
+
+    plans: tuple[PlanEE, ...]
+    model_order: tuple[str, ...]
+    flown_order: tuple[str, ...]
+    planned_secrecy_order: tuple[str, ...]
+    kendall_tau: float | None
+    kendall_tau_planned_secrecy: float | None
+    agree: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"plans": {p.plan: {k: v for k, v in asdict(p).items() if k != "plan"} for p in self.plans},
+                "model_order": list(self.model_order), "flown_order": list(self.flown_order),
+                "planned_secrecy_order": list(self.planned_secrecy_order), "kendall_tau": self.kendall_tau,
+                "kendall_tau_planned_secrecy": self.kendall_tau_planned_secrecy, "agree": self.agree}
+
+
+def kendall_tau(order_a: tuple[str, ...] | list[str], order_b: tuple[str, ...] | list[str]) -> float | None:
+    """Kendall's tau-a of two orders of the same items: (concordant - discordant) / pairs; None below 2 items."""
+    if sorted(order_a) != sorted(order_b):
+        raise ValidationError(f"kendall_tau: orders hold different items: {list(order_a)} vs {list(order_b)}")
+    n = len(order_a)
+    if n < 2:
+        return None
+    rank_b = {name: i for i, name in enumerate(order_b)}
+    r = [rank_b[name] for name in order_a]
+    score = sum(1 if r[j] > r[i] else -1 for i in range(n) for j in range(i + 1, n))
+    return score / (n * (n - 1) / 2)
+
+
+def flown_secrecy_bits(plan: Trajectory, result: FlightResult) -> float:
+    """Worst-case secrecy [bit] of ``plan``'s powers on the flown path (first lap).
+
+    The flown east/north positions are resampled (``numpy.interp``) at N equally spaced times
+    ``t_n = n T_f / N`` over the first lap's flown duration ``T_f = flight_seconds / laps`` (in
+    tracking mode ``T_f`` is the plan's horizon, so these are the slot times); then
+    ``B (T_f / N) sum_n max(zeta[n] - R_e[n], 0)`` with :func:`planner.evaluate.slot_rates`
+    (greedy forwarding) at the plan's powers, as :func:`planner.evaluate.evaluate` does.
+    """
+    s = plan.scenario
+    log = result.log
+    if len(log) < 2 or result.flight_seconds <= 0:
+        raise ValidationError(f"flown_secrecy_bits: flight '{result.plan}' on '{result.aircraft}' has no usable log ({len(log)} rows)")
+    lap_s = result.flight_seconds / max(result.laps, 1)
+    dt = lap_s / s.slots
+    t = np.arange(s.slots) * dt
+    q = np.column_stack([np.interp(t, log.t_s, log.east_m), np.interp(t, log.t_s, log.north_m)])
+    rates = slot_rates(s, q, plan.p_b_W, plan.p_u_W)
+    return float(s.bandwidth_Hz * dt * rates.secrecy.sum())
+
+
+def ee_ranking(plans: Mapping[str, Trajectory], flights: Mapping[str, FlightResult]) -> Ranking:
+    """Rank ``plans`` by EE as modelled (:func:`planner.evaluate.evaluate`) and as flown.
+
+    ``flights`` maps a plan name to its flight (one airframe, one mode); plans without a flight
+    are an error, flights that failed are listed but not ranked. Flown EE = :func:`flown_secrecy_bits`
+    / (measured thrust-power energy / laps). Ties keep the order of ``plans``.
+    """
+    missing = [name for name in plans if name not in flights]
+    if missing:
+        raise ValidationError(f"ee_ranking: no flight for plan(s) {missing}; flights given for {list(flights)}")
+    rows = []
+    for name, plan in plans.items():
+        res = flights[name]
+        m = evaluate(plan)
+        flown_bits = energy = ee = ee_planned = None
+        if res.ok and len(res.log) >= 2:
+            energy = res.measured_energy_J["thrust_power"] / max(res.laps, 1)
+            flown_bits = flown_secrecy_bits(plan, res)
+            if energy > 0:
+                ee, ee_planned = flown_bits / energy, m.secrecy_bits / energy
+        rows.append(PlanEE(plan=name, status=res.status, model_ee_bit_per_J=m.ee_bit_per_J, model_energy_J=m.energy_J,
+                           planned_secrecy_bits=m.secrecy_bits, flown_secrecy_bits=flown_bits, measured_energy_J=energy,
+                           flown_ee_bit_per_J=ee, planned_secrecy_flown_ee_bit_per_J=ee_planned))
+    ranked = [r for r in rows if r.flown_ee_bit_per_J is not None]
+
+    def order(key: str) -> tuple[str, ...]:
+        return tuple(r.plan for r in sorted(ranked, key=lambda r: -getattr(r, key)))
+
+    model_order = order("model_ee_bit_per_J")
+    flown_order = order("flown_ee_bit_per_J")
+    planned_order = order("planned_secrecy_flown_ee_bit_per_J")
+    return Ranking(plans=tuple(rows), model_order=model_order, flown_order=flown_order,
+                   planned_secrecy_order=planned_order, kendall_tau=kendall_tau(model_order, flown_order),
+                   kendall_tau_planned_secrecy=kendall_tau(model_order, planned_order),
+                   agree=model_order == flown_order)
+
+
+# --------------------------------------------------------------------------------------------
+# The summary.json entry
+_NO_IDENTIFIED = {"c1": None, "c2": None, "fit_rms_W": None, "stall_speed_mps": None}
+_NO_IDENTIFIED_THRUST = {"c1": None, "c2": None, "fit_rms_W": None}
+
+
+def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str, *,
+                 identification: Identification | None = None, breakdown: EnergyBreakdown | None = None,
+                 stall: StallCheck | None = None, scenario: Scenario | None = None) -> dict[str, Any]:
+    """One CONTRACT.md ``flight`` / ``flights`` entry for ``result``.
+
+    Every contract key (from :meth:`FlightResult.summary_dict`, with ``plan``, ``aircraft`` and
+    ``mode`` as given, and ``identified`` / ``identified_thrust`` from
+    :meth:`Identification.to_summary`; None (JSON null) for what is unknown: the identified values
+    without an identification (the flight's stall speed still fills ``stall_speed_mps``), an
+    error percentage without a positive measured energy), plus
+    ``name`` = ``f"{plan_name}-{aircraft}-{mode}"`` (the ``flights/NAME.parquet`` stem). When
+    the flight carries no ``model_energy_identified_J`` and an identification is given, it is
+    computed here on the flown velocities (:func:`flight_sim.energy_meter.predict_energies`, which
+    needs ``scenario``: the plan's). Extras: ``timing_error`` (tracking mode, :func:`timing_error`)
+    and ``timing_error_s`` (its RMS lag; None in mission mode), ``breakdown`` and ``stall_check`` when given,
+    ``energy_balance_residual_J``, ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``.
+    """
+    entry = result.summary_dict()
+    entry.update(aircraft=aircraft, plan=plan_name, mode=mode)
+    if identification is not None:
+        entry.update(identification.to_summary())
+        if entry["model_energy_identified_J"] is None and scenario is not None and len(result.log) >= 3:
+            log = result.log
+            pred = predict_energies(log.t_s, log.ve_mps, log.vn_mps, scenario, (identification.c1, identification.c2))
+            entry["model_energy_identified_J"] = pred.identified_J
+    else:
+        entry["identified"] = {**_NO_IDENTIFIED, "stall_speed_mps": float(result.stall_speed_mps)}
+        entry["identified_thrust"] = dict(_NO_IDENTIFIED_THRUST)
+    entry["name"] = f"{plan_name}-{aircraft}-{mode}"
+    timing = timing_error(result)
+    entry["timing_error_s"] = timing.lag_rms_s if timing is not None else None
+    if timing is not None:
+        entry["timing_error"] = timing.as_dict()
+    if breakdown is not None:
+        entry["breakdown"] = breakdown.as_dict()
+    if stall is not None:
+        entry["stall_check"] = stall.as_dict()
+    entry.update(energy_balance_residual_J=result.energy_balance_residual_J, regenerated_J=result.regenerated_J,
+                 braking=result.braking, laps=result.laps, stall_speed_mps=result.stall_speed_mps)
+    return entry
