@@ -110,15 +110,20 @@ def _propose(problem: TrajectoryStepProblem, cur: Trajectory, lam: float, attemp
 
 
 def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objective, tol: float, max_iterations: int,
-         robust_form: RobustForm, progress: Progress | None, fixed_powers: tuple[np.ndarray, np.ndarray] | None = None
-         ) -> Trajectory:
-    """The shared SCA loop of every algorithm here (see the module docstring)."""
+         robust_form: RobustForm, progress: Progress | None, fixed_powers: tuple[np.ndarray, np.ndarray] | None = None,
+         t_start: float | None = None) -> Trajectory:
+    """The shared SCA loop of every algorithm here (see the module docstring).
+
+    ``t_start``: ``time.perf_counter()`` when the caller began (so that the plan's ``seconds``
+    include building the start trajectory). History ``seconds`` are per iteration; iteration 0
+    (the start with P1's powers) includes building the start.
+    """
     if not tol > 0:
         raise ValueError(f"{name}: tol = {tol!r}, expected > 0 (a relative change of the objective)")
     if max_iterations < 1:
         raise ValueError(f"{name}: max_iterations = {max_iterations!r}, expected >= 1")
     s = scenario
-    t_start = time.perf_counter()
+    t_start = time.perf_counter() if t_start is None else t_start
     mode = "user_rate" if objective == "user_ee" else "secrecy"
     problem: TrajectoryStepProblem = _problem_for(s, mode, robust_form)
     bdt = s.bandwidth_Hz * s.dt_s
@@ -133,9 +138,8 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
             progress(rec)
         return rec
 
-    t_it = time.perf_counter()
     best = _judge(_with_powers(start.replace(algorithm=name, scenario=s), fixed_powers), objective)
-    history = [record(0, best, math.nan, time.perf_counter() - t_it, "initial")]
+    history = [record(0, best, math.nan, time.perf_counter() - t_start, "initial")]
     converged, status = False, f"max_iterations ({max_iterations}) reached"
     for k in range(1, max_iterations + 1):
         t_it = time.perf_counter()
@@ -177,16 +181,18 @@ def algorithm1(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
     (the paper's S-procedure LMIs; same optimum, slower); ``progress``: called with each
     IterationRecord. Returns a Trajectory named "algorithm1" with its history.
     """
+    t0 = time.perf_counter()
     return _sca(scenario, _start(scenario, initial), name="algorithm1", objective="ee", tol=tol,
-                max_iterations=max_iterations, robust_form=robust_form, progress=progress)
+                max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
 
 
 def algorithm2(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
                max_iterations: int = DEFAULT_MAX_ITERATIONS, robust_form: RobustForm = "cone",
                progress: Progress | None = None) -> Trajectory:
     """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count)."""
+    t0 = time.perf_counter()
     return _sca(scenario, _start(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,
-                max_iterations=max_iterations, robust_form=robust_form, progress=progress)
+                max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
 
 
 def non_robust(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
@@ -197,10 +203,11 @@ def non_robust(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
     The returned plan carries the TRUE ``scenario``: planner.evaluate judges it under the true
     worst case. Its history records the planner's own (non-robust) view.
     """
+    t0 = time.perf_counter()
     nominal = scenario.non_robust()
     start = None if initial is None else initial.replace(scenario=nominal)
     plan = _sca(nominal, _start(nominal, start), name="non_robust", objective="ee", tol=tol,
-                max_iterations=max_iterations, robust_form=robust_form, progress=progress)
+                max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
     return plan.replace(scenario=scenario)
 
 
@@ -213,6 +220,7 @@ def zeng_ee(scenario: Scenario, initial: Trajectory | None = None, *, tol: float
     user. The plan is judged under the true worst case (greedy forwarding; planner.evaluate).
     Its history's ``ee_bit_per_J`` is the planner's user-rate EE.
     """
+    t0 = time.perf_counter()
     s = scenario
     p_u = np.full(s.slots, s.uav_avg_W)
     p_b = np.zeros(s.slots)
@@ -221,5 +229,5 @@ def zeng_ee(scenario: Scenario, initial: Trajectory | None = None, *, tol: float
         p_b[:-1] = s.bs_avg_W
     start = _start(s, initial, loiter_m=np.asarray(s.user_m, dtype=float))
     plan = _sca(s, start, name="zeng_ee", objective="user_ee", tol=tol, max_iterations=max_iterations,
-                robust_form="cone", progress=progress, fixed_powers=(p_b, p_u))
+                robust_form="cone", progress=progress, fixed_powers=(p_b, p_u), t_start=t0)
     return plan

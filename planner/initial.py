@@ -16,8 +16,8 @@ SCA only finds the stationary point nearest its start, so the start is derived f
    the UAV's average power) over the mean exact propulsion power of the loop (planner.energy).
    (SCA changes speeds slowly, through Zeng's linearised slack, so a start that already flies
    fast between the nodes and slowly at P saves many iterations.) The proxy ignores the speed
-   changes, so the three best candidates (always including the best constant-speed loop) are
-   projected (step 3) and judged by the exact EE with P1's powers; the best is the start.
+   changes, so the two best candidates (always including the best constant-speed loop) are
+   projected (step 3) and judged by the exact EE with P1's powers; the better is the start.
 3. The reference is projected onto the kinematics by a small convex problem (Clarabel):
    minimise ``sum |q - q_ref|^2`` subject to the linear kinematics, periodic closure, start
    point, ``|v| <= v_max``, ``|a| <= a_max`` and ``v . t_ref >= v_min`` (``t_ref`` the reference
@@ -46,9 +46,9 @@ from .trajectory_step import LENGTH_UNIT_M, kinematics_constraints
 
 __all__ = ["LoopDesign", "loiter_point", "design_loops", "reference_loop", "project_onto_kinematics", "initial_trajectory"]
 
-_LOOPS = range(0, 10)
-_RADII_M = np.geomspace(20.0, 600.0, 20)
-_TRANSIT_SPEEDS = np.linspace(0.05, 0.5, 8)  # fractions of the speed range above v_min
+_LOOPS = range(0, 8)
+_RADII_M = np.geomspace(20.0, 600.0, 16)
+_TRANSIT_SPEEDS = np.linspace(0.05, 0.5, 7)  # fractions of the speed range above v_min
 _ACCEL_MARGIN = 0.9  # V^2 / r <= 0.9 a_max leaves the projection room
 _FEASIBILITY_TOL = 1e-6  # [m, m/s, m/s^2]: a saved start within this is used as is
 
@@ -158,7 +158,7 @@ def reference_loop(scenario: Scenario, loiter_m: np.ndarray, radius_m: float, lo
     return q, tangent, length, float(speeds[2])
 
 
-def design_loops(scenario: Scenario, loiter_m: np.ndarray | None = None, keep: int = 3) -> list[LoopDesign]:
+def design_loops(scenario: Scenario, loiter_m: np.ndarray | None = None, keep: int = 2) -> list[LoopDesign]:
     """The ``keep`` loops (module docstring) with the best proxy EE over a small grid, best first.
 
     Grid: loiter radius ``r`` (``_RADII_M``), extra loops ``k`` (``_LOOPS``), transit speed
