@@ -658,7 +658,7 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
             pred = predict_energies(log.t_s, log.ve_mps, log.vn_mps, scenario, (identification.c1, identification.c2))
             entry["model_energy_identified_J"] = pred.identified_J
     else:
-        entry["identified"] = {**_NO_IDENTIFIED, "stall_speed_mps": float(result.stall_speed_mps)}
+        entry["identified"] = {**_NO_IDENTIFIED, "stall_speed_mps": result.stall_speed_mps}
         entry["identified_thrust"] = dict(_NO_IDENTIFIED_THRUST)
     entry["name"] = f"{plan_name}-{aircraft}-{mode}"
     timing = timing_error(result)

@@ -343,6 +343,21 @@ def test_flight_entry_has_every_contract_key(flights, racetrack, identified):
     json.dumps(bare, allow_nan=False)
 
 
+def test_a_failed_flight_still_gets_an_entry_and_is_not_ranked(flights, racetrack, far_racetrack, tmp_path):
+    broken = fly(racetrack, "no_such_airframe", "tracking", root=tmp_path)
+    assert broken.status.startswith("failed")
+    entry = flight_entry(broken, "racetrack_near", "no_such_airframe", "tracking")
+    assert set(_CONTRACT_FLIGHT_KEYS) <= set(entry) and entry["status"] == broken.status
+    assert entry["timing_error_s"] is None
+    json.dumps(entry, allow_nan=False)
+    with pytest.raises(ValidationError, match="rows"):
+        energy_breakdown(broken, racetrack.scenario)
+    r = ee_ranking({"racetrack_near": racetrack, "racetrack_far": far_racetrack},
+                   {"racetrack_near": broken, "racetrack_far": flights["racetrack_far"]})
+    assert r.model_order == r.flown_order == ("racetrack_far",) and r.kendall_tau is None
+    assert r.plans[0].flown_ee_bit_per_J is None and r.plans[0].status == broken.status
+
+
 # -- the paper's plan --------------------------------------------------------------------------
 @pytest.mark.slow
 def test_the_paper_plan_breakdown_and_stall_check(scenario, identified):
