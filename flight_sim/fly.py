@@ -77,6 +77,9 @@ class FlightResult:
     failed before it started (no NaN placeholders: the summary is JSON). ``energy_error_pct`` compares the model with the measured
     thrust-power energy (a finding, not a target). ``energy_balance_residual_J`` is the energy
     meter's closure error (thrust work - drag work - change of kinetic and potential energy).
+    ``path_error_*_m`` is the distance to the nearest point of the planned path (the schedule
+    aside; in mission mode it equals the track error), ``timing_slip_max_s`` the largest lag or
+    lead of the tracking reference once the schedule was out of reach (0 when it never was).
     ``energy_by_phase`` splits thrust work, brake work and the model's required-power energy
     (plain and floored) by straight flight, turns, accelerations and decelerations
     (:func:`flight_sim.energy_meter.energy_by_phase`).
@@ -110,6 +113,9 @@ class FlightResult:
     waypoints_reached: int = 0
     braking: str = "speed_brake"
     regenerated_J: float = 0.0
+    path_error_rms_m: float | None = None
+    path_error_max_m: float | None = None
+    timing_slip_max_s: float = 0.0
     energy_by_phase: dict[str, PhaseEnergy] = field(default_factory=dict)
 
     @property
@@ -379,12 +385,12 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     e_end = [nd.get_double_value() for nd in energy_nodes]
     return _assemble(spec, params, rows, cmds, ref, status, wall, sim_steps, g, v_stall,
                      e_start, e_end, v_air_start, h_start, t_start,
-                     guidance.reached if isinstance(guidance, MissionGuidance) else 0)
+                     guidance.reached if is_mission else 0, 0.0 if is_mission else guidance.max_slip_s)
 
 
 def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePath, status: str, wall: float,
               sim_steps: int, g: float, v_stall: float, e_start: list, e_end: list, v_air_start: float,
-              h_start: float, t_start: float, reached: int) -> FlightResult:
+              h_start: float, t_start: float, reached: int, max_slip_s: float) -> FlightResult:
     scen = spec.trajectory.scenario
     home = scen.home
     r = np.array(rows, dtype=float).reshape(-1, 23)
@@ -397,10 +403,12 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
     airspeed = r[:, 7] * FT_TO_M
     shaft_W = r[:, 16] * FTLBF_PER_S_TO_W
     elec_W = electrical_power_W(shaft_W, r[:, 20], params)
+    near_e, near_n = _nearest_on_path(ref.dense(0.05), east, north)
+    path_err = np.hypot(east - near_e, north - near_n)
     if spec.mode == "tracking":
         ref_e, ref_n = c[:, 6], c[:, 7]
     else:
-        ref_e, ref_n = _nearest_on_path(ref.dense(0.05), east, north)
+        ref_e, ref_n = near_e, near_n
     err = np.hypot(east - ref_e, north - ref_n)
     log = FlightLog(
         t_s=t, east_m=east, north_m=north, up_m=up, lat_deg=lat, lon_deg=lon, alt_m=alt,
@@ -440,6 +448,9 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
         guidance_rate_Hz=1.0 / (spec.dt_s * spec.steps_per_guidance), waypoints_reached=reached,
         braking=spec.braking, regenerated_J=-trapezoid_J(t, np.minimum(elec_W, 0.0)),
         energy_by_phase=energy_by_phase(t, ve, vn, log.thrust_power_W, log.brake_power_W, scen),
+        path_error_rms_m=float(np.sqrt(np.mean(path_err**2))) if len(path_err) else None,
+        path_error_max_m=float(path_err.max()) if len(path_err) else None,
+        timing_slip_max_s=float(max_slip_s),
     )
 
 

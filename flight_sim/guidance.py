@@ -164,12 +164,22 @@ class TrackingGuidance:
     de_cross/dt`` (``n_ref`` the reference's left normal), bank ``-atan(a_left / g)`` limited by
     :func:`bank_limit_rad`. ``wind_en_mps`` is the steady wind (east, north) [m/s] the airspeed
     reference subtracts; ``stall_speed_1g_mps`` None turns the stall protection off.
+
+    An airframe that cannot keep to the schedule (slower or faster than the plan for long) would
+    chase a point it cannot reach; beyond ``max_along_m`` of along-track error the reference is
+    re-timed instead (``slip_s``, the timing error; ``max_slip_s`` its largest magnitude), so the
+    aircraft follows the planned path late or early. The command's reference point and track
+    error are always the *scheduled* point's (the plan at the flight time).
     """
 
     def __init__(self, ref: ReferencePath, params: AirframeParams, g_mps2: float, up_m: float,
                  wind_en_mps: tuple[float, float] = (0.0, 0.0), k_along: float = 0.35,
-                 k_cross: float = 0.6, k_cross_rate: float = 1.2, stall_speed_1g_mps: float | None = None) -> None:
+                 k_cross: float = 0.6, k_cross_rate: float = 1.2, stall_speed_1g_mps: float | None = None,
+                 max_along_m: float = 25.0) -> None:
         self.ref = ref
+        self.max_along_m = max_along_m
+        self.slip_s = 0.0       # reference time lag: t_ref = t - slip_s
+        self.max_slip_s = 0.0
         self.p = params
         self.g = g_mps2
         self.up_m = up_m
@@ -179,15 +189,30 @@ class TrackingGuidance:
         self.weight_N = params.mass_kg * g_mps2
 
     def update(self, s: AircraftState) -> GuidanceCommand:
-        qe, qn, vre, vrn, are, arn = self.ref.sample(s.t_s)
+        sched_e, sched_n = self.ref.sample(s.t_s)[:2]
+        qe, qn, vre, vrn, are, arn = self.ref.sample(s.t_s - self.slip_s)
         ex, ey = qe - s.east_m, qn - s.north_m
         vr = math.hypot(vre, vrn)
         if vr > 0.5:
             tx, ty = vre / vr, vrn / vr
         else:
-            tx, ty = math.cos(0.0), 0.0
+            tx, ty = 1.0, 0.0
         nx, ny = -ty, tx
         e_along = ex * tx + ey * ty
+        if abs(e_along) > self.max_along_m:
+            # Out of reach of the schedule (an airframe that cannot fly the plan's speeds):
+            # follow the path with the reference re-timed to max_along_m; the slip is the timing
+            # error, and the log keeps the distance to the scheduled point.
+            excess = e_along - math.copysign(self.max_along_m, e_along)
+            self.slip_s += excess / max(vr, 1.0)
+            self.max_slip_s = max(self.max_slip_s, abs(self.slip_s))
+            qe, qn, vre, vrn, are, arn = self.ref.sample(s.t_s - self.slip_s)
+            ex, ey = qe - s.east_m, qn - s.north_m
+            vr = math.hypot(vre, vrn)
+            if vr > 0.5:
+                tx, ty = vre / vr, vrn / vr
+            nx, ny = -ty, tx
+            e_along = ex * tx + ey * ty
         e_cross = ex * nx + ey * ny
         de_cross = (vre - s.ve_mps) * nx + (vrn - s.vn_mps) * ny
         a_left = are * nx + arn * ny + self.k_cross * e_cross + self.k_cross_rate * de_cross
@@ -204,11 +229,16 @@ class TrackingGuidance:
         airspeed_ref = math.hypot(vre - self.we, vrn - self.wn)
         airspeed_cmd = airspeed_ref + min(max(self.k_along * e_along, -ALONG_TRACK_SPEED_LIMIT_MPS), ALONG_TRACK_SPEED_LIMIT_MPS)
         if self.v_stall:
-            airspeed_cmd = max(airspeed_cmd, AIRSPEED_FLOOR_MARGIN * self.v_stall)
+            floor = AIRSPEED_FLOOR_MARGIN * self.v_stall
+            if airspeed_cmd <= floor:
+                # Held at the floor: the plan's deceleration must not be fed forward below it.
+                airspeed_cmd = floor
+                a_along = max(a_along, 0.0)
         n_load = 1.0 / max(math.cos(s.roll_rad), 0.5)
         thrust = drag_N(self.p, v_air, s.rho_kg_m3, n_load, self.g) + self.p.mass_kg * a_along
         alpha = lift_alpha_rad(self.p, v_air, s.rho_kg_m3, n_load, self.g)
-        return GuidanceCommand(airspeed_cmd, thrust, roll, alpha, self.up_m, 0.0, qe, qn, math.hypot(ex, ey))
+        return GuidanceCommand(airspeed_cmd, thrust, roll, alpha, self.up_m, 0.0, sched_e, sched_n,
+                               math.hypot(sched_e - s.east_m, sched_n - s.north_m))
 
 
 class MissionGuidance:

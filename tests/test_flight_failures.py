@@ -97,6 +97,10 @@ def test_stall_protection_keeps_the_same_plan_flying():
     # briefly (the alpha limiter keeps the wing flying) but never far.
     assert float(result.log.airspeed_mps.min()) > 0.85 * result.stall_speed_mps
     assert float(np.degrees(result.log.alpha_rad).max()) < 25.0
+    # Flying faster than the plan, it gets ahead of the schedule: the reference is re-timed
+    # (the timing error), and the aircraft follows the planned path rather than circling back.
+    assert result.timing_slip_max_s > 1.0
+    assert result.path_error_rms_m < 15.0 < result.track_error_rms_m
 
 
 def test_trim_failure_is_a_status(tmp_path, racetrack):

@@ -39,6 +39,8 @@ def test_tracking_mode_keeps_to_the_schedule(tracked, racetrack):
     assert tracked.flight_seconds == pytest.approx(2 * racetrack.scenario.horizon_s, abs=0.1)
     assert tracked.track_error_rms_m <= 2.0
     assert tracked.track_error_max_m <= 4.0
+    assert tracked.timing_slip_max_s == 0.0           # the schedule was never out of reach
+    assert tracked.path_error_rms_m <= tracked.track_error_rms_m
     # Altitude held within a few metres of the plan's 100 m.
     assert np.abs(tracked.log.up_m - 100.0).max() < 5.0
 
