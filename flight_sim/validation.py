@@ -480,14 +480,16 @@ def _envelope_max_mps(identification: Identification) -> float | None:
 
 
 def airframe_scenario(scenario: Scenario, identification: Identification,
-                      margin: float = DEFAULT_STALL_MARGIN) -> Scenario:
+                      margin: float = DEFAULT_STALL_MARGIN, *, never_exceed_mps: float | None = None) -> Scenario:
     """``scenario`` re-parameterised for the identified airframe, to re-plan for it (issue 3).
 
     Replaces c1, c2 by the drag-power fit (``identification.c1, .c2``: the airframe's
     aerodynamics, eq. (1) of :mod:`flight_sim.identify`), ``mass_kg`` and ``g_mps2`` by the
     airframe's mass and JSBSim's effective gravity there (the same g the fit used; MODEL.md),
     ``v_min_mps`` by ``margin`` x its 1 g stall speed, and caps ``v_max_mps`` at the fastest level
-    speed the identification trimmed (:func:`_envelope_max_mps`). The name becomes
+    speed the identification trimmed (:func:`_envelope_max_mps`; 39.7 m/s for paper_uav, 31.3 m/s for
+    the Aerosonde, both below their documented VNE of 40 m/s) and at ``never_exceed_mps`` when
+    given (identify does not read the airframe's ``uav/airspeed-never-exceed-mps``). The name becomes
     ``f"{scenario.name}-{aircraft}"``. Raises :class:`ValidationError` (a ValueError) when the
     stall margin leaves no speed range, and :class:`planner.scenario.ScenarioError` if the result
     breaks another scenario rule (e.g. the loop cannot be closed at the capped v_max).
@@ -498,6 +500,8 @@ def airframe_scenario(scenario: Scenario, identification: Identification,
     v_min = margin * ident.stall_speed_mps
     v_cap = _envelope_max_mps(ident)
     v_max = scenario.v_max_mps if v_cap is None else min(scenario.v_max_mps, v_cap)
+    if never_exceed_mps is not None:
+        v_max = min(v_max, float(never_exceed_mps))
     if v_min >= v_max:
         raise ValidationError(f"airframe_scenario: '{ident.aircraft}' needs v_min = {margin} x stall speed "
                               f"{ident.stall_speed_mps:.2f} = {v_min:.2f} m/s, but v_max is {v_max:.2f} m/s")

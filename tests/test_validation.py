@@ -250,6 +250,7 @@ def test_airframe_scenario_carries_the_identified_airframe(scenario, identified)
         assert s.with_changes() == s  # validates
     # The realistic airframe stalls at twice the speed of the paper's.
     assert identified["aerosonde"].stall_speed_mps > 1.5 * identified["paper_uav"].stall_speed_mps
+    assert airframe_scenario(scenario, identified["aerosonde"], never_exceed_mps=25.0).v_max_mps == 25.0
     with pytest.raises(ValidationError, match="v_min"):
         airframe_scenario(scenario, identified["aerosonde"], margin=3.0)
 
