@@ -48,12 +48,14 @@ def one_step(n: int, reuse: bool | None) -> dict:
     prob = TrajectoryStepProblem(s)
     if reuse is not None:
         prob.reuse = reuse
-    first = prob.solve(traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam)
+    prob.solve(traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam)
     t_first = time.perf_counter() - t0
-    second = prob.solve(traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam)
+    again = [prob.solve(traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam) for _ in range(3)]
+    k = int(np.argsort([r.wall_seconds for r in again])[1])  # the median of three re-solves
     return {
-        "n": n, "reuse": prob.reuse, "first_s": t_first, "second_s": second.wall_seconds,
-        "second_solver_s": second.solve_seconds, "status": second.status,
+        "n": n, "reuse": prob.reuse, "first_s": t_first, "second_s": again[k].wall_seconds,
+        "second_solver_s": again[k].solve_seconds, "status": "/".join(sorted({r.status for r in again})),
+        "attempts": again[k].attempts,
         "peak_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
 
@@ -90,10 +92,10 @@ def bench_growth(ns: list[int]) -> None:
     print("== one trajectory step (P2), fresh process per N, compiled per solve (N > DPP_REUSE_MAX_SLOTS)")
     rows = [run_step_subprocess(n, False) for n in ns]
     base = rows[0]["second_s"]
-    print(f"{'N':>6} {'first [s]':>10} {'step [s]':>9} {'x N=%d' % ns[0]:>8} {'Clarabel %':>10} {'peak MB':>8}  status")
+    print(f"{'N':>6} {'first [s]':>10} {'step [s]':>9} {'x N=%d' % ns[0]:>8} {'Clarabel %':>10} {'peak MB':>8}  attempts  status")
     for r in rows:
         print(f"{r['n']:>6} {r['first_s']:>10.2f} {r['second_s']:>9.2f} {r['second_s'] / base:>8.1f} "
-              f"{100 * r['second_solver_s'] / r['second_s']:>10.0f} {r['peak_MB']:>8.0f}  {r['status']}")
+              f"{100 * r['second_solver_s'] / r['second_s']:>10.0f} {r['peak_MB']:>8.0f}  {r['attempts']:>8}  {r['status']}")
     n = np.array([r["n"] for r in rows], dtype=float)
     t = np.array([r["second_s"] for r in rows])
     slope = np.polyfit(np.log(n), np.log(t), 1)[0]

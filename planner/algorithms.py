@@ -42,7 +42,7 @@ from .initial import initial_trajectory
 from .power_step import CLARABEL_ATTEMPTS, solve_power_step
 from .scenario import Scenario
 from .trajectory import IterationRecord, Trajectory
-from .trajectory_step import RobustForm, TrajectoryStepProblem, _problem_for
+from .trajectory_step import RobustForm, TrajectoryStepProblem, trajectory_step_problem
 
 __all__ = ["algorithm1", "algorithm2", "non_robust", "zeng_ee", "DEFAULT_MAX_ITERATIONS", "FEASIBILITY_TOL"]
 
@@ -125,7 +125,7 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
     s = scenario
     t_start = time.perf_counter() if t_start is None else t_start
     mode = "user_rate" if objective == "user_ee" else "secrecy"
-    problem: TrajectoryStepProblem = _problem_for(s, mode, robust_form)
+    problem: TrajectoryStepProblem = trajectory_step_problem(s, mode, robust_form)
     bdt = s.bandwidth_Hz * s.dt_s
 
     def record(k: int, j: _Judged, lower: float, seconds: float, status: str) -> IterationRecord:

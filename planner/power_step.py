@@ -41,6 +41,7 @@ import cvxpy as cp
 import numpy as np
 
 from .channel import squared_distance_m2, worst_case_squared_distance_m2
+from .evaluate import slot_rates
 from .scenario import Scenario
 
 __all__ = [
@@ -335,8 +336,6 @@ class PowerStepProblem:
 
 def _greedy_secrecy(s: Scenario, q: np.ndarray, p_b: np.ndarray, p_u: np.ndarray) -> tuple[np.ndarray, float]:
     """Greedy forwarding of the powers and its exact worst-case secrecy (planner.evaluate's)."""
-    from .evaluate import slot_rates
-
     rates = slot_rates(s, q, p_b, p_u)
     return rates.zeta, float(rates.secrecy.sum())
 

@@ -77,6 +77,7 @@ __all__ = [
     "TrajectoryStep",
     "TrajectoryStepProblem",
     "solve_trajectory_step",
+    "trajectory_step_problem",
     "kinematics_constraints",
     "rate_tangent",
     "adversary_tangent_m2",
@@ -358,7 +359,8 @@ def _lmi_3x3(diag: cp.Expression, off: cp.Expression, corner: cp.Expression, m: 
 
 
 @functools.lru_cache(maxsize=8)
-def _problem_for(scenario: Scenario, mode: Mode, robust_form: RobustForm) -> TrajectoryStepProblem:
+def trajectory_step_problem(scenario: Scenario, mode: Mode = "secrecy", robust_form: RobustForm = "cone") -> TrajectoryStepProblem:
+    """The P2 problem of a (scenario, mode, form), built once and cached (a few per process)."""
     return TrajectoryStepProblem(scenario, mode, robust_form)
 
 
@@ -366,4 +368,4 @@ def solve_trajectory_step(scenario: Scenario, q_m: np.ndarray, v_mps: np.ndarray
                           p_u_W: np.ndarray, lam: float, *, mode: Mode = "secrecy",
                           robust_form: RobustForm = "cone") -> TrajectoryStep:
     """P2 at an iterate (the problem is built once per (scenario, mode, form) and cached)."""
-    return _problem_for(scenario, mode, robust_form).solve(q_m, v_mps, p_b_W, p_u_W, lam)
+    return trajectory_step_problem(scenario, mode, robust_form).solve(q_m, v_mps, p_b_W, p_u_W, lam)

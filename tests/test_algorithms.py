@@ -98,3 +98,17 @@ def test_saved_plan_is_a_valid_start(plans, paper, tmp_path):
     plans["algorithm1"].save(path)
     again = algorithm1(paper, Trajectory.load(path), max_iterations=3)
     assert evaluate(again).ee_bit_per_J >= evaluate(plans["algorithm1"]).ee_bit_per_J * (1 - 1e-9)
+
+
+def test_open_mission_holds_the_launch_velocity():
+    # A non-periodic mission: the kinetic term m (|v_end|^2 - |v_1|^2) / 2 counts, and the launch
+    # velocity is the start's (else a fast launch would be an energy source and E could go < 0).
+    s = load_scenario("paper").with_changes(periodic=False, slots=60)
+    plan = algorithm1(s, max_iterations=15)
+    m = evaluate(plan)
+    first = plan.history[0]
+    assert m.energy_J > 0 and m.ee_bit_per_J > first.ee_bit_per_J
+    assert m.kinematics_residual < 1e-6 and m.speed_violation_mps < 1e-6 and m.accel_violation_mps2 < 1e-6
+    from planner.initial import initial_trajectory
+
+    np.testing.assert_allclose(plan.v_mps[0], initial_trajectory(s).v_mps[0], atol=1e-6)
