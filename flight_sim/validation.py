@@ -410,6 +410,9 @@ class StallCheck:
     ``time_below_s`` that time. ``slots_below_turning`` applies the load factor of the planned
     centripetal acceleration: stall speed in a turn is ``V_s sqrt(n)``, ``n = sqrt(1 + a_n^2/g^2)``
     (the plan's own g). ``min_speed_mps`` is the slowest planned speed, at ``min_speed_slot``.
+    With ``max_speed_mps`` given (the airframe's fastest level speed or VNE), ``slots_above`` are
+    the slots planned faster than it and ``max_speed_mps`` the fastest planned speed (the other
+    edge of the envelope; empty / None without it).
     """
 
     plan: str
@@ -423,22 +426,28 @@ class StallCheck:
     time_below_s: float
     slots_below_turning: tuple[int, ...]
     fraction_below_turning: float
+    speed_limit_high_mps: float | None = None
+    max_speed_mps: float | None = None
+    slots_above: tuple[int, ...] = ()
 
     @property
     def ok(self) -> bool:
-        """True when no slot asks for less than the limit (load factor included)."""
-        return not self.slots_below and not self.slots_below_turning
+        """True when no slot asks for less than the limit (load factor included) or more than the high limit."""
+        return not self.slots_below and not self.slots_below_turning and not self.slots_above
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["slots_below"] = list(self.slots_below)
         d["slots_below_turning"] = list(self.slots_below_turning)
+        d["slots_above"] = list(self.slots_above)
         d["ok"] = self.ok
         return d
 
 
-def stall_check(traj: Trajectory, stall_speed_mps: float, margin: float = DEFAULT_STALL_MARGIN) -> StallCheck:
-    """Check the plan's speeds against ``margin`` x ``stall_speed_mps`` [m/s] (see :class:`StallCheck`).
+def stall_check(traj: Trajectory, stall_speed_mps: float, margin: float = DEFAULT_STALL_MARGIN, *,
+                max_speed_mps: float | None = None) -> StallCheck:
+    """Check the plan's speeds against ``margin`` x ``stall_speed_mps`` [m/s] (see :class:`StallCheck`),
+    and against ``max_speed_mps`` [m/s] when given.
 
     Raises :class:`ValidationError` for a non-positive or non-finite stall speed or a margin < 1.
     """
@@ -462,6 +471,9 @@ def stall_check(traj: Trajectory, stall_speed_mps: float, margin: float = DEFAUL
         slots_below=tuple(int(i) for i in below), fraction_below=len(below) / n,
         time_below_s=len(below) * traj.dt_s,
         slots_below_turning=tuple(int(i) for i in below_turning), fraction_below_turning=len(below_turning) / n,
+        speed_limit_high_mps=None if max_speed_mps is None else float(max_speed_mps),
+        max_speed_mps=None if max_speed_mps is None else float(speed.max()),
+        slots_above=() if max_speed_mps is None else tuple(int(i) for i in np.flatnonzero(speed > max_speed_mps)),
     )
 
 
@@ -520,11 +532,13 @@ class PlanEE:
     ``model_ee`` = ``planner.evaluate`` (worst-case secrecy / model energy);
     ``flown_ee`` = worst-case secrecy on the flown positions / measured thrust-power energy;
     ``planned_secrecy_flown_ee`` = the plan's own secrecy / measured thrust-power energy (what the
-    energy alone changes). None when the flight failed. Energies per lap.
+    energy alone changes). None when the flight failed. Energies per lap. ``track_error_rms_m`` is
+    the flight's (a plan the airframe cannot follow changes its secrecy, not only its energy).
     """
 
     plan: str
     status: str
+    track_error_rms_m: float | None
     model_ee_bit_per_J: float
     model_energy_J: float
     planned_secrecy_bits: float
@@ -613,7 +627,7 @@ def ee_ranking(plans: Mapping[str, Trajectory], flights: Mapping[str, FlightResu
             flown_bits = flown_secrecy_bits(plan, res)
             if energy > 0:
                 ee, ee_planned = flown_bits / energy, m.secrecy_bits / energy
-        rows.append(PlanEE(plan=name, status=res.status, model_ee_bit_per_J=m.ee_bit_per_J, model_energy_J=m.energy_J,
+        rows.append(PlanEE(plan=name, status=res.status, track_error_rms_m=res.track_error_rms_m, model_ee_bit_per_J=m.ee_bit_per_J, model_energy_J=m.energy_J,
                            planned_secrecy_bits=m.secrecy_bits, flown_secrecy_bits=flown_bits, measured_energy_J=energy,
                            flown_ee_bit_per_J=ee, planned_secrecy_flown_ee_bit_per_J=ee_planned))
     ranked = [r for r in rows if r.flown_ee_bit_per_J is not None]

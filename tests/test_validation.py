@@ -223,6 +223,10 @@ def test_stall_check_finds_the_slow_turns_of_a_racetrack(racetrack):
     assert set(turning.tolist()) <= set(chk.slots_below_turning)
     assert not chk.ok
     assert stall_check(racetrack, 10.0).ok
+    # The other edge: the straights reach 20 m/s.
+    fast = stall_check(racetrack, 10.0, max_speed_mps=19.0)
+    assert set(fast.slots_above) == set(np.flatnonzero(speed > 19.0).tolist()) and fast.slots_above
+    assert fast.max_speed_mps == pytest.approx(speed.max()) and not fast.ok
     with pytest.raises(ValidationError):
         stall_check(racetrack, 0.0)
     with pytest.raises(ValidationError):
