@@ -60,9 +60,11 @@ LN2 = math.log(2.0)
 #: logit floor for slots whose eavesdropper is far (rho -> 0): logistic(-30 + x) ~ 1e-13 e^x.
 _LOGIT_FLOOR = -30.0
 
-#: Clarabel's defaults for the settings the attempts change. Every attempt sets all of them:
-#: cvxpy keeps one Clarabel solver object per problem and re-uses its settings, so an attempt
-#: that leaves a key out inherits the previous attempt's value.
+#: Clarabel's defaults for the settings the attempts change. Every attempt sets all of them, and
+#: every solve builds a fresh Clarabel solver (cvxpy ``warm_start=False``): with cvxpy's default
+#: it updates the cached solver object in place, inheriting the previous attempt's settings, and
+#: measured (bench/plan.py) re-solves at N >= 400 then ended "almost solved" and needed three
+#: attempts where a fresh solver ends "optimal" in one (P2 at N = 1600: 6.3 s -> 2.1 s).
 _CLARABEL_DEFAULTS = {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8, "max_iter": 200,
                       "static_regularization_constant": 1e-8}
 
@@ -133,7 +135,7 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
         try:
             with warnings.catch_warnings():  # "solution may be inaccurate": handled here
                 warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, **opts)
+                problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, warm_start=False, **opts)
             status = str(problem.status)
         except cp.error.SolverError as exc:  # e.g. Clarabel's InsufficientProgress without a point
             status = f"solver_error: {str(exc).splitlines()[0][:80]}"
@@ -149,7 +151,7 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
         n += 1
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, **best)
+            problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, warm_start=False, **best)
         status = str(problem.status)
         if problem.solver_stats is not None and problem.solver_stats.solve_time is not None:
             solver_s += float(problem.solver_stats.solve_time)
