@@ -19,7 +19,7 @@ counterparts (seed LaTeX, Section VI):
 =========================  ====================================================================
 
 The sweeps (radius, peak power) need one optimisation per point; :func:`run_plans` runs them in
-parallel worker processes (``concurrent.futures.ProcessPoolExecutor``), :func:`paper_figures`
+parallel worker processes (:mod:`planner.parallel`), :func:`paper_figures`
 runs every one the figures need in one pool and writes all figures.
 
 Figures are drawn on matplotlib's Agg canvas through the object API (no pyplot, no global
@@ -30,10 +30,7 @@ from __future__ import annotations
 
 import io
 import math
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -41,6 +38,7 @@ import numpy as np
 
 from .evaluate import PlanMetrics, evaluate
 from .files import atomic_write_bytes
+from .parallel import PlanFn, plan_in_parallel
 from .scenario import Disk, Scenario
 from .trajectory import Trajectory
 
@@ -85,8 +83,6 @@ FIGURE_FILES = {
     "transmit_power": "transmit_power.png",
     "secrecy_vs_radius": "secrecy_vs_radius.png",
 }
-
-PlanFn = Callable[[Scenario], Trajectory]
 
 
 # -- drawing helpers ---------------------------------------------------------------------------
@@ -172,46 +168,16 @@ def with_radius(scenario: Scenario, radius_m: float) -> Scenario:
 
 def run_plans(plan_fn: PlanFn, scenarios: Mapping[str, Scenario], jobs: int = 1,
               progress: Callable[[str, Trajectory], None] | None = None) -> dict[str, Trajectory]:
-    """Plan every scenario, independent optimisations in ``jobs`` worker processes.
-
-    ``plan_fn(scenario) -> Trajectory`` must be picklable (a module-level function such as
-    ``planner.algorithms.algorithm1``) when ``jobs > 1``; ``jobs = 1`` plans in this process.
-    Workers are started with the ``spawn`` method (no forked solver or viewer threads).
-    ``progress(key, trajectory)`` is called as each plan finishes. Returns key -> plan, in the
-    order of ``scenarios``.
+    """Plan every scenario with ``plan_fn``, independent optimisations in ``jobs`` worker processes
+    (:func:`planner.parallel.plan_in_parallel`: ``plan_fn`` must be a module-level function when
+    ``jobs > 1``). ``progress(key, trajectory)`` is called as each plan finishes. Returns
+    key -> plan, in the order of ``scenarios``.
     """
-    if jobs < 1:
-        raise ValueError(f"run_plans: jobs = {jobs}, expected >= 1")
     done: dict[str, Trajectory] = {}
-    if jobs == 1 or len(scenarios) <= 1:
-        for key, sc in scenarios.items():
-            done[key] = plan_fn(sc)
-            if progress is not None:
-                progress(key, done[key])
-    else:
-        import pickle
-
-        try:
-            pickle.dumps(plan_fn)
-        except (pickle.PicklingError, AttributeError, TypeError) as exc:
-            raise ValueError(f"run_plans: plan_fn {plan_fn!r} cannot be sent to worker processes ({exc}); "
-                             "pass a module-level function or use jobs=1") from None
-        with ProcessPoolExecutor(max_workers=min(jobs, len(scenarios)), mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(plan_fn, sc): key for key, sc in scenarios.items()}
-            try:
-                for fut in as_completed(futures):
-                    key = futures[fut]
-                    done[key] = fut.result()
-                    if progress is not None:
-                        progress(key, done[key])
-            except BrokenProcessPool as exc:
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise RuntimeError(f"run_plans: a worker process died while planning ({exc}); spawned workers "
-                                   "re-import the main module, so run from a file or the uavrelay command, "
-                                   "not from stdin, or use jobs=1") from None
-            except BaseException:  # one plan failed or Ctrl-C: do not wait for the others to finish
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
+    for key, traj in plan_in_parallel({key: (plan_fn, sc) for key, sc in scenarios.items()}, jobs):
+        done[key] = traj
+        if progress is not None:
+            progress(key, traj)
     return {key: done[key] for key in scenarios}
 
 

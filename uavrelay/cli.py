@@ -32,7 +32,10 @@ class RichReporter:
         self._status = None
 
     def start(self, name: str, total: int | None = None) -> None:
-        self._status = self.console.status(f"[bold]{name}[/]: starting")
+        if self._status is not None:
+            self._status.update(f"[bold]{name}[/]")
+            return
+        self._status = self.console.status(f"[bold]{name}[/]")
         self._status.start()
 
     def iteration(self, name: str, record) -> None:
@@ -48,6 +51,11 @@ class RichReporter:
 
     def note(self, message: str) -> None:
         self.console.print(message)
+
+    def close(self) -> None:
+        if self._status is not None:
+            self._status.stop()
+            self._status = None
 
 
 def _scenario(arg: str):
@@ -165,6 +173,38 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _wind(values: list[float] | None) -> tuple[float, float, float]:
+    if values is None:
+        return (0.0, 0.0, 0.0)
+    import math
+
+    if not all(math.isfinite(v) for v in values):
+        raise UsageError(f"--wind-ned-mps {values}: every component must be finite")
+    return (values[0], values[1], values[2])
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from .pipeline import DEFAULT_AIRCRAFT, FlightOptions, run_validate
+
+    scenario = _scenario(args.scenario)
+    aircraft = tuple(_aircraft(a) for a in (args.aircraft or DEFAULT_AIRCRAFT))
+    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    options = FlightOptions(wind_ned_mps=_wind(args.wind_ned_mps), turbulence_seed=args.turbulence_seed)
+    run = run_validate(scenario, out, aircraft=aircraft, options=options, reporter=RichReporter())
+    flight = run.summary.get("flight", {})
+    print(f"wrote {out}/: {len(run.summary['plans'])} plans, {len(run.summary.get('flights', []))} flights, report.md")
+    if flight.get("status") == "ok":
+        print(f"primary flight ({flight['plan']} on {flight['aircraft']}, {flight['mode']}): measured thrust work "
+              f"{flight['measured_energy_J']['thrust_power'] / 1e3:.1f} kJ; the paper's model says "
+              f"{flight['model_energy_J'] / 1e3:.1f} kJ ({flight['energy_error_pct']:+.1f} %), floored "
+              f"{flight['model_energy_floored_J'] / 1e3:.1f} kJ ({flight['energy_error_floored_pct']:+.1f} %)")
+    if run.failed:
+        print(f"uavrelay validate: {len(run.failed)} of {len(run.summary.get('flights', []))} flights failed: "
+              + "; ".join(run.failed), file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
 def _not_yet(args: argparse.Namespace) -> int:
     raise UsageError(f"'uavrelay {args.command}' is not available in this version yet (see README.md, 'Status')")
 
@@ -226,8 +266,17 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", metavar="DIR", help="output directory (default: runs/SCENARIO_NAME/paper_figures)")
     sp.set_defaults(func=_cmd_figures)
 
+    sp = sub.add_parser("validate", help="the main job: plan, fly in JSBSim, compare energies, export, record")
+    scenario_arg(sp)
+    sp.add_argument("--aircraft", action="append", metavar="NAME",
+                    help="fly on this airframe (repeatable; default: paper_uav and aerosonde)")
+    sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
+    sp.add_argument("--wind-ned-mps", type=float, nargs=3, metavar=("N", "E", "D"),
+                    help="steady wind vector, north/east/down [m/s] (default: calm)")
+    sp.add_argument("--turbulence-seed", type=int, metavar="SEED", help="Dryden turbulence with this seed (default: none)")
+    sp.set_defaults(func=_cmd_validate)
+
     for name, helptext in (
-        ("validate", "the main job: plan, fly in JSBSim, compare energies, export, record"),
         ("fly", "fly a saved trajectory or mission file in JSBSim"),
         ("sweep", "parameter sweeps (a later capability)"),
     ):

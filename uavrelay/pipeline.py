@@ -44,35 +44,54 @@ def _optimal_powers(scenario: Scenario, q_m):
     return sol.p_b_W, sol.p_u_W, sol.zeta
 
 
-def _algorithm(name: str) -> Callable[[Scenario, Callable[[IterationRecord], None]], Trajectory]:
-    def run(scenario: Scenario, progress: Callable[[IterationRecord], None]) -> Trajectory:
-        from planner import algorithms
+# Module-level (picklable) planning functions, so independent plans can run in worker processes.
+def plan_algorithm1(scenario: Scenario) -> Trajectory:
+    from planner.algorithms import algorithm1
 
-        return getattr(algorithms, name)(scenario, progress=progress)
-
-    return run
+    return algorithm1(scenario)
 
 
-def _geometric(module: str, function: str) -> Callable[[Scenario, Callable[[IterationRecord], None]], Trajectory]:
-    def run(scenario: Scenario, progress: Callable[[IterationRecord], None]) -> Trajectory:
-        import importlib
+def plan_algorithm2(scenario: Scenario) -> Trajectory:
+    from planner.algorithms import algorithm2
 
-        fn = getattr(importlib.import_module(f"planner.{module}"), function)
-        return fn(scenario, power_step=_optimal_powers)
+    return algorithm2(scenario)
 
-    return run
+
+def plan_non_robust(scenario: Scenario) -> Trajectory:
+    from planner.algorithms import non_robust
+
+    return non_robust(scenario)
+
+
+def plan_zeng_ee(scenario: Scenario) -> Trajectory:
+    from planner.algorithms import zeng_ee
+
+    return zeng_ee(scenario)
+
+
+def plan_circular(scenario: Scenario) -> Trajectory:
+    from planner.circular import circular_plan
+
+    return circular_plan(scenario, power_step=_optimal_powers)
+
+
+def plan_out_and_back(scenario: Scenario) -> Trajectory:
+    from planner.out_and_back import out_and_back_plan
+
+    return out_and_back_plan(scenario, power_step=_optimal_powers)
 
 
 #: Every plan uavrelay computes, by the name it has in ``plans/NAME.json`` and ``summary.json``.
-ALGORITHMS: dict[str, Callable[[Scenario, Callable[[IterationRecord], None]], Trajectory]] = {
-    "algorithm1": _algorithm("algorithm1"),
-    "algorithm2": _algorithm("algorithm2"),
-    "non_robust": _algorithm("non_robust"),
-    "zeng_ee": _algorithm("zeng_ee"),
-    "circular": _geometric("circular", "circular_plan"),
-    "out_and_back": _geometric("out_and_back", "out_and_back_plan"),
+ALGORITHMS: dict[str, Callable[[Scenario], Trajectory]] = {
+    "algorithm1": plan_algorithm1,
+    "algorithm2": plan_algorithm2,
+    "non_robust": plan_non_robust,
+    "zeng_ee": plan_zeng_ee,
+    "circular": plan_circular,
+    "out_and_back": plan_out_and_back,
 }
 DEFAULT_ALGORITHMS = tuple(ALGORITHMS)
+DEFAULT_JOBS = 2
 
 
 @dataclass
@@ -85,17 +104,21 @@ class PlanRun:
 
 
 def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS,
-             reporter: Reporter | None = None) -> PlanRun:
-    """Plan every requested algorithm and write the run directory's planning files.
+             reporter: Reporter | None = None, *, jobs: int = DEFAULT_JOBS,
+             extra: dict[str, tuple[Callable[[Scenario], Trajectory], Scenario]] | None = None) -> PlanRun:
+    """Plan every requested algorithm (and ``extra`` name -> (function, scenario) tasks) in ``jobs``
+    worker processes, and write the run directory's planning files.
 
     Writes ``scenario.toml`` first, then each ``plans/NAME.json`` as soon as it is computed
     (a later failure loses nothing already written), ``trajectory.json`` (Algorithm 1) and
-    ``summary.json`` (``plans`` and ``bound``).
+    ``summary.json`` (``plans`` and ``bound``). Plans are judged by the evaluator under their own
+    scenario (for ``non_robust``: the true one).
     """
     unknown = [a for a in algorithms if a not in ALGORITHMS]
     if unknown:
         raise UnknownAlgorithmError(f"unknown algorithm '{unknown[0]}': choose from {', '.join(ALGORITHMS)}")
     from planner.bound import ee_upper_bound
+    from planner.parallel import plan_in_parallel
 
     rep = reporter or Reporter()
     out = Path(out_dir)
@@ -108,16 +131,172 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
     rep.note(f"bound: best worst-case secrecy {bound.secrecy_se_max:.3f} bit/s/Hz, EE <= {bound.ee_max_bit_per_J:.0f} bit/J "
              f"({time.perf_counter() - t0:.1f} s)")
     run.summary["plans"] = {}
-    for name in algorithms:
-        rep.start(name)
-        traj = ALGORITHMS[name](scenario, lambda rec, _n=name: rep.iteration(_n, rec))
+    tasks = {name: (ALGORITHMS[name], scenario) for name in algorithms}
+    tasks.update(extra or {})
+    rep.start(f"planning {', '.join(tasks)} in {min(jobs, len(tasks))} worker process(es)")
+    planned = {}
+    for name, traj in plan_in_parallel(tasks, jobs):
+        traj = traj.replace(algorithm=name)
         traj.save(out / "plans" / f"{name}.json")
         if name == "algorithm1":
             traj.save(out / "trajectory.json")
-        run.plans[name] = traj
-        entry = plan_entry(traj, ee_max_bit_per_J=bound.ee_max_bit_per_J)
+        planned[name] = traj
+        entry = plan_entry(traj, ee_max_bit_per_J=bound.ee_max_bit_per_J if name in algorithms else None)
         run.summary["plans"][name] = entry
         write_summary(out / "summary.json", run.summary)
         rep.done(name, f"EE {entry['ee_bit_per_J']:.1f} bit/J, {entry['iterations']} iterations, "
                        f"{entry['seconds']:.1f} s, {'converged' if entry['converged'] else 'NOT converged: ' + entry['status']}")
+        if len(planned) < len(tasks):
+            rep.start(f"planning: {len(planned)}/{len(tasks)} done, waiting for "
+                      f"{', '.join(n for n in tasks if n not in planned)}")
+    rep.note(f"planning: {len(planned)} plans in {time.perf_counter() - t0:.1f} s")
+    run.plans = {name: planned[name] for name in tasks}  # in the order asked for
+    run.summary["plans"] = {name: run.summary["plans"][name] for name in tasks}
     return run
+
+
+# --------------------------------------------------------------------------------------------
+# uavrelay validate: plan, identify the airframes, fly every plan on each in both modes, compare.
+
+PRIMARY_PLAN = "algorithm1"
+PRIMARY_AIRCRAFT = "paper_uav"
+PRIMARY_MODE = "tracking"
+DEFAULT_AIRCRAFT = ("paper_uav", "aerosonde")
+MODES = ("tracking", "mission")
+
+
+@dataclass(frozen=True)
+class FlightOptions:
+    """Wind and turbulence for every flight of a run (steady NED wind [m/s], Dryden seed)."""
+
+    wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence_seed: int | None = None
+
+
+@dataclass
+class ValidateRun:
+    """What ``uavrelay validate`` produced; ``failed`` lists the flights that did not finish."""
+
+    plan: PlanRun
+    summary: dict[str, Any]
+    failed: list[str]
+    out_dir: Path
+
+
+def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str, ...] = DEFAULT_AIRCRAFT,
+                 algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS, options: FlightOptions = FlightOptions(),
+                 reporter: Reporter | None = None, jobs: int = DEFAULT_JOBS) -> ValidateRun:
+    """The main job (CONTRACT.md ``uavrelay validate``), writing the whole run directory.
+
+    1. identify each airframe's c1, c2 and stall speed from JSBSim trims;
+    2. plan every algorithm (:func:`run_plan`, in ``jobs`` worker processes);
+    3. fly every plan on every airframe in tracking and mission mode, with the energy breakdown,
+       the stall check of the plan against the airframe and the timing error;
+    4. for every airframe but the paper's, re-plan Algorithm 1 with its identified c1, c2 and
+       ``v_min`` = 1.3 x its stall speed, and fly that too (``plans/algorithm1_AIRCRAFT.json``);
+    5. rank the plans by EE as modelled and as flown, per airframe and mode;
+    6. export the mission and telemetry log, the Rerun recording, the figures and the report.
+
+    A failed flight is recorded with its reason and the run goes on; nothing written is lost.
+    """
+    from flight_sim.fly import fly
+    from flight_sim.identify import identify
+    from flight_sim.validation import (ValidationError, airframe_scenario, ee_ranking, energy_breakdown,
+                                       flight_entry, stall_check)
+
+    rep = reporter or Reporter()
+    out = Path(out_dir)
+    if PRIMARY_PLAN not in algorithms:
+        algorithms = (PRIMARY_PLAN, *algorithms)
+
+    idents = {}
+    for name in aircraft:
+        t0 = time.perf_counter()
+        idents[name] = identify(name)
+        i = idents[name]
+        rep.note(f"identified {name}: c1 = {i.c1:.4g} kg/m, c2 = {i.c2:.4g} kg m^3/s^4, stall {i.stall_speed_mps:.1f} m/s "
+                 f"({time.perf_counter() - t0:.1f} s)")
+
+    # Every airframe but the paper's also flies Algorithm 1 re-planned with its own c1, c2 and stall speed.
+    replans: dict[str, tuple[str, Scenario]] = {}
+    replan_notes: dict[str, dict[str, Any]] = {}
+    for name in aircraft:
+        if name == PRIMARY_AIRCRAFT:
+            continue
+        try:
+            replans[name] = (f"{PRIMARY_PLAN}_{name}", airframe_scenario(scenario, idents[name]))
+        except ValueError as exc:
+            rep.note(f"no re-plan for {name}: {exc}")
+            replan_notes[name] = {"status": f"failed: {exc}"}
+    plan_run = run_plan(scenario, out, algorithms, rep, jobs=jobs,
+                        extra={plan_name: (plan_algorithm1, own) for plan_name, own in replans.values()})
+    summary = plan_run.summary
+    summary["airframes"] = {name: {**i.to_summary(), "mass_kg": i.mass_kg} for name, i in idents.items()}
+    summary["replanned"] = replan_notes
+    for name, (plan_name, own) in replans.items():
+        summary["replanned"][name] = {"plan": plan_name, "scenario": own.name, "c1_kg_per_m": own.c1_kg_per_m,
+                                      "c2_kg_m3_per_s4": own.c2_kg_m3_per_s4, "v_min_mps": own.v_min_mps,
+                                      "v_max_mps": own.v_max_mps}
+
+    # Which plans fly on which airframe: every plan of the scenario, plus the airframe's own re-plan.
+    base_plans = {name: plan_run.plans[name] for name in algorithms}
+    plans_for: dict[str, dict[str, Trajectory]] = {name: dict(base_plans) for name in aircraft}
+    for name, (plan_name, _) in replans.items():
+        plans_for[name][plan_name] = plan_run.plans[plan_name]
+
+    entries: list[dict[str, Any]] = []
+    failed: list[str] = []
+    summary["rankings"] = {}
+    total = sum(len(p) for p in plans_for.values()) * len(MODES)
+    done = 0
+    for name in aircraft:
+        ident = idents[name]
+        for mode in MODES:
+            results = {}
+            for plan_name, traj in plans_for[name].items():
+                done += 1
+                rep.start(f"flight {done}/{total}: {plan_name} on {name}, {mode} mode")
+                res = fly(traj, aircraft=name, mode=mode, wind_ned_mps=options.wind_ned_mps,
+                          turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2))
+                results[plan_name] = res
+                try:
+                    breakdown = energy_breakdown(res, traj.scenario, identified=ident) if res.ok else None
+                except ValidationError:
+                    breakdown = None
+                stall = stall_check(traj, ident.stall_speed_mps)
+                entry = flight_entry(res, plan_name, name, mode, identification=ident, breakdown=breakdown,
+                                     stall=stall, scenario=traj.scenario)
+                primary = (plan_name, name, mode) == (PRIMARY_PLAN, PRIMARY_AIRCRAFT, PRIMARY_MODE)
+                res.log.save(out / "flight.parquet" if primary else out / "flights" / f"{entry['name']}.parquet")
+                if primary:
+                    summary["flight"] = entry
+                entries.append(entry)
+                if not res.ok:
+                    failed.append(f"{entry['name']} ({res.status})")
+                rep.done(entry["name"], _flight_line(entry))
+            summary["flights"] = entries
+            summary["rankings"][f"{name}-{mode}"] = ee_ranking(plans_for[name], results).as_dict()
+            write_summary(out / "summary.json", summary)
+    if "flight" not in summary and entries:
+        summary["flight"] = entries[0]
+    write_summary(out / "summary.json", summary)
+
+    from mavlink_bridge import write_run_outputs as write_mavlink_outputs
+
+    exported = write_mavlink_outputs(out)
+    rep.note(f"mission: {len(exported.mission.items)} items; wrote " + ", ".join(p.name for p in exported.paths))
+    from .report import write_run_outputs as write_looking_outputs
+
+    looked = write_looking_outputs(out, primary=PRIMARY_PLAN)
+    rep.note(f"recording, {len(looked.figures)} figures and report.md written "
+             f"({looked.recording_s + looked.figures_s + looked.report_s:.1f} s)")
+    return ValidateRun(plan_run, summary, failed, out)
+
+
+def _flight_line(entry: dict[str, Any]) -> str:
+    if entry["status"] != "ok":
+        return entry["status"]
+    measured = entry["measured_energy_J"]["thrust_power"]
+    return (f"track {entry['track_error_rms_m']:.1f} m RMS, thrust work {measured / 1e3:.1f} kJ, "
+            f"model {entry['model_energy_J'] / 1e3:.1f} kJ ({entry['energy_error_pct']:+.1f} %), "
+            f"floored {entry['model_energy_floored_J'] / 1e3:.1f} kJ ({entry['energy_error_floored_pct']:+.1f} %)")

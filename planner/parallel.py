@@ -1,0 +1,52 @@
+"""Independent optimisations in worker processes (the machine's cores are the only speed-up
+an SCA loop of sequential convex solves can get)."""
+
+from __future__ import annotations
+
+import pickle
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import get_context
+from typing import Callable, Iterator, Mapping
+
+from .scenario import Scenario
+from .trajectory import Trajectory
+
+__all__ = ["PlanFn", "plan_in_parallel"]
+
+PlanFn = Callable[[Scenario], Trajectory]
+
+
+def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1) -> Iterator[tuple[str, Trajectory]]:
+    """Run ``fn(scenario)`` for every ``key -> (fn, scenario)``; yield ``(key, plan)`` as each finishes.
+
+    ``jobs = 1`` (or a single task) plans in this process, in order. Otherwise ``jobs`` worker
+    processes are started with the ``spawn`` method (no forked solver, viewer or progress
+    threads), so every ``fn`` must be picklable: a module-level function. A worker that dies
+    (spawned workers re-import the main module: run from a file or the ``uavrelay`` command, not
+    from stdin) is a RuntimeError; one plan's exception cancels the others and propagates.
+    """
+    if jobs < 1:
+        raise ValueError(f"plan_in_parallel: jobs = {jobs}, expected >= 1")
+    if jobs == 1 or len(tasks) <= 1:
+        for key, (fn, scenario) in tasks.items():
+            yield key, fn(scenario)
+        return
+    for key, (fn, _) in tasks.items():
+        try:
+            pickle.dumps(fn)
+        except (pickle.PicklingError, AttributeError, TypeError) as exc:
+            raise ValueError(f"plan_in_parallel: the function for '{key}' ({fn!r}) cannot be sent to worker "
+                             f"processes ({exc}); pass a module-level function or use jobs=1") from None
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(fn, scenario): key for key, (fn, scenario) in tasks.items()}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        except BrokenProcessPool as exc:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise RuntimeError(f"a planning worker process died ({exc}); spawned workers re-import the main "
+                               "module, so run from a file or the uavrelay command, not from stdin, or use one job") from None
+        except BaseException:  # one plan failed or Ctrl-C: do not wait for the others
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
