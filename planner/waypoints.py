@@ -33,9 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .scenario import Scenario
 from .trajectory import Trajectory
 
-__all__ = ["Waypoint", "WaypointPlan", "WaypointError", "thin_trajectory", "turn_radius_m"]
+__all__ = ["Waypoint", "WaypointPlan", "WaypointError", "thin_trajectory", "turn_radius_m", "reference_trajectory"]
 
 _SUBSTEPS = 8  # path samples per slot used to measure cross-track deviation and leg speeds
 
@@ -288,3 +289,42 @@ def thin_trajectory(
         spacing_met=bool(all(ln >= r for ln, r in zip(lengths, radii))),
         min_leg_m=min_leg,
     )
+
+
+def reference_trajectory(plan: WaypointPlan, scenario: Scenario, *, algorithm: str = "mission") -> Trajectory:
+    """The schedule a waypoint mission implies: its polyline flown at each leg's airspeed.
+
+    For flying a mission file that has no planned trajectory behind it: the horizon becomes one
+    pass over the legs (closing back to the first waypoint when ``plan.periodic``), sampled at the
+    scenario's slot length; the velocity is the polyline's finite difference per slot and the
+    acceleration its change, so corners show as the accelerations a point mass would need (a
+    reference for track error and the energy model, not a flyable plan). A mission carries no
+    radio plan: powers and forwarding rates are zero, so its secrecy and EE are zero.
+    """
+    wps = plan.waypoints
+    if len(wps) < 2:
+        raise WaypointError(f"reference_trajectory: {len(wps)} waypoint(s), expected at least 2")
+    points = [(w.east_m, w.north_m) for w in wps]
+    speeds = [w.airspeed_mps for w in wps[1:]]
+    if plan.periodic:
+        points.append(points[0])
+        speeds.append(wps[0].airspeed_mps)
+    xy = np.asarray(points, dtype=float)
+    leg_m = np.hypot(*np.diff(xy, axis=0).T)
+    if not np.all(np.asarray(speeds) > 0):
+        raise WaypointError(f"reference_trajectory: leg airspeeds {speeds} must all be > 0")
+    leg_s = leg_m / np.asarray(speeds)
+    t_knots = np.concatenate([[0.0], np.cumsum(leg_s)])
+    horizon_s = float(t_knots[-1])
+    slots = max(3, int(round(horizon_s / scenario.dt_s)))
+    s = scenario.with_changes(horizon_s=horizon_s, slots=slots, periodic=plan.periodic,
+                              start_m=(float(xy[0, 0]), float(xy[0, 1])), name=f"{scenario.name}-{algorithm}")
+    t = np.arange(slots + 2) * s.dt_s
+    if plan.periodic:  # the loop goes on past the horizon: slot N's velocity leads back into slot 1
+        t = np.mod(t, horizon_s)
+    q_ext = np.column_stack([np.interp(t, t_knots, xy[:, 0]), np.interp(t, t_knots, xy[:, 1])])
+    v_ext = np.diff(q_ext, axis=0) / s.dt_s
+    a = np.diff(v_ext, axis=0) / s.dt_s
+    zeros = np.zeros(slots)
+    return Trajectory(algorithm=algorithm, scenario=s, q_m=q_ext[:slots], v_mps=v_ext[:slots], a_mps2=a[:slots],
+                      p_b_W=zeros, p_u_W=zeros, zeta=zeros, converged=True, status="from a waypoint mission")

@@ -184,13 +184,12 @@ def _wind(values: list[float] | None) -> tuple[float, float, float]:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from .pipeline import DEFAULT_AIRCRAFT, FlightOptions, run_validate
+    from .pipeline import DEFAULT_AIRCRAFT, run_validate
 
     scenario = _scenario(args.scenario)
     aircraft = tuple(_aircraft(a) for a in (args.aircraft or DEFAULT_AIRCRAFT))
     out = Path(args.out) if args.out else Path("runs") / scenario.name
-    options = FlightOptions(wind_ned_mps=_wind(args.wind_ned_mps), turbulence_seed=args.turbulence_seed)
-    run = run_validate(scenario, out, aircraft=aircraft, options=options, reporter=RichReporter())
+    run = run_validate(scenario, out, aircraft=aircraft, options=_flight_options(args), reporter=RichReporter())
     flight = run.summary.get("flight", {})
     print(f"wrote {out}/: {len(run.summary['plans'])} plans, {len(run.summary.get('flights', []))} flights, report.md")
     if flight.get("status") == "ok":
@@ -205,6 +204,27 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from .pipeline import run_fly
+
+    source = Path(args.source)
+    out = Path(args.out) if args.out else Path("runs") / f"fly-{source.stem}-{args.aircraft}"
+    entry = run_fly(source, out, aircraft=_aircraft(args.aircraft), mode=args.mode, scenario=_scenario(args.scenario),
+                    laps=args.laps, braking=args.braking, reporter=RichReporter(),
+                    options=_flight_options(args))
+    print(f"wrote {out}/flight.parquet and flight.json")
+    if entry["status"] != "ok":
+        print(f"uavrelay fly: the flight {entry['status']}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
+def _flight_options(args: argparse.Namespace):
+    from .pipeline import FlightOptions
+
+    return FlightOptions(wind_ned_mps=_wind(args.wind_ned_mps), turbulence_seed=args.turbulence_seed)
+
+
 def _not_yet(args: argparse.Namespace) -> int:
     raise UsageError(f"'uavrelay {args.command}' is not available in this version yet (see README.md, 'Status')")
 
@@ -216,6 +236,11 @@ def _parser() -> argparse.ArgumentParser:
     def scenario_arg(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--scenario", default="paper", metavar="NAME_OR_TOML",
                         help="preset name (paper, zeng2017) or a scenario TOML file (default: paper)")
+
+    def wind_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--wind-ned-mps", type=float, nargs=3, metavar=("N", "E", "D"),
+                        help="steady wind vector, north/east/down [m/s] (default: calm)")
+        sp.add_argument("--turbulence-seed", type=int, metavar="SEED", help="Dryden turbulence with this seed (default: none)")
 
     def signing_arg(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--signing-key", metavar="FILE",
@@ -271,13 +296,25 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--aircraft", action="append", metavar="NAME",
                     help="fly on this airframe (repeatable; default: paper_uav and aerosonde)")
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
-    sp.add_argument("--wind-ned-mps", type=float, nargs=3, metavar=("N", "E", "D"),
-                    help="steady wind vector, north/east/down [m/s] (default: calm)")
-    sp.add_argument("--turbulence-seed", type=int, metavar="SEED", help="Dryden turbulence with this seed (default: none)")
+    wind_args(sp)
     sp.set_defaults(func=_cmd_validate)
 
+    sp = sub.add_parser("fly", help="fly a saved trajectory or mission file in JSBSim")
+    sp.add_argument("source", metavar="TRAJECTORY_OR_MISSION",
+                    help="a trajectory JSON file, or a mission file (.plan, .waypoints)")
+    sp.add_argument("--aircraft", default="paper_uav", help="airframe under aircraft/ (default: paper_uav)")
+    sp.add_argument("--mode", choices=("tracking", "mission"),
+                    help="tracking: keep to the plan's schedule; mission: fly its waypoints "
+                         "(default: tracking for a trajectory, mission for a mission file)")
+    scenario_arg(sp)
+    sp.add_argument("--laps", type=int, default=1, help="laps of a periodic plan (default: 1)")
+    sp.add_argument("--braking", choices=("speed_brake", "propeller"), default="speed_brake",
+                    help="how the airframe sheds speed (default: its speed brake)")
+    sp.add_argument("--out", metavar="DIR", help="output directory (default: runs/fly-NAME-AIRCRAFT)")
+    wind_args(sp)
+    sp.set_defaults(func=_cmd_fly)
+
     for name, helptext in (
-        ("fly", "fly a saved trajectory or mission file in JSBSim"),
         ("sweep", "parameter sweeps (a later capability)"),
     ):
         sp = sub.add_parser(name, help=helptext)

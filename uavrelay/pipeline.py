@@ -11,7 +11,7 @@ from planner.files import atomic_write_text
 from planner.scenario import Scenario, scenario_to_toml
 from planner.trajectory import IterationRecord, Trajectory
 
-from .summary import bound_entry, plan_entry, write_summary
+from .summary import bound_entry, json_clean, plan_entry, write_summary
 
 __all__ = ["ALGORITHMS", "DEFAULT_ALGORITHMS", "PlanRun", "run_plan", "Reporter", "UnknownAlgorithmError"]
 
@@ -300,3 +300,63 @@ def _flight_line(entry: dict[str, Any]) -> str:
     return (f"track {entry['track_error_rms_m']:.1f} m RMS, thrust work {measured / 1e3:.1f} kJ, "
             f"model {entry['model_energy_J'] / 1e3:.1f} kJ ({entry['energy_error_pct']:+.1f} %), "
             f"floored {entry['model_energy_floored_J'] / 1e3:.1f} kJ ({entry['energy_error_floored_pct']:+.1f} %)")
+
+
+# --------------------------------------------------------------------------------------------
+# uavrelay fly: one saved trajectory or mission file, one airframe.
+
+MISSION_SUFFIXES = (".plan", ".waypoints", ".txt")
+
+
+def load_flight_source(source: str | Path, scenario: Scenario) -> tuple[Trajectory, Any]:
+    """A trajectory JSON file -> (plan, None); a mission file -> (its reference schedule, its waypoints).
+
+    A mission file's waypoints are read around its own planned home; ``scenario`` supplies what
+    a mission does not carry (the energy model's c1, c2, mass, the slot length).
+    """
+    path = Path(source)
+    if path.suffix.lower() not in MISSION_SUFFIXES:
+        return Trajectory.load(path), None
+    from mavlink_bridge import read_mission
+    from mavlink_bridge.mission_items import waypoint_plan_from_mission
+    from planner.waypoints import reference_trajectory
+
+    mission = read_mission(path)
+    scenario = scenario.with_changes(home=mission.planned_home)
+    plan = waypoint_plan_from_mission(mission, home=scenario.home, g_mps2=scenario.g_mps2)
+    return reference_trajectory(plan, scenario, algorithm=path.stem), plan
+
+
+def run_fly(source: str | Path, out_dir: str | Path, *, aircraft: str = PRIMARY_AIRCRAFT, mode: str | None = None,
+            scenario: Scenario | None = None, laps: int = 1, options: FlightOptions = FlightOptions(),
+            braking: str = "speed_brake", reporter: Reporter | None = None) -> dict[str, Any]:
+    """Fly one trajectory or mission file; write ``flight.parquet`` and ``flight.json`` (its
+    CONTRACT.md ``flight`` entry) into ``out_dir``; return the entry.
+
+    ``mode`` defaults to tracking for a trajectory and mission for a mission file.
+    """
+    from flight_sim.fly import fly
+    from flight_sim.identify import identify
+    from flight_sim.validation import ValidationError, energy_breakdown, flight_entry, stall_check
+    from planner.scenario import load_scenario
+
+    rep = reporter or Reporter()
+    traj, waypoints = load_flight_source(source, scenario or load_scenario("paper"))
+    mode = mode or ("mission" if waypoints is not None else "tracking")
+    ident = identify(aircraft)
+    rep.start(f"flying {Path(source).name} on {aircraft}, {mode} mode")
+    res = fly(traj, aircraft=aircraft, mode=mode, waypoints=waypoints, laps=laps, wind_ned_mps=options.wind_ned_mps,
+              turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2), braking=braking)
+    try:
+        breakdown = energy_breakdown(res, traj.scenario, identified=ident) if res.ok else None
+    except ValidationError:
+        breakdown = None
+    entry = flight_entry(res, traj.algorithm, aircraft, mode, identification=ident, breakdown=breakdown,
+                         stall=stall_check(traj, ident.stall_speed_mps), scenario=traj.scenario)
+    out = Path(out_dir)
+    res.log.save(out / "flight.parquet")
+    import json
+
+    atomic_write_text(out / "flight.json", json.dumps(json_clean(entry), indent=1))
+    rep.done(entry["name"], _flight_line(entry))
+    return entry

@@ -11,7 +11,7 @@ from planner.evaluate import PlanMetrics, evaluate
 from planner.files import atomic_write_text
 from planner.trajectory import Trajectory
 
-__all__ = ["FORMAT", "plan_entry", "bound_entry", "write_summary", "read_summary"]
+__all__ = ["FORMAT", "plan_entry", "bound_entry", "json_clean", "write_summary", "read_summary"]
 
 FORMAT = "uavrelay.summary/1"
 
@@ -55,20 +55,20 @@ def bound_entry(bound: Any) -> dict[str, Any]:
     }
 
 
-def _clean(obj: Any) -> Any:
+def json_clean(obj: Any) -> Any:
     """JSON has no NaN: write null for a missing or undefined number."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: json_clean(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [json_clean(v) for v in obj]
     return obj
 
 
 def write_summary(path: str | Path, parts: dict[str, Any]) -> None:
     """Write ``summary.json`` atomically with the format tag and the given parts."""
-    atomic_write_text(path, json.dumps(_clean({"format": FORMAT, **parts}), indent=1))
+    atomic_write_text(path, json.dumps(json_clean({"format": FORMAT, **parts}), indent=1))
 
 
 def read_summary(path: str | Path) -> dict[str, Any]:
