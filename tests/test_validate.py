@@ -1,0 +1,98 @@
+"""``uavrelay validate`` and ``uavrelay fly`` end to end, through the real console entry point:
+Clarabel plans, JSBSim flies, the run directory holds every CONTRACT.md file."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+CONTRACT_PLAN_KEYS = {"ee_bit_per_J", "secrecy_bits", "energy_J", "energy_bound_J", "avg_speed_mps", "avg_accel_mps2",
+                      "avg_power_W", "user_rate_bps", "adversary_rate_bps", "icc_max_violation_bits", "converged",
+                      "iterations", "seconds"}
+CONTRACT_FLIGHT_KEYS = {"aircraft", "plan", "mode", "status", "flight_seconds", "sim_wall_seconds", "track_error_rms_m",
+                        "track_error_max_m", "model_energy_J", "model_energy_floored_J", "model_energy_identified_J",
+                        "measured_energy_J", "energy_error_pct", "energy_error_floored_pct", "identified",
+                        "identified_thrust"}
+CONTRACT_COLUMNS = ("t_s east_m north_m up_m lat_deg lon_deg alt_m airspeed_mps groundspeed_mps vn_mps ve_mps vd_mps "
+                    "roll_rad pitch_rad yaw_rad alpha_rad thrust_N thrust_power_W drag_power_W shaft_power_W "
+                    "electrical_power_W brake_power_W throttle brake ref_east_m ref_north_m track_error_m").split()
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "uavrelay", *args], capture_output=True, text=True, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess]:
+    """The paper preset with 80 slots (a quarter of the planning time), flown on paper_uav."""
+    d = tmp_path_factory.mktemp("validate")
+    scenario = d / "small.toml"
+    scenario.write_text('preset = "paper"\nname = "small"\n[mission]\nslots = 80\n')
+    out = d / "run"
+    return out, run_cli("validate", "--scenario", str(scenario), "--aircraft", "paper_uav", "--out", str(out))
+
+
+@pytest.mark.slow
+def test_validate_writes_the_whole_run_directory(small_run) -> None:
+    out, proc = small_run
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    for name in ("scenario.toml", "trajectory.json", "summary.json", "flight.parquet", "mission.plan",
+                 "mission.waypoints", "flight.tlog", "recording.rrd", "report.md"):
+        assert (out / name).is_file(), name
+    assert {p.stem for p in (out / "plans").glob("*.json")} >= {"algorithm1", "algorithm2", "non_robust", "zeng_ee",
+                                                              "circular", "out_and_back"}
+    assert list((out / "figures").glob("*.png"))
+    # 6 plans x 1 airframe x 2 modes; the primary flight is flight.parquet, the others under flights/
+    assert len(list((out / "flights").glob("*.parquet"))) == 11
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_validate_summary_holds_the_contract_keys(small_run) -> None:
+    out, proc = small_run
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["format"] == "uavrelay.summary/1"
+    for name, entry in summary["plans"].items():
+        assert CONTRACT_PLAN_KEYS <= set(entry), name
+    assert {"secrecy_se_max", "ee_max_bit_per_J"} <= set(summary["bound"])
+    flight = summary["flight"]
+    assert CONTRACT_FLIGHT_KEYS <= set(flight)
+    assert (flight["plan"], flight["aircraft"], flight["mode"]) == ("algorithm1", "paper_uav", "tracking")
+    assert flight["status"] == "ok"
+    assert set(flight["measured_energy_J"]) == {"thrust_power", "drag_power", "shaft", "electrical", "brake"}
+    assert flight["track_error_rms_m"] <= 5.0
+    # The finding MODEL.md predicts: the model, crediting the energy shed in decelerations, under-predicts.
+    assert flight["model_energy_J"] < flight["measured_energy_J"]["thrust_power"]
+    assert abs(flight["energy_error_floored_pct"]) < abs(flight["energy_error_pct"])
+    assert len(summary["flights"]) == 12
+    assert all(CONTRACT_FLIGHT_KEYS <= set(f) for f in summary["flights"])
+    table = pq.read_table(out / "flight.parquet")
+    assert set(CONTRACT_COLUMNS) <= set(table.column_names)
+    assert table.num_rows > 100
+    # The printed headline is computed from the same summary.
+    assert f"{flight['energy_error_pct']:+.1f} %" in proc.stdout
+
+
+@pytest.mark.slow
+def test_fly_a_mission_file_written_by_validate(small_run, tmp_path: Path) -> None:
+    out, _ = small_run
+    proc = run_cli("fly", str(out / "mission.plan"), "--out", str(tmp_path / "fly"))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    entry = json.loads((tmp_path / "fly" / "flight.json").read_text())
+    assert entry["mode"] == "mission" and entry["status"] == "ok"
+    assert entry["track_error_rms_m"] < 20.0
+    assert pq.read_table(tmp_path / "fly" / "flight.parquet").num_rows > 100
+
+
+def test_fly_rejects_a_corrupt_mission_in_one_line(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.plan"
+    bad.write_text('{"fileType": "Plan", "mission": ')
+    proc = run_cli("fly", str(bad), "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "bad.plan" in proc.stderr
+    assert not (tmp_path / "x").exists()
