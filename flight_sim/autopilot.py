@@ -72,6 +72,10 @@ class InnerLoops:
         """The lowest airspeed guidance allows; the speed brake fades out above it (0: no floor)."""
         self.model.set("ap/vt-floor-fps", airspeed_mps * M_TO_FT)
 
+    def disable_alpha_limiter(self) -> None:
+        """Switch off the pitch channel's alpha limiter (``ap/gain/alpha-limit-per-rad`` = 0): a plain autopilot."""
+        self.model.set("ap/gain/alpha-limit-per-rad", 0.0)
+
     def disengage(self) -> None:
         self._engaged.set_double_value(0.0)
 

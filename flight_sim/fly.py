@@ -189,7 +189,8 @@ def fly(
     from ``turbulence_wind_20ft_mps``, probability-of-exceedance index ``turbulence_severity``).
     ``identified_c1_c2`` gives ``model_energy_identified_J``. ``root`` is the directory holding
     ``aircraft/`` (for models outside the repository). ``stall_protection`` False turns off the
-    stall-aware bank limit and airspeed floor (a plain autopilot; for experiments and tests).
+    envelope protection: the stall-aware bank limit, the airspeed floor and the inner loops'
+    alpha limiter (a plain autopilot; for experiments and tests).
     ``max_seconds`` cuts the flight short. ``braking`` "speed_brake" (default) decelerates with
     the airframe's speed brake; "propeller" disables it (``uav/cd-brake-max`` = 0), so the only
     brake is the windmilling propeller at closed throttle, whose shaft power the motor turns into
@@ -314,6 +315,8 @@ def _fly_worker(spec: _Spec) -> FlightResult:
 
     loops = InnerLoops(model, home.alt_m)
     loops.set_airspeed_floor(AIRSPEED_FLOOR_MARGIN * v_stall if spec.stall_protection else 0.0)
+    if not spec.stall_protection:
+        loops.disable_alpha_limiter()
     energy_nodes = [model.node(p) for p in _ENERGY_PROPS]
     contact_nodes = [model.node(f"contact/unit[{i}]/WOW") for i in range(int(model.get("gear/num-units")))]
     fdm = model.fdm

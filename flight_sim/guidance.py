@@ -42,11 +42,13 @@ __all__ = [
     "STALL_SPEED_MARGIN",
     "ALONG_TRACK_SPEED_LIMIT_MPS",
     "AIRSPEED_FLOOR_MARGIN",
+    "ROLL_COMMAND_RATE_LIMIT_RAD_S",
 ]
 
 BANK_HARD_LIMIT_RAD = math.radians(50.0)
 STALL_SPEED_MARGIN = 1.10  # bank limit: stay 10 % above the stall speed at the current load factor
 AIRSPEED_FLOOR_MARGIN = 1.20  # airspeed commands never below 1.2 times the 1 g stall speed
+ROLL_COMMAND_RATE_LIMIT_RAD_S = math.radians(90.0)  # bank commands slew no faster than this
 ALONG_TRACK_SPEED_LIMIT_MPS = 3.0  # largest airspeed correction for being ahead of or behind schedule
 
 
@@ -175,8 +177,11 @@ class TrackingGuidance:
     def __init__(self, ref: ReferencePath, params: AirframeParams, g_mps2: float, up_m: float,
                  wind_en_mps: tuple[float, float] = (0.0, 0.0), k_along: float = 0.35,
                  k_cross: float = 0.6, k_cross_rate: float = 1.2, stall_speed_1g_mps: float | None = None,
-                 max_along_m: float = 25.0) -> None:
+                 max_along_m: float = 25.0, max_roll_rate_rad_s: float = ROLL_COMMAND_RATE_LIMIT_RAD_S) -> None:
         self.ref = ref
+        self.max_roll_rate_rad_s = max_roll_rate_rad_s
+        self._roll_prev: float | None = None
+        self._t_prev = 0.0
         self.max_along_m = max_along_m
         self.slip_s = 0.0       # reference time lag: t_ref = t - slip_s
         self.max_slip_s = 0.0
@@ -220,6 +225,10 @@ class TrackingGuidance:
         limit = bank_limit_rad(v_air, self.v_stall) if self.v_stall else BANK_HARD_LIMIT_RAD
         roll = -math.atan2(a_left, self.g)
         roll = min(max(roll, -limit), limit)
+        if self._roll_prev is not None:
+            step = self.max_roll_rate_rad_s * (s.t_s - self._t_prev)
+            roll = min(max(roll, self._roll_prev - step), self._roll_prev + step)
+        self._roll_prev, self._t_prev = roll, s.t_s
         vg = math.hypot(s.ve_mps, s.vn_mps)
         if vg > 0.5:
             ux, uy = s.ve_mps / vg, s.vn_mps / vg

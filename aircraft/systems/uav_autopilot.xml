@@ -33,8 +33,13 @@
     altitude:  gamma_cmd = (hdot_ff + kh e_h + ki_h integral(e_h) - k_prot max(V_floor - V, 0)) / V
                (below the airspeed floor the aircraft trades height for speed), pitch_cmd =
                gamma_cmd + alpha_ff cos(phi); elevator = kth (theta - pitch_cmd) + ki_th
-               integral + kq (q - q_turn), q_turn = g tan(phi) sin(phi) / V, plus an alpha limiter:
-               k_alpha max(alpha - (alpha_stall - margin), 0) of nose-down elevator.
+               integral + kq (q - q_turn), q_turn = g tan(phi) sin(phi) / V; then the alpha
+               limiter, which has priority over the pitch loop: elevator >= k_alpha (alpha +
+               tau alphadot - (alpha_stall - margin)) (never more nose-up than that; positive is
+               nose down), with the pitch and altitude integrators held while it acts. An
+               additive limiter lost against a saturated pitch loop in a steep turn (the
+               aerosonde's accelerated stall at 21.5 m/s, alpha 42 deg); ap/gain/alpha-limit-per-rad
+               = 0 switches it off (flight_sim.fly's stall_protection=False: a plain autopilot).
     bank:      aileron = kphi e_phi + ki_phi integral(e_phi) - kp p; rudder = kbeta beta - kr (r - r_turn).
   Anti-windup: every integrator holds (pid trigger > 0) while its output is saturated in the
   direction its input pushes.
@@ -59,8 +64,9 @@
   <property value="2.0"> ap/gain/pitch-kp-per-rad </property>      <!-- elevator per pitch error -->
   <property value="1.0"> ap/gain/pitch-ki-per-rad-s </property>
   <property value="0.3"> ap/gain/pitch-kq-s </property>            <!-- elevator per pitch rate [s] -->
-  <property value="0.06"> ap/gain/alpha-margin-rad </property>     <!-- alpha limiter threshold below the stall angle -->
-  <property value="4.0"> ap/gain/alpha-limit-per-rad </property>   <!-- nose-down elevator per rad of alpha above it -->
+  <property value="0.06"> ap/gain/alpha-margin-rad </property>     <!-- alpha limiter threshold below the stall angle [rad] -->
+  <property value="8.0"> ap/gain/alpha-limit-per-rad </property>   <!-- elevator floor per rad of predicted alpha (0: limiter off) -->
+  <property value="0.15"> ap/gain/alpha-lead-s </property>          <!-- predicted alpha = alpha + this times alpha rate [s] -->
   <property value="1.5"> ap/gain/roll-kp-per-rad </property>
   <property value="0.3"> ap/gain/roll-ki-per-rad-s </property>
   <property value="0.15"> ap/gain/roll-kp-s </property>            <!-- aileron per roll rate [s] -->
@@ -170,6 +176,7 @@
       <function>
         <or>
           <ge> <abs> <property> ap/elevator-out-norm </property> </abs> <value> 0.999 </value> </ge>
+          <eq> <property> ap/alpha-limiting </property> <value> 1 </value> </eq>
           <eq> <property> ap/engaged </property> <value> 0 </value> </eq>
         </or>
       </function>
@@ -227,21 +234,35 @@
       </function>
     </fcs_function>
     <fcs_function name="ap/alpha-excess-rad">
-      <description> How far alpha is above the limiter's threshold (the stall angle less ap/gain/alpha-margin-rad) </description>
+      <description> How far the predicted angle of attack (alpha plus ap/gain/alpha-lead-s times its
+        rate) is above the limiter's threshold, the stall angle less ap/gain/alpha-margin-rad
+        (negative below it) </description>
       <function>
-        <max>
-          <difference>
+        <difference>
+          <sum>
             <property> aero/alpha-rad </property>
-            <difference> <property> uav/alpha-stall-rad </property> <property> ap/gain/alpha-margin-rad </property> </difference>
-          </difference>
-          <value> 0 </value>
-        </max>
+            <product> <property> ap/gain/alpha-lead-s </property> <property> aero/alphadot-rad_sec </property> </product>
+          </sum>
+          <difference> <property> uav/alpha-stall-rad </property> <property> ap/gain/alpha-margin-rad </property> </difference>
+        </difference>
       </function>
     </fcs_function>
-    <fcs_function name="ap/elevator-out-norm">
+    <fcs_function name="ap/elevator-floor-norm">
+      <description> The alpha limiter: the least elevator (most nose-up) allowed,
+        k_alpha (alpha + tau alphadot - alpha_lim). It is -1 (no restriction) 1/k_alpha below the
+        threshold, 0 at it, nose down above it; k_alpha = 0 switches the limiter off. </description>
+      <function>
+        <ifthen>
+          <gt> <property> ap/gain/alpha-limit-per-rad </property> <value> 0 </value> </gt>
+          <product> <property> ap/gain/alpha-limit-per-rad </property> <property> ap/alpha-excess-rad </property> </product>
+          <value> -1 </value>
+        </ifthen>
+      </function>
+      <clipto> <min> -1 </min> <max> 1 </max> </clipto>
+    </fcs_function>
+    <fcs_function name="ap/elevator-pid-norm">
       <function>
         <sum>
-          <product> <property> ap/gain/alpha-limit-per-rad </property> <property> ap/alpha-excess-rad </property> </product>
           <product> <property> ap/gain/pitch-kp-per-rad </property> <property> ap/pitch-error-rad </property> </product>
           <property> ap/pitch-integral-norm </property>
           <product>
@@ -249,6 +270,18 @@
             <difference> <property> velocities/q-rad_sec </property> <property> ap/q-turn-rad_sec </property> </difference>
           </product>
         </sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/alpha-limiting">
+      <description> 1 while the alpha limiter overrides the pitch loop (the pitch and altitude integrators hold) </description>
+      <function>
+        <gt> <property> ap/elevator-floor-norm </property> <property> ap/elevator-pid-norm </property> </gt>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/elevator-out-norm">
+      <description> The pitch loop's elevator, but never more nose-up than the alpha limiter allows </description>
+      <function>
+        <max> <property> ap/elevator-pid-norm </property> <property> ap/elevator-floor-norm </property> </max>
       </function>
       <clipto> <min> -1 </min> <max> 1 </max> </clipto>
     </fcs_function>
