@@ -22,6 +22,9 @@ Predictions (MODEL.md): :func:`predict_energies` applies the paper's model
 (:func:`planner.energy.mission_energy_J`), its floored form (:func:`planner.energy.floored_energy_J`)
 and the model with identified coefficients to the *flown* horizontal ground velocities and
 their accelerations, sampled at the log rate.
+
+The split of these energies by flight segment (straight, turn, accelerating, decelerating) is
+:func:`flight_sim.validation.energy_breakdown`, the one implementation.
 """
 
 from __future__ import annotations
@@ -31,15 +34,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.energy import floored_energy_J, mission_energy_J, propulsion_power_W
+from planner.energy import floored_energy_J, mission_energy_J
 from planner.scenario import Scenario
 
 from .jsbsim_boundary import AirframeParams
 
 __all__ = [
-    "PHASES",
-    "PhaseEnergy",
-    "energy_by_phase",
     "MeasuredEnergy",
     "EnergyPredictions",
     "electrical_power_W",
@@ -131,59 +131,3 @@ def predict_energies(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray, sc
         c1, c2 = identified_c1_c2
         ident = mission_energy_J(v0, a, dt, c1, c2, s.g_mps2, s.mass_kg, v_end_mps=v[-1])
     return EnergyPredictions(model, floored, ident)
-
-
-PHASES = ("straight", "turning", "accelerating", "decelerating")
-PHASE_ACCEL_MPS2 = 0.2      # |along-track acceleration| above this: accelerating / decelerating
-PHASE_TURN_MPS2 = 0.5       # lateral acceleration above this (and not the above): turning
-
-
-@dataclass(frozen=True)
-class PhaseEnergy:
-    """Energy of one flight phase [J]: measured thrust work and brake work, and the predictions.
-
-    ``model_J`` integrates the required power ``P(v, a) + m a.(v + a dt/2)`` of the paper's
-    model on the flown kinematics (summed over the phases it is the model's E exactly),
-    ``floored_J`` the same floored at 0 (no recovery), ``seconds`` the time spent in the phase.
-    """
-
-    seconds: float
-    thrust_J: float
-    brake_J: float
-    model_J: float
-    floored_J: float
-
-
-def energy_by_phase(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray, thrust_power_W: np.ndarray,
-                    brake_power_W: np.ndarray, scenario: Scenario) -> dict[str, PhaseEnergy]:
-    """Split a flight's energies by what it was doing: :data:`PHASES` -> :class:`PhaseEnergy`.
-
-    Each log interval ``[t_k, t_k+1]`` is classified by its ground acceleration
-    ``a = (v_k+1 - v_k) / dt``: along-track above ``PHASE_ACCEL_MPS2`` accelerating, below its
-    negative decelerating, else lateral above ``PHASE_TURN_MPS2`` turning, else straight. Measured
-    powers are integrated by the trapezoidal rule over the interval, the model's at its start.
-    """
-    t = np.asarray(t_s, dtype=float)
-    out = {p: PhaseEnergy(0.0, 0.0, 0.0, 0.0, 0.0) for p in PHASES}
-    if len(t) < 2:
-        return out
-    v = np.column_stack([ve_mps, vn_mps]).astype(float)
-    dt = np.diff(t)
-    a = np.diff(v, axis=0) / dt[:, None]
-    v0 = v[:-1]
-    speed = np.maximum(np.hypot(v0[:, 0], v0[:, 1]), 1e-6)
-    along = np.sum(a * v0, axis=1) / speed
-    lateral = np.abs(a[:, 0] * v0[:, 1] - a[:, 1] * v0[:, 0]) / speed
-    phase = np.where(along > PHASE_ACCEL_MPS2, 2, np.where(along < -PHASE_ACCEL_MPS2, 3, np.where(lateral > PHASE_TURN_MPS2, 1, 0)))
-    s = scenario
-    # P(v, a) + m a.(v + a dt / 2): the kinetic power averaged over the interval, as in
-    # planner.energy.floored_energy_J, so that the phases add up to mission_energy_J exactly.
-    req = (propulsion_power_W(v0, a, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
-           + s.mass_kg * np.sum(a * (v0 + 0.5 * a * dt[:, None]), axis=1))
-    thrust = 0.5 * (np.asarray(thrust_power_W)[1:] + np.asarray(thrust_power_W)[:-1]) * dt
-    brake = 0.5 * (np.asarray(brake_power_W)[1:] + np.asarray(brake_power_W)[:-1]) * dt
-    for k, name in enumerate(PHASES):
-        m = phase == k
-        out[name] = PhaseEnergy(float(dt[m].sum()), float(thrust[m].sum()), float(brake[m].sum()),
-                                float((req[m] * dt[m]).sum()), float((np.maximum(req[m], 0.0) * dt[m]).sum()))
-    return out

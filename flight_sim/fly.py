@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +37,7 @@ from planner.trajectory import Trajectory
 from planner.waypoints import WaypointPlan
 
 from .autopilot import InnerLoops
-from .energy_meter import MeasuredEnergy, PhaseEnergy, electrical_power_W, energy_by_phase, predict_energies, trapezoid_J
+from .energy_meter import MeasuredEnergy, electrical_power_W, predict_energies, trapezoid_J
 from .flight_log import FlightLog
 from .guidance import AIRSPEED_FLOOR_MARGIN, MissionGuidance, ReferencePath, TrackingGuidance
 from .jsbsim_boundary import (
@@ -80,9 +80,8 @@ class FlightResult:
     ``path_error_*_m`` is the distance to the nearest point of the planned path (the schedule
     aside; in mission mode it equals the track error), ``timing_slip_max_s`` the largest lag or
     lead of the tracking reference once the schedule was out of reach (0 when it never was).
-    ``energy_by_phase`` splits thrust work, brake work and the model's required-power energy
-    (plain and floored) by straight flight, turns, accelerations and decelerations
-    (:func:`flight_sim.energy_meter.energy_by_phase`).
+    The split by straight flight, turns, accelerations and decelerations is
+    :func:`flight_sim.validation.energy_breakdown` of the result.
     """
 
     aircraft: str
@@ -116,7 +115,6 @@ class FlightResult:
     path_error_rms_m: float | None = None
     path_error_max_m: float | None = None
     timing_slip_max_s: float = 0.0
-    energy_by_phase: dict[str, PhaseEnergy] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -450,7 +448,6 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
         wind_ned_mps=spec.wind_ned_mps, turbulence_seed=spec.turbulence_seed, sim_steps=sim_steps,
         guidance_rate_Hz=1.0 / (spec.dt_s * spec.steps_per_guidance), waypoints_reached=reached,
         braking=spec.braking, regenerated_J=-trapezoid_J(t, np.minimum(elec_W, 0.0)),
-        energy_by_phase=energy_by_phase(t, ve, vn, log.thrust_power_W, log.brake_power_W, scen),
         path_error_rms_m=float(np.sqrt(np.mean(path_err**2))) if len(path_err) else None,
         path_error_max_m=float(path_err.max()) if len(path_err) else None,
         timing_slip_max_s=float(max_slip_s),

@@ -14,6 +14,7 @@ import pytest
 
 from planner.scenario import load_scenario
 from flight_sim.fly import fly
+from flight_sim.validation import energy_breakdown
 
 algorithms = pytest.importorskip("planner.algorithms")
 
@@ -36,7 +37,7 @@ def test_tracking_mode_on_the_paper_plan(tracked, paper_plan):
     assert tracked.track_error_rms_m <= 5.0
 
 
-def test_the_paper_plan_needs_braking_the_model_assumes_free(tracked):
+def test_the_paper_plan_needs_braking_the_model_assumes_free(tracked, paper_plan):
     e = tracked.measured_energy_J
     assert e["brake"] > 0.05 * e["thrust_power"]
     assert tracked.model_energy_J < e["thrust_power"]
@@ -44,8 +45,8 @@ def test_the_paper_plan_needs_braking_the_model_assumes_free(tracked):
     assert abs(tracked.energy_balance_residual_J) < 0.005 * e["thrust_power"]
     # Where the gap is: in the decelerations the model's required power is negative (it assumes
     # the kinetic energy comes back) while the airframe dissipates it in the brake.
-    dec = tracked.energy_by_phase["decelerating"]
-    assert dec.model_J < 0.0 < dec.brake_J
+    dec = energy_breakdown(tracked, paper_plan.scenario).segment("decelerating")
+    assert dec.model_J < 0.0 < dec.measured_J["brake"]
 
 
 def test_mission_mode_on_the_paper_plan(paper_plan):

@@ -22,6 +22,7 @@ from planner.scenario import load_scenario
 from planner.waypoints import Waypoint, WaypointPlan, thin_trajectory
 from flight_sim.flight_log import COLUMNS, FlightLog
 from flight_sim.fly import fly, racetrack_trajectory
+from flight_sim.validation import energy_breakdown
 
 
 @pytest.fixture(scope="module")
@@ -163,14 +164,18 @@ def test_propeller_braking_alone_cannot_follow_the_racetrack(racetrack, tracked)
     assert prop.regenerated_J >= 0.0
 
 
-def test_energy_split_by_phase_adds_up(tracked):
-    phases = tracked.energy_by_phase
-    assert set(phases) == {"straight", "turning", "accelerating", "decelerating"}
-    assert sum(p.thrust_J for p in phases.values()) == pytest.approx(tracked.measured_energy_J["thrust_power"], rel=0.01)
-    assert sum(p.model_J for p in phases.values()) == pytest.approx(tracked.model_energy_J, rel=1e-9)
-    assert sum(p.floored_J for p in phases.values()) == pytest.approx(tracked.model_energy_floored_J, rel=1e-9)
-    assert sum(p.seconds for p in phases.values()) == pytest.approx(tracked.flight_seconds, rel=1e-9)
+def test_energy_split_by_segment_adds_up(tracked, racetrack):
+    # The one segment split (flight_sim.validation.energy_breakdown) on a real flight: its
+    # segments add up to the flight's own totals (the log-integrated thrust work to the meter's
+    # within 1 %, the model's per-step energies to predict_energies' to rounding).
+    b = energy_breakdown(tracked, racetrack.scenario)
+    segs = {s.segment: s for s in b.segments}
+    assert set(segs) == {"straight", "turn", "accelerating", "decelerating"}
+    assert sum(s.measured_J["thrust_power"] for s in segs.values()) == pytest.approx(tracked.measured_energy_J["thrust_power"], rel=0.01)
+    assert sum(s.model_J for s in segs.values()) == pytest.approx(tracked.model_energy_J, rel=1e-9)
+    assert sum(s.floored_J for s in segs.values()) == pytest.approx(tracked.model_energy_floored_J, rel=1e-9)
+    assert sum(s.time_s for s in segs.values()) == pytest.approx(tracked.flight_seconds, rel=1e-9)
     # The racetrack brakes before each turn: that is where the brake works and the model's
     # required power goes negative (energy it assumes comes back).
-    assert phases["decelerating"].brake_J > 0.5 * tracked.measured_energy_J["brake"]
-    assert phases["decelerating"].model_J < phases["decelerating"].floored_J
+    assert segs["decelerating"].measured_J["brake"] > 0.5 * tracked.measured_energy_J["brake"]
+    assert segs["decelerating"].model_J < segs["decelerating"].floored_J
