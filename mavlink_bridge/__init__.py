@@ -1,8 +1,8 @@
 """uavrelay's MAVLink side: missions a real autopilot accepts, uploads that survive a bad link,
 a simulated vehicle ground stations can watch, and telemetry logs.
 
-Imports planner (Home, Trajectory, WaypointPlan, thin_trajectory); nothing imports it but
-``uavrelay``. Modules, each named after its concept:
+Imports planner (Home, Trajectory, WaypointPlan, thin_trajectory) and flight_sim.flight_log
+(FlightLog, FlightLogError); nothing imports it but ``uavrelay``. Modules, each named after its concept:
 
 - ``geodesy``: ENU <-> WGS-84 around the scenario's Home (pymap3d), 1e-7 degree integers (rounded).
 - ``mission_items``: ``MissionItem`` (one MISSION_ITEM_INT), ``Mission`` (ArduPilot: seq 0 is
@@ -14,7 +14,7 @@ Imports planner (Home, Trajectory, WaypointPlan, thin_trajectory); nothing impor
   timeouts and retries), ``MissionTransferError``; ``MissionServer`` (the vehicle's end).
 - ``link``: ``open_link(url, signing_key=...)``, always MAVLink 2.
 - ``signing``: 32-byte keys from a file or ``$UAVRELAY_SIGNING_KEY`` (hex), passphrases.
-- ``telemetry``: the flight log (CONTRACT.md columns) as GLOBAL_POSITION_INT, ATTITUDE,
+- ``telemetry``: the flight log (flight_sim.flight_log.FlightLog) as GLOBAL_POSITION_INT, ATTITUDE,
   VFR_HUD, GPS_RAW_INT, SYS_STATUS, BATTERY_STATUS (measured electrical power), MISSION_CURRENT.
 - ``vehicle``: ``SimulatedVehicle`` and ``serve(run_dir, listen_url, ...)``.
 - ``tlog``: ``write_tlog(flight, path)``, simulated time stamps.
@@ -29,13 +29,14 @@ Quick use::
     serve("runs/paper", "udpout:127.0.0.1:14550", speed=4.0)   # QGroundControl listens on 14550
 """
 
+from flight_sim.flight_log import FlightLogError  # re-exported: flight logs are read by flight_sim.flight_log
+
 from .link import LinkError, open_link
 from .mission_export import MissionExport, export_mission, mission_from_trajectory, write_run_outputs
 from .mission_file import MissionFileError, read_mission, read_plan, read_waypoints, write_mission, write_plan, write_waypoints
 from .mission_items import Flavour, Mission, MissionError, MissionItem, mission_from_plan
 from .mission_protocol import MissionTransferError, TransferReport, TransferSettings, download_mission, upload_mission
 from .signing import SIGNING_KEY_ENV, SigningKeyError, key_from_passphrase, load_signing_key
-from .telemetry import FlightLogError
 from .tlog import write_tlog
 from .vehicle import DEFAULT_LISTEN_URL, SimulatedVehicle, VehicleError, VehicleReport, serve
 

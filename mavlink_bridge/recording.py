@@ -372,10 +372,14 @@ def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry
 
 
 def _read_log(name: str, source: Any) -> Any:
-    from flight_sim.figures import FlightLogError, as_table
+    """A flight as a table: a Parquet path is read by flight_sim.flight_log.FlightLog.load (the
+    one flight-log loader, CONTRACT.md columns checked); a Table, mapping or FlightLog as
+    flight_sim.figures.as_table takes it."""
+    from flight_sim.figures import as_table
+    from flight_sim.flight_log import FlightLog, FlightLogError
 
     try:
-        return as_table(source)
+        return as_table(FlightLog.load(source) if isinstance(source, (str, Path)) else source)
     except FlightLogError as exc:
         raise RecordingError(f"flight '{name}': {exc}") from None
 

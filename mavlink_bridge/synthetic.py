@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 
+from flight_sim.flight_log import FlightLog
 from planner.scenario import Home
 
 from .geodesy import enu_to_latlon
-from .telemetry import FLIGHT_COLUMNS
 
 __all__ = ["circle_flight"]
 
@@ -23,9 +23,8 @@ __all__ = ["circle_flight"]
 def circle_flight(home: Home = Home(), *, radius_m: float = 150.0, airspeed_mps: float = 18.0, up_m: float = 100.0,
                   duration_s: float = 60.0, rate_Hz: float = 10.0, c1_kg_per_m: float = 9.26e-4,
                   c2_kg_m3_per_s4: float = 2250.0, efficiency: float = 0.6, g_mps2: float = 9.81):
-    """A pyarrow Table with CONTRACT.md's flight-log columns for a circle of ``radius_m`` [m]."""
-    import pyarrow as pa
-
+    """A pyarrow Table with CONTRACT.md's flight-log columns (flight_sim.flight_log.FlightLog)
+    for a circle of ``radius_m`` [m]."""
     t = np.arange(0.0, duration_s, 1.0 / rate_Hz)
     th = airspeed_mps / radius_m * t
     east, north = radius_m * np.cos(th), radius_m * np.sin(th)
@@ -47,5 +46,4 @@ def circle_flight(home: Home = Home(), *, radius_m: float = 150.0, airspeed_mps:
         "brake_power_W": np.zeros_like(t), "throttle": np.full_like(t, 0.55), "brake": np.zeros_like(t),
         "ref_east_m": east, "ref_north_m": north, "track_error_m": np.full_like(t, 0.5),
     }
-    assert tuple(cols) == FLIGHT_COLUMNS
-    return pa.table(cols)
+    return FlightLog(**cols).to_table()

@@ -1,8 +1,9 @@
 """The simulated flight as MAVLink telemetry: one encoder for the live vehicle and the tlog.
 
 :func:`load_flight` reads a flight log (Parquet with CONTRACT.md's columns, or a pyarrow Table)
-into a :class:`FlightTrack` of shaped arrays. :class:`TelemetryEncoder` turns the track at a
-flight time into the messages a ground station expects:
+as a flight_sim.flight_log.FlightLog and checks what replaying it needs (:func:`check_flight`).
+:class:`TelemetryEncoder` turns the log at a flight time into the messages a ground station
+expects:
 
 - GLOBAL_POSITION_INT: lat/lon [1e-7 deg] from ``lat_deg``/``lon_deg``, ``alt`` [mm] AMSL from
   ``alt_m``, ``relative_alt`` [mm] above home from ``up_m``, velocities NED [cm/s], ``hdg``
@@ -26,22 +27,17 @@ from pathlib import Path
 
 import numpy as np
 
+from flight_sim.flight_log import FlightLog, FlightLogError
+
 from .link import mavlink2
 from .mission_items import MavCmd, Mission, mission_waypoints_enu
 
-__all__ = ["FLIGHT_COLUMNS", "FlightLogError", "FlightTrack", "BatteryModel", "load_flight", "TelemetryEncoder",
+__all__ = ["FlightLogError", "BatteryModel", "load_flight", "check_flight", "flight_duration_s", "TelemetryEncoder",
            "mission_progress", "STREAMS"]
-
-FLIGHT_COLUMNS = (
-    "t_s", "east_m", "north_m", "up_m", "lat_deg", "lon_deg", "alt_m", "airspeed_mps", "groundspeed_mps",
-    "vn_mps", "ve_mps", "vd_mps", "roll_rad", "pitch_rad", "yaw_rad", "alpha_rad", "thrust_N", "thrust_power_W",
-    "drag_power_W", "shaft_power_W", "electrical_power_W", "brake_power_W", "throttle", "brake",
-    "ref_east_m", "ref_north_m", "track_error_m",
-)
-"""CONTRACT.md "Flight log columns"."""
 
 _USED = ("t_s", "east_m", "north_m", "up_m", "lat_deg", "lon_deg", "alt_m", "airspeed_mps", "groundspeed_mps",
          "vn_mps", "ve_mps", "vd_mps", "roll_rad", "pitch_rad", "yaw_rad", "throttle", "electrical_power_W")
+"""The flight-log columns telemetry encodes (each must be finite)."""
 
 # Default stream intervals [s]; SET_MESSAGE_INTERVAL may change them on the live vehicle.
 STREAMS = {
@@ -57,82 +53,38 @@ STREAM_IDS = {"GLOBAL_POSITION_INT": 33, "ATTITUDE": 30, "VFR_HUD": 74, "GPS_RAW
               "BATTERY_STATUS": 147, "MISSION_CURRENT": 42}
 
 
-class FlightLogError(ValueError):
-    """A flight log is missing, unreadable or lacks columns; the message names them."""
-
-
-@dataclass(frozen=True)
-class FlightTrack:
-    """The columns of a flight log that telemetry needs, each shape (n,), ``t_s`` increasing [s]."""
-
-    t_s: np.ndarray
-    east_m: np.ndarray
-    north_m: np.ndarray
-    up_m: np.ndarray
-    lat_deg: np.ndarray
-    lon_deg: np.ndarray
-    alt_m: np.ndarray
-    airspeed_mps: np.ndarray
-    groundspeed_mps: np.ndarray
-    vn_mps: np.ndarray
-    ve_mps: np.ndarray
-    vd_mps: np.ndarray
-    roll_rad: np.ndarray
-    pitch_rad: np.ndarray
-    yaw_rad: np.ndarray
-    throttle: np.ndarray
-    electrical_power_W: np.ndarray
-
-    def __post_init__(self) -> None:
-        n = len(self.t_s)
-        for name in _USED:
-            arr = np.asarray(getattr(self, name), dtype=float)
-            if arr.shape != (n,):
-                raise FlightLogError(f"flight column '{name}': shape {arr.shape}, expected ({n},)")
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-        if n == 0:
-            raise FlightLogError("flight log has no rows")
-        if n > 1 and not np.all(np.diff(self.t_s) > 0):
-            raise FlightLogError("flight column 't_s' is not strictly increasing")
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.t_s[-1] - self.t_s[0])
-
-    def index_at(self, t_s: float) -> int:
-        """Row of the last sample at or before flight time ``t_s`` (1 us tolerance, clamped to the log)."""
-        i = int(np.searchsorted(self.t_s, self.t_s[0] + t_s + 1e-6, side="right")) - 1
-        return min(max(i, 0), len(self.t_s) - 1)
-
-
-def load_flight(source) -> FlightTrack:
-    """A FlightTrack from a Parquet path or a pyarrow Table with CONTRACT.md's columns."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    if isinstance(source, pa.Table):
-        table, where = source, "flight table"
-    else:
-        p = Path(source)
-        where = f"flight log '{p}'"
-        if not p.exists():
-            raise FlightLogError(f"{where}: not found")
-        try:
-            table = pq.read_table(p, columns=[c for c in _USED if c in pq.read_schema(p).names])
-        except (OSError, pa.ArrowException) as exc:
-            raise FlightLogError(f"{where}: not a readable Parquet file: {exc}") from None
-    missing = [c for c in _USED if c not in table.column_names]
-    if missing:
-        raise FlightLogError(f"{where}: missing columns {missing} (CONTRACT.md 'Flight log columns')")
-    cols = {c: np.asarray(table.column(c).to_numpy(zero_copy_only=False), dtype=float) for c in _USED}
-    bad = [c for c, v in cols.items() if not np.all(np.isfinite(v))]
+def check_flight(log: FlightLog, where: str = "flight log") -> FlightLog:
+    """``log`` itself if telemetry can replay it: at least one row, the encoded columns
+    (:data:`_USED`) finite, ``t_s`` strictly increasing [s]; else :class:`FlightLogError`."""
+    if len(log) == 0:
+        raise FlightLogError(f"{where}: flight log has no rows")
+    bad = [c for c in _USED if not np.all(np.isfinite(getattr(log, c)))]
     if bad:
         raise FlightLogError(f"{where}: columns {bad} hold NaN or infinite values")
-    try:
-        return FlightTrack(**cols)
-    except FlightLogError as exc:
-        raise FlightLogError(f"{where}: {exc}") from None
+    if len(log) > 1 and not np.all(np.diff(log.t_s) > 0):
+        raise FlightLogError(f"{where}: flight column 't_s' is not strictly increasing")
+    return log
+
+
+def load_flight(source) -> FlightLog:
+    """The flight log of ``source`` (a Parquet path, a pyarrow Table with CONTRACT.md's columns,
+    or a FlightLog), read by flight_sim.flight_log and checked for telemetry (:func:`check_flight`)."""
+    if isinstance(source, FlightLog):
+        return check_flight(source)
+    if isinstance(source, (str, Path)):
+        return check_flight(FlightLog.load(source), f"flight log '{Path(source)}'")
+    return check_flight(FlightLog.from_table(source, source="flight table"), "flight table")
+
+
+def flight_duration_s(log: FlightLog) -> float:
+    """Flight time from the first to the last row [s]."""
+    return float(log.t_s[-1] - log.t_s[0])
+
+
+def _index_at(log: FlightLog, t_s: float) -> int:
+    """Row of the last sample at or before flight time ``t_s`` (1 us tolerance, clamped to the log)."""
+    i = int(np.searchsorted(log.t_s, log.t_s[0] + t_s + 1e-6, side="right")) - 1
+    return min(max(i, 0), len(log.t_s) - 1)
 
 
 @dataclass(frozen=True)
@@ -146,7 +98,7 @@ class BatteryModel:
         return max(power_W, 0.0) / self.voltage_V
 
 
-def mission_progress(track: FlightTrack, mission: Mission | None, default_radius_m: float = 30.0) -> np.ndarray:
+def mission_progress(track: FlightLog, mission: Mission | None, default_radius_m: float = 30.0) -> np.ndarray:
     """For each log row, the sequence number of the mission item the flight is heading for.
 
     Walks the mission's positional items in order: item k counts as reached when the flight is
@@ -195,15 +147,15 @@ def mission_progress(track: FlightTrack, mission: Mission | None, default_radius
 
 
 class TelemetryEncoder:
-    """Builds MAVLink telemetry messages for a flight track (module docstring).
+    """Builds MAVLink telemetry messages for a flight log (module docstring).
 
-    ``track`` may be None (a vehicle parked at ``home``). ``home`` is a planner Home
+    ``track``: a FlightLog, checked with :func:`check_flight`, or None (a vehicle parked at ``home``). ``home`` is a planner Home
     (lat_deg, lon_deg, alt_m) used for HOME_POSITION and the parked position.
     """
 
-    def __init__(self, track: FlightTrack | None, home, *, mission: Mission | None = None,
+    def __init__(self, track: FlightLog | None, home, *, mission: Mission | None = None,
                  battery: BatteryModel = BatteryModel(), autopilot: int = mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA):
-        self.track = track
+        self.track = check_flight(track) if track is not None else None
         self.home = home
         self.battery = battery
         self.autopilot = autopilot
@@ -240,7 +192,7 @@ class TelemetryEncoder:
 
     def message(self, name: str, t_s: float, *, time_boot_ms: int):
         tr = self.track
-        i = tr.index_at(t_s) if tr is not None else 0
+        i = _index_at(tr, t_s) if tr is not None else 0
         boot = int(time_boot_ms) & 0xFFFFFFFF
         if tr is None:
             lat, lon, alt, rel = self.home.lat_deg, self.home.lon_deg, self.home.alt_m, 0.0

@@ -35,11 +35,9 @@ DEFAULT_START_UNIX_S = 1_767_225_600.0
 def tlog_bytes(flight, *, home: Home | None = None, mission: Mission | None = None,
                start_unix_s: float = DEFAULT_START_UNIX_S, streams: dict[str, float] | None = None,
                battery: BatteryModel = BatteryModel(), system_id: int = 1, component_id: int = 1) -> tuple[bytes, int]:
-    """The tlog content for ``flight`` (a FlightTrack, Parquet path or pyarrow Table) and its
+    """The tlog content for ``flight`` (a FlightLog, Parquet path or pyarrow Table) and its
     message count. ``streams`` maps message names to intervals [s] (default STREAMS)."""
-    from .telemetry import FlightTrack
-
-    track = flight if isinstance(flight, FlightTrack) else load_flight(flight)
+    track = load_flight(flight)
     if home is None:
         home = mission.planned_home if mission is not None else Home()
     enc = TelemetryEncoder(track, home, mission=mission, battery=battery)
@@ -77,7 +75,7 @@ def write_tlog(flight, tlog_path: str | Path, *, home: Home | None = None, missi
                battery: BatteryModel = BatteryModel(), system_id: int = 1, component_id: int = 1) -> int:
     """Write the simulated flight as a ``.tlog`` (atomically); returns the number of messages.
 
-    ``flight``: a Parquet flight log path, a pyarrow Table or a FlightTrack (CONTRACT.md columns).
+    ``flight``: a Parquet flight log path, a pyarrow Table or a FlightLog (CONTRACT.md columns).
     ``mission`` (optional) drives MISSION_CURRENT; ``home`` defaults to the mission's planned
     home, else planner.scenario.Home().
     """

@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from flight_sim.flight_log import FlightLog
 from planner.scenario import Home
 
 from .link import local_port, mavlink2, open_link
@@ -36,7 +37,7 @@ from .mission_file import MissionFileError, read_mission
 from .mission_items import Flavour, Mission
 from .mission_protocol import MissionServer, TransferSettings, mission_from_items
 from .signing import enable_signing
-from .telemetry import STREAM_IDS, STREAMS, BatteryModel, FlightTrack, TelemetryEncoder, load_flight
+from .telemetry import STREAM_IDS, STREAMS, BatteryModel, TelemetryEncoder, flight_duration_s, load_flight
 
 __all__ = ["SimulatedVehicle", "VehicleReport", "serve", "load_run", "VehicleError", "DEFAULT_LISTEN_URL"]
 
@@ -70,7 +71,7 @@ class VehicleReport:
 
 
 def load_run(run_dir: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT):
-    """(FlightTrack or None, Mission or None, Home) of a run directory.
+    """(FlightLog or None, Mission or None, Home) of a run directory.
 
     Reads ``flight.parquet``, ``mission.plan`` (else ``mission.waypoints``) and the home from
     ``scenario.toml`` (else the mission's planned home, else Home()).
@@ -105,7 +106,7 @@ class SimulatedVehicle:
     """The simulated vehicle on one link (module docstring). Use :meth:`run` in the calling
     thread, or :meth:`start` / :meth:`stop` (or ``with``) for a background thread."""
 
-    def __init__(self, listen_url: str, *, flight: FlightTrack | None = None, mission: Mission | None = None,
+    def __init__(self, listen_url: str, *, flight: FlightLog | None = None, mission: Mission | None = None,
                  home: Home | None = None, speed: float = 1.0, signing_key: bytes | None = None,
                  flavour: Flavour | str = Flavour.ARDUPILOT, system_id: int = VEHICLE_SYSTEM_ID,
                  component_id: int = VEHICLE_COMPONENT_ID, battery: BatteryModel = BatteryModel(),
@@ -249,9 +250,10 @@ class SimulatedVehicle:
         t = (now - self._start) * self.speed
         if track is None:
             return 0.0
-        if self.loop_flight and track.duration_s > 0:
-            return t % track.duration_s
-        return min(t, track.duration_s)
+        duration_s = flight_duration_s(track)
+        if self.loop_flight and duration_s > 0:
+            return t % duration_s
+        return min(t, duration_s)
 
     def _send(self, msg) -> None:
         self.conn.mav.send(msg)

@@ -77,7 +77,7 @@ def test_tlog_from_table_and_bad_logs(tmp_path):
     table = circle_flight(HOME, duration_s=5.0)
     n = write_tlog(table, tmp_path / "a.tlog")
     assert n == len(read_all(tmp_path / "a.tlog"))
-    with pytest.raises(FlightLogError, match=r"missing columns \['electrical_power_W'\]"):
+    with pytest.raises(FlightLogError, match=r"columns missing \['electrical_power_W'\], unexpected \[\]"):
         load_flight(table.drop(["electrical_power_W"]))
     with pytest.raises(FlightLogError, match="not found"):
         write_tlog(tmp_path / "none.parquet", tmp_path / "b.tlog")
@@ -85,3 +85,20 @@ def test_tlog_from_table_and_bad_logs(tmp_path):
     with pytest.raises(FlightLogError, match="not strictly increasing"):
         load_flight(bad)
     assert not (tmp_path / "b.tlog").exists()
+
+
+def test_tlog_takes_flight_sims_flight_log(tmp_path):
+    """telemetry reads logs with flight_sim.flight_log (one loader): a FlightLog, its Parquet file
+    and its table give the same tlog bytes; NaN in an encoded column is refused by name."""
+    from flight_sim.flight_log import FlightLog
+    from mavlink_bridge.tlog import tlog_bytes
+
+    table = circle_flight(HOME, duration_s=5.0)
+    log = FlightLog.from_table(table)
+    log.save(tmp_path / "flight.parquet")
+    data, n = tlog_bytes(log)
+    assert tlog_bytes(table) == (data, n) == tlog_bytes(tmp_path / "flight.parquet")
+    vd = log.vd_mps.copy()
+    vd[3] = np.nan
+    with pytest.raises(FlightLogError, match=r"\['vd_mps'\] hold NaN"):
+        load_flight(table.set_column(table.column_names.index("vd_mps"), "vd_mps", pa.array(vd)))
