@@ -288,18 +288,27 @@ def _history(traj: Trajectory, fields: Sequence[str]) -> tuple[np.ndarray, list[
     return it, cols
 
 
-def plot_convergence(traj: Trajectory, path: str | Path) -> Path:
-    """Exact EE and its convex lower bound per iteration [kbit/J] (Trajectory.history)."""
-    it, (ee, lb) = _history(traj, ("ee_bit_per_J", "lower_bound"))
+def _plot_exact_and_bound(it: np.ndarray, exact: np.ndarray, bound: np.ndarray, scale: float,
+                          labels: tuple[str, str], ylabel: str, title: str, path: str | Path) -> Path:
+    """An exact value (circles) and the planner's bound on it (squares, dashed) per iteration,
+    both times ``scale`` (the unit of ``ylabel``)."""
     fig, ax = new_figure()
-    ax.plot(it, ee * 1e-3, "o-", label="exact EE (evaluator, true worst case)")
-    ax.plot(it, lb * 1e-3, "s--", label="lower bound (the convex surrogate's value)")
+    ax.plot(it, exact * scale, "o-", label=labels[0])
+    ax.plot(it, bound * scale, "s--", label=labels[1])
     ax.set_xlabel("iteration")
-    ax.set_ylabel("energy efficiency [kbit/J]")
-    ax.set_title(f"Convergence of {traj.algorithm}")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
     ax.legend()
     ax.grid(alpha=0.3)
     return save_figure(fig, path)
+
+
+def plot_convergence(traj: Trajectory, path: str | Path) -> Path:
+    """Exact EE and its convex lower bound per iteration [kbit/J] (Trajectory.history)."""
+    it, (ee, lb) = _history(traj, ("ee_bit_per_J", "lower_bound"))
+    return _plot_exact_and_bound(it, ee, lb, 1e-3, ("exact EE (evaluator, true worst case)",
+                                                    "lower bound (the convex surrogate's value)"),
+                                 "energy efficiency [kbit/J]", f"Convergence of {traj.algorithm}", path)
 
 
 def plot_energy_convergence(traj: Trajectory, path: str | Path) -> Path:
@@ -307,15 +316,9 @@ def plot_energy_convergence(traj: Trajectory, path: str | Path) -> Path:
     it, (e, eb) = _history(traj, ("energy_J", "energy_bound_J"))
     if not np.any(np.isfinite(e)):
         raise ValueError(f"plan '{traj.algorithm}': its history records no energies (energy_J is missing): nothing to plot")
-    fig, ax = new_figure()
-    ax.plot(it, e * 1e-3, "o-", label="exact energy, Zeng & Zhang eq. (7)")
-    ax.plot(it, eb * 1e-3, "s--", label="upper bound the planner minimises (|a|^2 term)")
-    ax.set_xlabel("iteration")
-    ax.set_ylabel("propulsion energy [kJ]")
-    ax.set_title(f"Convergence of the energy of {traj.algorithm}")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    return save_figure(fig, path)
+    return _plot_exact_and_bound(it, e, eb, 1e-3, ("exact energy, Zeng & Zhang eq. (7)",
+                                                   "upper bound the planner minimises (|a|^2 term)"),
+                                 "propulsion energy [kJ]", f"Convergence of the energy of {traj.algorithm}", path)
 
 
 def plot_transmit_power(plans: Mapping[str, Trajectory], path: str | Path) -> Path:
