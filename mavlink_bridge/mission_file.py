@@ -210,6 +210,17 @@ def plan_from_dict(d: Any, source: str = "plan") -> Mission:
         raise MissionFileError(f"{source}: {exc}") from None
 
 
+def _read_text(path: Path, source: str) -> str:
+    """The UTF-8 text of a mission file; :class:`MissionFileError` (prefixed ``source``) if it is
+    missing or not UTF-8."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionFileError(f"{source}: not found") from None
+    except UnicodeDecodeError as exc:
+        raise MissionFileError(f"{source}: not UTF-8 text ({exc})") from None
+
+
 def write_plan(mission: Mission, path: str | Path) -> None:
     """Write a QGroundControl ``.plan`` file atomically."""
     atomic_write_text(path, json.dumps(plan_to_dict(mission), indent=4) + "\n")
@@ -219,12 +230,7 @@ def read_plan(path: str | Path) -> Mission:
     """Read a QGroundControl ``.plan`` file; :class:`MissionFileError` names what is wrong."""
     p = Path(path)
     source = f"plan file '{p}'"
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionFileError(f"{source}: not found") from None
-    except UnicodeDecodeError as exc:
-        raise MissionFileError(f"{source}: not UTF-8 text ({exc})") from None
+    text = _read_text(p, source)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -319,13 +325,8 @@ def write_waypoints(mission: Mission, path: str | Path) -> None:
 def read_waypoints(path: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT) -> Mission:
     """Read a QGC WPL 110 file (see :func:`waypoints_from_text`)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionFileError(f"waypoints file '{p}': not found") from None
-    except UnicodeDecodeError as exc:
-        raise MissionFileError(f"waypoints file '{p}': not UTF-8 text ({exc})") from None
-    return waypoints_from_text(text, flavour=flavour, source=f"waypoints file '{p}'")
+    source = f"waypoints file '{p}'"
+    return waypoints_from_text(_read_text(p, source), flavour=flavour, source=source)
 
 
 def write_mission(mission: Mission, path: str | Path, *, format: str | None = None) -> Path:
