@@ -179,18 +179,23 @@ def test_nobody_there_fails_fast_with_a_hint():
         silent.close()
 
 
+def upload_then_download(vehicle_url: str, gcs_url: str, m) -> None:
+    """A vehicle on ``vehicle_url`` holds exactly ``m`` after an upload from ``gcs_url``, and a
+    download over the same link gives ``m``'s items back."""
+    v = SimulatedVehicle(vehicle_url, home=HOME).start()
+    try:
+        upload_mission(gcs_url, m)
+        assert same(v.server.items, m.items)
+        assert download_items(gcs_url) == m.items
+    finally:
+        v.stop()
+
+
 def test_tcp_link_upload_and_download():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    m = mission(60)
-    v = SimulatedVehicle(f"tcpin:127.0.0.1:{port}", home=HOME).start()
-    try:
-        upload_mission(f"tcp:127.0.0.1:{port}", m)
-        assert same(v.server.items, m.items)
-        assert download_items(f"tcp:127.0.0.1:{port}") == m.items
-    finally:
-        v.stop()
+    upload_then_download(f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}", mission(60))
 
 
 def test_ground_station_listening_like_qgc():
@@ -199,14 +204,7 @@ def test_ground_station_listening_like_qgc():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    v = SimulatedVehicle(f"udpout:127.0.0.1:{port}", home=HOME).start()
-    try:
-        m = mission(40)
-        upload_mission(f"udpin:127.0.0.1:{port}", m)
-        assert same(v.server.items, m.items)
-        assert download_items(f"udpin:127.0.0.1:{port}") == m.items
-    finally:
-        v.stop()
+    upload_then_download(f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}", mission(40))
 
 
 def test_item_to_message_rounds_nothing_away():
