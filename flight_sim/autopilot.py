@@ -61,6 +61,9 @@ class InnerLoops:
         self.home_alt_m = home_alt_m
         self._state_nodes = [model.node(p) for p in STATE_PROPERTIES]
         self._cmd_nodes = [model.node(p) for p in COMMAND_PROPERTIES]
+        # Bound methods, looked up once: the two calls below run at every guidance step.
+        self._getters = [node.get_double_value for node in self._state_nodes]
+        self._setters = [node.set_double_value for node in self._cmd_nodes]
         self._engaged = model.node("ap/engaged")
 
     def engage(self, cmd: GuidanceCommand) -> None:
@@ -80,17 +83,17 @@ class InnerLoops:
         self._engaged.set_double_value(0.0)
 
     def command(self, cmd: GuidanceCommand) -> None:
-        n = self._cmd_nodes
-        n[0].set_double_value(cmd.airspeed_mps * M_TO_FT)
-        n[1].set_double_value(cmd.thrust_ff_N * N_TO_LBF)
-        n[2].set_double_value(cmd.roll_rad)
-        n[3].set_double_value(cmd.alpha_ff_rad)
-        n[4].set_double_value((self.home_alt_m + cmd.up_m) * M_TO_FT)
-        n[5].set_double_value(cmd.climb_ff_mps * M_TO_FT)
+        v_set, thrust_set, roll_set, alpha_set, h_set, hdot_set = self._setters
+        v_set(cmd.airspeed_mps * M_TO_FT)
+        thrust_set(cmd.thrust_ff_N * N_TO_LBF)
+        roll_set(cmd.roll_rad)
+        alpha_set(cmd.alpha_ff_rad)
+        h_set((self.home_alt_m + cmd.up_m) * M_TO_FT)
+        hdot_set(cmd.climb_ff_mps * M_TO_FT)
 
     def read_raw(self) -> list[float]:
         """The values of :data:`STATE_PROPERTIES`, in JSBSim's units, in that order."""
-        return [node.get_double_value() for node in self._state_nodes]
+        return [get() for get in self._getters]
 
     def state(self, raw: list[float], east_m: float, north_m: float) -> AircraftState:
         """The guidance state (SI) from :meth:`read_raw`'s values and the local position."""

@@ -373,13 +373,15 @@ def _fly_worker(spec: _Spec) -> FlightResult:
                     status = f"failed: mission not completed within {duration:.0f} s ({guidance.reached} waypoints reached)"
                 break
             loops.command(cmd)
-            for _ in range(steps):
+            for k in range(steps):
                 if not run():
+                    sim_steps += k
                     status = f"failed: JSBSim stopped at t = {fdm.get_sim_time() - t_start:.2f} s"
                     break
-                sim_steps += 1
-            if status != "ok":
-                break
+            else:
+                sim_steps += steps
+                continue
+            break
     except Exception as exc:  # a run-time error inside the model (e.g. a bad XML function)
         status = f"failed: JSBSim error at t = {fdm.get_sim_time() - t_start:.2f} s: {exc}"
     wall = time.perf_counter() - wall0
@@ -454,15 +456,14 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
     )
 
 
-def _nearest_on_path(path: np.ndarray, east: np.ndarray, north: np.ndarray, chunk: int = 512) -> tuple[np.ndarray, np.ndarray]:
-    """For each logged point, the nearest point of the densely sampled planned path (M, 2)."""
-    out = np.empty((len(east), 2))
-    pts = np.column_stack([east, north])
-    for i in range(0, len(pts), chunk):
-        block = pts[i:i + chunk]
-        d2 = ((block[:, None, :] - path[None, :, :]) ** 2).sum(axis=2)
-        out[i:i + chunk] = path[d2.argmin(axis=1)]
-    return out[:, 0], out[:, 1]
+def _nearest_on_path(path: np.ndarray, east: np.ndarray, north: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each logged point, the nearest point of the densely sampled planned path (M, 2) (a k-d tree query)."""
+    from scipy.spatial import cKDTree
+
+    if len(east) == 0:
+        return np.empty(0), np.empty(0)
+    _, idx = cKDTree(path).query(np.column_stack([east, north]))
+    return path[idx, 0], path[idx, 1]
 
 
 # -- a test pattern --------------------------------------------------------------------------------

@@ -36,6 +36,7 @@ __all__ = [
     "bank_limit_rad",
     "lift_alpha_rad",
     "drag_N",
+    "drag_and_alpha",
     "TrackingGuidance",
     "MissionGuidance",
     "BANK_HARD_LIMIT_RAD",
@@ -139,22 +140,33 @@ def bank_limit_rad(airspeed_mps: float, stall_speed_1g_mps: float, margin: float
     return min(math.acos(1.0 / n_max), hard_limit_rad)
 
 
+def drag_and_alpha(p: AirframeParams, airspeed_mps: float, rho_kg_m3: float, load_factor: float,
+                   g_mps2: float) -> tuple[float, float]:
+    """Drag polar and angle of attack at lift ``n W``, from one ``CL = n m g / (q S)`` (the hot path).
+
+    ``D = q S (CD0 + K CL^2)`` [N]; ``alpha = (CL - CL0) / CLalpha`` [rad], clipped below the stall
+    angle (by 0.03 rad) and above -0.2 rad. ``q = rho max(V, 1)^2 / 2``.
+    """
+    v = airspeed_mps if airspeed_mps > 1.0 else 1.0
+    qs = 0.5 * rho_kg_m3 * v * v * p.wing_area_m2
+    cl = load_factor * p.mass_kg * g_mps2 / qs
+    alpha = (cl - p.cl0) / p.cl_alpha_per_rad
+    top = p.alpha_stall_rad - 0.03
+    alpha = top if alpha > top else (-0.2 if alpha < -0.2 else alpha)
+    return qs * (p.cd0 + p.k_induced * cl * cl), alpha
+
+
 def lift_alpha_rad(p: AirframeParams, airspeed_mps: float, rho_kg_m3: float, load_factor: float, g_mps2: float) -> float:
     """Angle of attack for lift ``n W``: ``CL = n m g / (q S)``, ``alpha = (CL - CL0) / CLalpha`` [rad].
 
-    Clipped below the stall angle (by 0.03 rad) and above -0.2 rad.
+    Clipped below the stall angle (by 0.03 rad) and above -0.2 rad (:func:`drag_and_alpha`).
     """
-    qbar = 0.5 * rho_kg_m3 * max(airspeed_mps, 1.0) ** 2
-    cl = load_factor * p.mass_kg * g_mps2 / (qbar * p.wing_area_m2)
-    alpha = (cl - p.cl0) / p.cl_alpha_per_rad
-    return min(max(alpha, -0.2), p.alpha_stall_rad - 0.03)
+    return drag_and_alpha(p, airspeed_mps, rho_kg_m3, load_factor, g_mps2)[1]
 
 
 def drag_N(p: AirframeParams, airspeed_mps: float, rho_kg_m3: float, load_factor: float, g_mps2: float) -> float:
-    """Drag polar at lift ``n W``: ``D = q S (CD0 + K CL^2)``, ``CL = n m g / (q S)`` [N]."""
-    qbar = 0.5 * rho_kg_m3 * max(airspeed_mps, 1.0) ** 2
-    cl = load_factor * p.mass_kg * g_mps2 / (qbar * p.wing_area_m2)
-    return qbar * p.wing_area_m2 * (p.cd0 + p.k_induced * cl * cl)
+    """Drag polar at lift ``n W``: ``D = q S (CD0 + K CL^2)``, ``CL = n m g / (q S)`` [N] (:func:`drag_and_alpha`)."""
+    return drag_and_alpha(p, airspeed_mps, rho_kg_m3, load_factor, g_mps2)[0]
 
 
 class TrackingGuidance:
@@ -194,8 +206,11 @@ class TrackingGuidance:
         self.weight_N = params.mass_kg * g_mps2
 
     def update(self, s: AircraftState) -> GuidanceCommand:
-        sched_e, sched_n = self.ref.sample(s.t_s)[:2]
-        qe, qn, vre, vrn, are, arn = self.ref.sample(s.t_s - self.slip_s)
+        sample = self.ref.sample
+        t = s.t_s
+        ref = sample(t - self.slip_s) if self.slip_s else sample(t)
+        sched_e, sched_n = sample(t)[:2] if self.slip_s else ref[:2]
+        qe, qn, vre, vrn, are, arn = ref
         ex, ey = qe - s.east_m, qn - s.north_m
         vr = math.hypot(vre, vrn)
         if vr > 0.5:
@@ -211,7 +226,7 @@ class TrackingGuidance:
             excess = e_along - math.copysign(self.max_along_m, e_along)
             self.slip_s += excess / max(vr, 1.0)
             self.max_slip_s = max(self.max_slip_s, abs(self.slip_s))
-            qe, qn, vre, vrn, are, arn = self.ref.sample(s.t_s - self.slip_s)
+            qe, qn, vre, vrn, are, arn = sample(t - self.slip_s)
             ex, ey = qe - s.east_m, qn - s.north_m
             vr = math.hypot(vre, vrn)
             if vr > 0.5:
@@ -224,29 +239,29 @@ class TrackingGuidance:
         v_air = s.airspeed_mps
         limit = bank_limit_rad(v_air, self.v_stall) if self.v_stall else BANK_HARD_LIMIT_RAD
         roll = -math.atan2(a_left, self.g)
-        roll = min(max(roll, -limit), limit)
+        roll = limit if roll > limit else (-limit if roll < -limit else roll)
         if self._roll_prev is not None:
-            step = self.max_roll_rate_rad_s * (s.t_s - self._t_prev)
-            roll = min(max(roll, self._roll_prev - step), self._roll_prev + step)
-        self._roll_prev, self._t_prev = roll, s.t_s
-        vg = math.hypot(s.ve_mps, s.vn_mps)
+            step = self.max_roll_rate_rad_s * (t - self._t_prev)
+            lo, hi = self._roll_prev - step, self._roll_prev + step
+            roll = hi if roll > hi else (lo if roll < lo else roll)
+        self._roll_prev, self._t_prev = roll, t
+        ve, vn = s.ve_mps, s.vn_mps
+        vg = math.hypot(ve, vn)
         if vg > 0.5:
-            ux, uy = s.ve_mps / vg, s.vn_mps / vg
+            a_along = (are * ve + arn * vn) / vg
         else:
-            ux, uy = tx, ty
-        a_along = are * ux + arn * uy
-        airspeed_ref = math.hypot(vre - self.we, vrn - self.wn)
-        airspeed_cmd = airspeed_ref + min(max(self.k_along * e_along, -ALONG_TRACK_SPEED_LIMIT_MPS), ALONG_TRACK_SPEED_LIMIT_MPS)
+            a_along = are * tx + arn * ty
+        airspeed_cmd = math.hypot(vre - self.we, vrn - self.wn) + min(max(self.k_along * e_along, -ALONG_TRACK_SPEED_LIMIT_MPS), ALONG_TRACK_SPEED_LIMIT_MPS)
         if self.v_stall:
             floor = AIRSPEED_FLOOR_MARGIN * self.v_stall
             if airspeed_cmd <= floor:
                 # Held at the floor: the plan's deceleration must not be fed forward below it.
                 airspeed_cmd = floor
-                a_along = max(a_along, 0.0)
-        n_load = 1.0 / max(math.cos(s.roll_rad), 0.5)
-        thrust = drag_N(self.p, v_air, s.rho_kg_m3, n_load, self.g) + self.p.mass_kg * a_along
-        alpha = lift_alpha_rad(self.p, v_air, s.rho_kg_m3, n_load, self.g)
-        return GuidanceCommand(airspeed_cmd, thrust, roll, alpha, self.up_m, 0.0, sched_e, sched_n,
+                if a_along < 0.0:
+                    a_along = 0.0
+        c = math.cos(s.roll_rad)
+        drag, alpha = drag_and_alpha(self.p, v_air, s.rho_kg_m3, 1.0 / (c if c > 0.5 else 0.5), self.g)
+        return GuidanceCommand(airspeed_cmd, drag + self.p.mass_kg * a_along, roll, alpha, self.up_m, 0.0, sched_e, sched_n,
                                math.hypot(sched_e - s.east_m, sched_n - s.north_m))
 
 
@@ -338,8 +353,7 @@ class MissionGuidance:
         if self.v_stall:
             airspeed_cmd = max(airspeed_cmd, AIRSPEED_FLOOR_MARGIN * self.v_stall)
         n_load = 1.0 / max(math.cos(s.roll_rad), 0.5)
-        thrust = drag_N(self.p, v_air, s.rho_kg_m3, n_load, self.g)
-        alpha = lift_alpha_rad(self.p, v_air, s.rho_kg_m3, n_load, self.g)
+        thrust, alpha = drag_and_alpha(self.p, v_air, s.rho_kg_m3, n_load, self.g)
         clamp = min(max(along, 0.0), length)
         rx, ry = a[0] + ux * clamp, a[1] + uy * clamp
         return GuidanceCommand(airspeed_cmd, thrust, roll, alpha, b[2], 0.0, rx, ry,
