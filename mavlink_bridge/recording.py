@@ -32,7 +32,7 @@ Time series live on the ``sim_time`` timeline (simulated seconds, a duration), t
 history on the ``iteration`` sequence timeline. Whole arrays go in with ``send_columns`` (one call
 per series; row-by-row logging is about 500 times slower). The default blueprint (the 3D view
 beside the time series, tabs for the optimiser and the summary) is saved into the same file. The
-file is written beside its target and renamed into place (atomic, CONTRACT.md).
+file is written beside its target and renamed into place (planner.files.atomic_path, CONTRACT.md).
 
 Reading back: :func:`read_recording` lists entity paths and row counts with ``rerun.chunk.RrdReader``
 (``rerun.dataframe`` is gone in 0.41), :func:`read_column` returns one component's values
@@ -46,7 +46,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -55,6 +54,7 @@ import numpy as np
 
 from planner.energy import propulsion_power_W, required_power_W
 from planner.evaluate import slot_rates
+from planner.files import atomic_path
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
@@ -405,14 +405,11 @@ def write_recording(
     """
     rr = _rr()
     target = Path(rrd_path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
     primary_name = primary if primary in plans else next(iter(plans), None)
     has_history = any(p.history for p in plans.values())
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
-    try:
-        rec.save(tmp, default_blueprint=_blueprint(bool(flights), has_history))
+    with atomic_path(target) as tmp:
+        rec.save(str(tmp), default_blueprint=_blueprint(bool(flights), has_history))
         rec.send_recording_name(f"uavrelay {scenario.name}")
         _log_scene(rec, scenario)
         for k, (name, traj) in enumerate(plans.items()):
@@ -423,12 +420,6 @@ def write_recording(
             rec.log("/summary", rr.TextDocument(_summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
         rec.flush()
         rec.disconnect()
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return target
 
 
