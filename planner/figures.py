@@ -253,19 +253,31 @@ def plot_trajectories(scenario: Scenario, plans: Mapping[str, Trajectory], path:
     return save_figure(fig, path)
 
 
-def _plot_radius_metric(sweep: RadiusSweep, field: str, scale: float, ylabel: str, title: str, path: str | Path) -> Path:
+def _plot_pair(x: np.ndarray, first: np.ndarray, second: np.ndarray, labels: tuple[str, str], xlabel: str,
+               ylabel: str, title: str, path: str | Path, *, tick_every_x: bool = False) -> Path:
+    """Two (K,) series over the same (K,) ``x``: ``first`` as circles on a solid line, ``second``
+    as squares on a dashed one (robust against non-robust, an exact value against its bound);
+    ``tick_every_x`` puts a labelled tick at every x."""
     fig, ax = new_figure()
-    r = sweep.radii_m
-    order = np.argsort(r)
-    ax.plot(r[order], sweep.column("robust", field)[order] * scale, "o-", label="robust: planned for radius R")
-    ax.plot(r[order], sweep.column("non_robust", field)[order] * scale, "s--", label="non-robust: planned for R = 0")
-    ax.set_xticks(r[order], [f"{x:g}" for x in r[order]])
-    ax.set_xlabel("uncertainty radius R of both adversaries [m]")
+    ax.plot(x, first, "o-", label=labels[0])
+    ax.plot(x, second, "s--", label=labels[1])
+    if tick_every_x:
+        ax.set_xticks(x, [f"{v:g}" for v in x])
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend()
     ax.grid(alpha=0.3)
     return save_figure(fig, path)
+
+
+def _plot_radius_metric(sweep: RadiusSweep, field: str, scale: float, ylabel: str, title: str, path: str | Path) -> Path:
+    r = sweep.radii_m
+    order = np.argsort(r)
+    return _plot_pair(r[order], sweep.column("robust", field)[order] * scale,
+                      sweep.column("non_robust", field)[order] * scale,
+                      ("robust: planned for radius R", "non-robust: planned for R = 0"),
+                      "uncertainty radius R of both adversaries [m]", ylabel, title, path, tick_every_x=True)
 
 
 def plot_ee_vs_radius(sweep: RadiusSweep, path: str | Path) -> Path:
@@ -288,27 +300,12 @@ def _history(traj: Trajectory, fields: Sequence[str]) -> tuple[np.ndarray, list[
     return it, cols
 
 
-def _plot_exact_and_bound(it: np.ndarray, exact: np.ndarray, bound: np.ndarray, scale: float,
-                          labels: tuple[str, str], ylabel: str, title: str, path: str | Path) -> Path:
-    """An exact value (circles) and the planner's bound on it (squares, dashed) per iteration,
-    both times ``scale`` (the unit of ``ylabel``)."""
-    fig, ax = new_figure()
-    ax.plot(it, exact * scale, "o-", label=labels[0])
-    ax.plot(it, bound * scale, "s--", label=labels[1])
-    ax.set_xlabel("iteration")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend()
-    ax.grid(alpha=0.3)
-    return save_figure(fig, path)
-
-
 def plot_convergence(traj: Trajectory, path: str | Path) -> Path:
     """Exact EE and its convex lower bound per iteration [kbit/J] (Trajectory.history)."""
     it, (ee, lb) = _history(traj, ("ee_bit_per_J", "lower_bound"))
-    return _plot_exact_and_bound(it, ee, lb, 1e-3, ("exact EE (evaluator, true worst case)",
-                                                    "lower bound (the convex surrogate's value)"),
-                                 "energy efficiency [kbit/J]", f"Convergence of {traj.algorithm}", path)
+    return _plot_pair(it, ee * 1e-3, lb * 1e-3,
+                      ("exact EE (evaluator, true worst case)", "lower bound (the convex surrogate's value)"),
+                      "iteration", "energy efficiency [kbit/J]", f"Convergence of {traj.algorithm}", path)
 
 
 def plot_energy_convergence(traj: Trajectory, path: str | Path) -> Path:
@@ -316,9 +313,9 @@ def plot_energy_convergence(traj: Trajectory, path: str | Path) -> Path:
     it, (e, eb) = _history(traj, ("energy_J", "energy_bound_J"))
     if not np.any(np.isfinite(e)):
         raise ValueError(f"plan '{traj.algorithm}': its history records no energies (energy_J is missing): nothing to plot")
-    return _plot_exact_and_bound(it, e, eb, 1e-3, ("exact energy, Zeng & Zhang eq. (7)",
-                                                   "upper bound the planner minimises (|a|^2 term)"),
-                                 "propulsion energy [kJ]", f"Convergence of the energy of {traj.algorithm}", path)
+    return _plot_pair(it, e * 1e-3, eb * 1e-3,
+                      ("exact energy, Zeng & Zhang eq. (7)", "upper bound the planner minimises (|a|^2 term)"),
+                      "iteration", "propulsion energy [kJ]", f"Convergence of the energy of {traj.algorithm}", path)
 
 
 def plot_transmit_power(plans: Mapping[str, Trajectory], path: str | Path) -> Path:
