@@ -208,3 +208,26 @@ def test_the_shared_autopilot_flies_the_aerosonde(ident):
     measured = s["measured_energy_J"]["thrust_power"]
     assert abs(s["model_energy_identified_J"] / measured - 1.0) < 0.25
     assert abs(s["model_energy_J"] / measured - 1.0) > 0.4
+
+
+def test_a_turn_too_tight_for_the_aerosonde_is_flown_degraded_not_stalled():
+    """Envelope protection: a racetrack with 25 m turns at 19 m/s (a 56 deg bank, n = 1.8, where
+    the stall-aware bank limit allows about 30 deg at that speed) cannot be followed by an
+    airframe that stalls at 16 m/s. Before the alpha limiter had priority over the pitch loop
+    (aircraft/systems/uav_autopilot.xml) this flight departed in an accelerated stall (alpha
+    33 deg at 18 m/s, like the paper's non_robust plan at alpha 42 deg, 21.5 m/s); now it flies
+    wide turns at a safe angle of attack. Bounds: alpha below the stall angle (23.6 deg, the
+    peak of the published lift model) and a bounded height loss (measured: alpha 21.2 deg,
+    at most 20 m below the commanded 100 m)."""
+    from flight_sim.fly import fly, racetrack_trajectory
+    from planner.scenario import load_scenario
+
+    plan = racetrack_trajectory(load_scenario("paper"), straight_m=150.0, radius_m=25.0,
+                                fast_mps=22.0, slow_mps=19.0, accel_mps2=1.5)
+    r = fly(plan, aircraft="aerosonde", mode="tracking", laps=2)
+    assert r.ok, r.status
+    assert float(np.degrees(r.log.alpha_rad).max()) < 23.6
+    assert float(r.log.up_m.min()) > 70.0
+    # the same plan without the envelope protection (plain loops, no alpha limiter) stalls
+    plain = fly(plan, aircraft="aerosonde", mode="tracking", laps=2, stall_protection=False)
+    assert plain.status.startswith("failed: stall") or plain.status.startswith("failed: spin"), plain.status
