@@ -38,7 +38,8 @@ import numpy as np
 from scipy.ndimage import maximum_filter
 from scipy.optimize import minimize
 
-from .channel import squared_distance_m2, worst_case_squared_distance_m2
+from .channel import squared_distance_m2
+from .evaluate import min_adversary_distance_m2
 from .scenario import Scenario
 
 __all__ = [
@@ -52,16 +53,6 @@ __all__ = [
 
 _GRID_POINTS = 241  # per axis of the coarse search grid
 _REFINE_STARTS = 8  # local maxima of the grid refined with Nelder-Mead
-
-
-def _min_adversary_distance_m2(scenario: Scenario, q_m: np.ndarray) -> np.ndarray | None:
-    """``min_a D_a(q)`` over the adversary disks [m^2], or None without adversaries."""
-    if not scenario.adversaries:
-        return None
-    return np.min(
-        [worst_case_squared_distance_m2(q_m, d.center_m, d.radius_m, scenario.altitude_m) for d in scenario.adversaries],
-        axis=0,
-    )
 
 
 def secrecy_se_map(scenario: Scenario, xs_m: np.ndarray, ys_m: np.ndarray, power_W: float | None = None) -> np.ndarray:
@@ -78,7 +69,7 @@ def secrecy_se_map(scenario: Scenario, xs_m: np.ndarray, ys_m: np.ndarray, power
     if not p > 0:
         raise ValueError(f"secrecy_se_map: power_W = {p!r}, expected > 0 (or None for the peak power)")
     d_u = squared_distance_m2(q, scenario.user_m, scenario.altitude_m)
-    d_a = _min_adversary_distance_m2(scenario, q)
+    d_a = min_adversary_distance_m2(scenario, q)
     if math.isinf(p):
         if d_a is None:
             return np.full(x.shape, np.inf)

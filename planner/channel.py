@@ -11,6 +11,7 @@ import numpy as np
 __all__ = [
     "squared_distance_m2",
     "worst_case_squared_distance_m2",
+    "min_worst_case_squared_distance_m2",
     "spectral_efficiency",
     "adversary_spectral_efficiency",
 ]
@@ -35,6 +36,17 @@ def worst_case_squared_distance_m2(
     return horizontal**2 + altitude_m**2
 
 
+def min_worst_case_squared_distance_m2(
+    q_m: np.ndarray, disks: "list[tuple[tuple[float, float], float]]", altitude_m: float
+) -> np.ndarray:
+    """The worst case over every adversary disk, ``D_e[n] = min_a D_a[n]`` [m^2] (MODEL.md).
+
+    ``disks``: a non-empty sequence of (centre [m], radius [m]); the result has the shape of
+    ``q_m`` without its last axis.
+    """
+    return np.min([worst_case_squared_distance_m2(q_m, c, r, altitude_m) for c, r in disks], axis=0)
+
+
 def spectral_efficiency(power_W: np.ndarray, squared_distance: np.ndarray, gamma_m2_per_W: float) -> np.ndarray:
     """Shannon spectral efficiency of a free-space link, ``log2(1 + gamma p / D)`` [bit/s/Hz]."""
     return np.log2(1.0 + gamma_m2_per_W * np.asarray(power_W, dtype=float) / np.asarray(squared_distance, dtype=float))
@@ -54,5 +66,5 @@ def adversary_spectral_efficiency(
     q = np.asarray(q_m, dtype=float)
     if not disks:
         return np.zeros(q.shape[:-1])
-    d_min = np.min([worst_case_squared_distance_m2(q, c, r, altitude_m) for c, r in disks], axis=0)
+    d_min = min_worst_case_squared_distance_m2(q, disks, altitude_m)
     return spectral_efficiency(power_W, d_min, gamma_m2_per_W)

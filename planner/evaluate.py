@@ -11,17 +11,32 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .channel import adversary_spectral_efficiency, spectral_efficiency, squared_distance_m2
+from .channel import (
+    adversary_spectral_efficiency,
+    min_worst_case_squared_distance_m2,
+    spectral_efficiency,
+    squared_distance_m2,
+)
 from .energy import floored_energy_J, mission_energy_J, propulsion_power_W
 from .scenario import Scenario
 from .trajectory import Trajectory, kinematics_residual_m
 
-__all__ = ["SlotRates", "PlanMetrics", "slot_rates", "greedy_forwarding", "evaluate", "worst_case_disks"]
+__all__ = ["SlotRates", "PlanMetrics", "slot_rates", "greedy_forwarding", "evaluate", "worst_case_disks",
+           "min_adversary_distance_m2"]
 
 
 def worst_case_disks(scenario: Scenario) -> list[tuple[tuple[float, float], float]]:
     """The adversary disks as (centre, radius) pairs, as the channel functions take them."""
     return [(d.center_m, d.radius_m) for d in scenario.adversaries]
+
+
+def min_adversary_distance_m2(scenario: Scenario, q_m: np.ndarray) -> np.ndarray | None:
+    """``D_e[n] = min_a D_a[n]``, the worst case over every disk of ``scenario`` [m^2] at the
+    UAV positions ``q_m`` (..., 2) [m]; None without adversaries."""
+    disks = worst_case_disks(scenario)
+    if not disks:
+        return None
+    return min_worst_case_squared_distance_m2(q_m, disks, scenario.altitude_m)
 
 
 @dataclass(frozen=True)

@@ -40,8 +40,8 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from .channel import squared_distance_m2, worst_case_squared_distance_m2
-from .evaluate import slot_rates
+from .channel import squared_distance_m2
+from .evaluate import min_adversary_distance_m2, slot_rates  # min_adversary_distance_m2 re-exported
 from .scenario import Scenario
 
 __all__ = [
@@ -185,16 +185,6 @@ def causality_constraints(zeta: cp.Expression, r_b: cp.Expression, buffer: cp.Va
         buffer[0] <= r_b[0] - zeta[0],
         buffer[1:] <= buffer[:-1] + r_b[1:] - zeta[1:],
     ]
-
-
-def min_adversary_distance_m2(scenario: Scenario, q_m: np.ndarray) -> np.ndarray | None:
-    """``D_e[n] = min_a D_a[n]``, the worst case over every disk [m^2]; None without adversaries."""
-    if not scenario.adversaries:
-        return None
-    return np.min(
-        [worst_case_squared_distance_m2(q_m, d.center_m, d.radius_m, scenario.altitude_m) for d in scenario.adversaries],
-        axis=0,
-    )
 
 
 @dataclass(frozen=True)
