@@ -107,3 +107,158 @@ def summary_dict(plans: dict, ee_max=9876.5, with_flights=True) -> dict:
         s["flights"] = [flight_entry(), flight_entry(plan="circular", scale=1.1),
                         flight_entry(plan="zeng_ee", status="failed: stalled at t = 12.0 s", scale=0.5)]
     return s
+
+
+# --------------------------------------------------------------------------------------------
+# A validate-like summary: energy breakdowns, stall checks, timing, airframes, re-plan, rankings.
+# The numbers are invented but consistent with flight_sim.validation's definitions:
+# floored = model + credited, gap = measured thrust - model, total = sum of the segments,
+# shares = credited / gap and brake / gap, residual = measured thrust - floored.
+
+_MEASURED = ("thrust_power", "drag_power", "shaft", "electrical", "brake")
+
+
+def segment_entry(name: str, time_s: float, total_s: float, thrust_J: float, brake_J: float, model_J: float,
+                  credited_J: float, identified_J: float | None) -> dict:
+    measured = {"thrust_power": thrust_J, "drag_power": thrust_J * 0.97 + brake_J, "shaft": thrust_J / 0.7,
+                "electrical": thrust_J / 0.6, "brake": brake_J}
+    return {"segment": name, "steps": round(time_s / 0.05), "time_s": time_s, "time_share": time_s / total_s,
+            "measured_J": measured, "model_J": model_J, "floored_J": model_J + credited_J, "identified_J": identified_J,
+            "credited_J": credited_J, "gap_J": thrust_J - model_J}
+
+
+def _sum_segments(name: str, segs: list[dict], total_s: float) -> dict:
+    time_s = sum(s["time_s"] for s in segs)
+    out = segment_entry(name, time_s, total_s, sum(s["measured_J"]["thrust_power"] for s in segs),
+                        sum(s["measured_J"]["brake"] for s in segs), sum(s["model_J"] for s in segs),
+                        sum(s["credited_J"] for s in segs), sum(s["identified_J"] for s in segs))
+    out["measured_J"] = {k: sum(s["measured_J"][k] for s in segs) for k in _MEASURED}
+    return out
+
+
+def breakdown_entry(scale: float = 1.0, credited_scale: float = 1.0, total_s: float = 120.0) -> dict:
+    """A breakdown dict as :meth:`flight_sim.validation.EnergyBreakdown.as_dict` writes it."""
+    k, c = scale, credited_scale
+    detail = [segment_entry("turn_accelerating", 56.55, total_s, 24662.4 * k, 0.0, 23385.6 * k, 0.0, 23380.8 * k),
+              segment_entry("turn_decelerating", 48.05, total_s, 2185.8 * k, 7812.0 * k, -3743.9 * k, 5886.6 * c * k, -3749.1 * k),
+              segment_entry("turn_steady", 10.25, total_s, 2023.6 * k, 0.0, 1670.8 * k, 0.0, 1669.8 * k)]
+    segs = [segment_entry("straight", 0.5, total_s, 61.25 * k, 0.0, 60.5 * k, 0.0, 60.4 * k),
+            _sum_segments("turn", detail, total_s),
+            segment_entry("accelerating", 0.25, total_s, 124.7 * k, 0.0, 125.2 * k, 0.0, 125.1 * k),
+            segment_entry("decelerating", 4.4, total_s, 43.3 * k, 3026.3 * k, -2934.6 * k, 2934.6 * c * k, -2934.8 * k)]
+    total = _sum_segments("total", segs, total_s)
+    gap, credited, brake = total["gap_J"], total["credited_J"], total["measured_J"]["brake"]
+    return {"dt_s": 0.05, "thresholds": {"turn_mps2": 0.5, "accel_mps2": 0.2, "smooth_s": 0.5},
+            "segments": {s["segment"]: s for s in segs}, "total": total, "turn_detail": {s["segment"]: s for s in detail},
+            "meter_J": dict(total["measured_J"]), "log_vs_meter_pct": 0.0109, "gap_J": gap, "credited_J": credited,
+            "credited_share": credited / gap if gap > 0 else None, "brake_J": brake,
+            "brake_share": brake / gap if gap > 0 else None, "regenerated_J": 0.0,
+            "residual_J": total["measured_J"]["thrust_power"] - total["floored_J"]}
+
+
+def stall_check_entry(plan: str, stall_speed_mps: float, min_speed_mps: float, fraction_below: float,
+                      fraction_below_turning: float | None = None, margin: float = 1.3, slots: int = 200, dt_s: float = 0.6) -> dict:
+    """A stall check dict as :meth:`flight_sim.validation.StallCheck.as_dict` writes it."""
+    turning = fraction_below if fraction_below_turning is None else fraction_below_turning
+    below = list(range(round(fraction_below * slots)))
+    below_turning = list(range(round(turning * slots)))
+    return {"plan": plan, "stall_speed_mps": stall_speed_mps, "margin": margin, "limit_mps": margin * stall_speed_mps,
+            "min_speed_mps": min_speed_mps, "min_speed_slot": 0, "slots_below": below, "fraction_below": fraction_below,
+            "time_below_s": len(below) * dt_s, "slots_below_turning": below_turning, "fraction_below_turning": turning,
+            "speed_limit_high_mps": None, "max_speed_mps": None, "slots_above": [], "ok": not below and not below_turning}
+
+
+IDENTIFIED = {
+    "paper_uav": ({"c1": 9.2599e-4, "c2": 2248.49, "fit_rms_W": 5.8555e-12, "stall_speed_mps": 8.186},
+                  {"c1": 1.01914e-3, "c2": 2133.03, "fit_rms_W": 5.0762}, 10.0),
+    "aerosonde": ({"c1": 1.39084e-2, "c2": 1277.63, "fit_rms_W": 1.1462e-11, "stall_speed_mps": 15.965},
+                  {"c1": 1.39446e-2, "c2": 1239.44, "fit_rms_W": 0.15897}, 13.5),
+}
+
+
+def validation_flight(plan: str, aircraft: str, mode: str = "tracking", *, scale: float = 1.0, track_rms_m: float = 0.92,
+                      min_speed_mps: float = 12.47, fraction_below: float = 0.0, timing_s: float | None = 0.0255,
+                      model_scale: float = 1.0) -> dict:
+    """One flight entry with every key :func:`flight_sim.validation.flight_entry` writes."""
+    ident, ident_thrust, _ = IDENTIFIED[aircraft]
+    e = flight_entry(plan=plan, aircraft=aircraft, mode=mode, scale=scale)
+    b = breakdown_entry(scale)
+    thrust = b["total"]["measured_J"]["thrust_power"]
+    e["measured_energy_J"] = {k: b["meter_J"][k] for k in _MEASURED}
+    e["model_energy_J"] = b["total"]["model_J"] * model_scale
+    e["model_energy_floored_J"] = b["total"]["floored_J"] * model_scale
+    e["model_energy_identified_J"] = b["total"]["identified_J"]
+    e["energy_error_pct"] = 100 * (e["model_energy_J"] - thrust) / thrust
+    e["energy_error_floored_pct"] = 100 * (e["model_energy_floored_J"] - thrust) / thrust
+    e.update(identified=dict(ident), identified_thrust=dict(ident_thrust), name=f"{plan}-{aircraft}-{mode}",
+             track_error_rms_m=track_rms_m, track_error_max_m=2.5 * track_rms_m, timing_error_s=timing_s,
+             breakdown=b, stall_check=stall_check_entry(plan, ident["stall_speed_mps"], min_speed_mps, fraction_below),
+             braking="speed_brake", laps=1, stall_speed_mps=ident["stall_speed_mps"], regenerated_J=0.0)
+    if timing_s is not None:
+        e["timing_error"] = {"along_rms_m": 0.43, "lag_rms_s": timing_s, "lag_mean_s": 0.011, "lag_max_abs_s": 3 * timing_s,
+                             "lag_final_s": 0.003}
+    return e
+
+
+def failed_flight(plan: str, aircraft: str, mode: str = "tracking", status: str = "failed: stalled at t = 12.0 s") -> dict:
+    """A flight that never got going: its figures are None and it has no breakdown (a partial entry)."""
+    ident, ident_thrust, _ = IDENTIFIED[aircraft]
+    return {"aircraft": aircraft, "plan": plan, "mode": mode, "status": status, "name": f"{plan}-{aircraft}-{mode}",
+            "flight_seconds": 12.0, "sim_wall_seconds": 0.02, "track_error_rms_m": None, "track_error_max_m": None,
+            "model_energy_J": None, "model_energy_floored_J": None, "model_energy_identified_J": None,
+            "measured_energy_J": {k: None for k in _MEASURED}, "energy_error_pct": None, "energy_error_floored_pct": None,
+            "identified": dict(ident), "identified_thrust": dict(ident_thrust), "timing_error_s": None,
+            "stall_check": stall_check_entry(plan, ident["stall_speed_mps"], 16.11, 0.565)}
+
+
+def _ranking(plans: dict, flights: list[dict], aircraft: str, mode: str) -> dict:
+    from flight_sim.validation import kendall_tau
+
+    rows = {}
+    for name, entry in plans.items():
+        f = next((e for e in flights if e["name"] == f"{name}-{aircraft}-{mode}"), None)
+        if f is None:
+            continue
+        ok = f["status"] == "ok"
+        energy = f["measured_energy_J"]["thrust_power"] if ok else None
+        secrecy = entry["secrecy_bits"]
+        rows[name] = {"status": f["status"], "track_error_rms_m": f["track_error_rms_m"], "model_ee_bit_per_J": entry["ee_bit_per_J"],
+                      "model_energy_J": entry["energy_J"], "planned_secrecy_bits": secrecy,
+                      "flown_secrecy_bits": 0.9 * secrecy if ok else None, "measured_energy_J": energy,
+                      "flown_ee_bit_per_J": 0.9 * secrecy / energy if ok else None,
+                      "planned_secrecy_flown_ee_bit_per_J": secrecy / energy if ok else None}
+    ranked = [n for n, r in rows.items() if r["flown_ee_bit_per_J"] is not None]
+    model_order = sorted(ranked, key=lambda n: -rows[n]["model_ee_bit_per_J"])
+    flown_order = sorted(ranked, key=lambda n: -rows[n]["flown_ee_bit_per_J"])
+    planned_order = sorted(ranked, key=lambda n: -rows[n]["planned_secrecy_flown_ee_bit_per_J"])
+    return {"plans": rows, "model_order": model_order, "flown_order": flown_order, "planned_secrecy_order": planned_order,
+            "kendall_tau": kendall_tau(model_order, flown_order), "kendall_tau_planned_secrecy": kendall_tau(model_order, planned_order),
+            "agree": model_order == flown_order}
+
+
+def validation_summary(plans: dict, ee_max=9876.5) -> dict:
+    """A summary as ``uavrelay validate`` writes it (two airframes, a re-plan for the realistic one,
+    rankings, one failed flight). ``plans`` needs "algorithm1", "circular", "zeng_ee" and
+    "algorithm1_aerosonde"."""
+    s = summary_dict(plans, ee_max=ee_max, with_flights=False)
+    flights = [
+        validation_flight("algorithm1", "paper_uav"),
+        validation_flight("circular", "paper_uav", scale=0.6, track_rms_m=0.23, min_speed_mps=25.9),
+        validation_flight("zeng_ee", "paper_uav", scale=0.8, track_rms_m=0.33, min_speed_mps=16.1),
+        validation_flight("algorithm1", "paper_uav", "mission", scale=1.05, track_rms_m=6.17, timing_s=None),
+        validation_flight("algorithm1", "aerosonde", scale=1.4, track_rms_m=66.1, fraction_below=0.585, timing_s=2.686,
+                          model_scale=0.5),
+        validation_flight("circular", "aerosonde", scale=1.2, track_rms_m=0.34, min_speed_mps=25.9),
+        failed_flight("zeng_ee", "aerosonde"),
+        validation_flight("algorithm1_aerosonde", "aerosonde", scale=0.8, track_rms_m=0.59, min_speed_mps=20.75,
+                          fraction_below=0.0, timing_s=0.0128),
+    ]
+    flights[-1]["stall_check"] = stall_check_entry("algorithm1_aerosonde", 15.965, 20.75, 0.0, 0.995)
+    s["flight"], s["flights"] = flights[0], flights
+    s["airframes"] = {name: {"identified": dict(i), "identified_thrust": dict(t), "mass_kg": m} for name, (i, t, m) in IDENTIFIED.items()}
+    s["replanned"] = {"aerosonde": {"plan": "algorithm1_aerosonde", "scenario": "paper-aerosonde", "c1_kg_per_m": 1.39084e-2,
+                                    "c2_kg_m3_per_s4": 1277.63, "v_min_mps": 1.3 * 15.965, "v_max_mps": 31.26}}
+    paper_plans = {k: v for k, v in s["plans"].items() if k != "algorithm1_aerosonde"}
+    s["rankings"] = {"paper_uav-tracking": _ranking(paper_plans, flights, "paper_uav", "tracking"),
+                     "aerosonde-tracking": _ranking(s["plans"], flights, "aerosonde", "tracking")}
+    return s

@@ -1,5 +1,7 @@
 """report.md: its tables hold the numbers of summary.json (parsed back and compared), the paper's
-Table I appears only as the paper's claims, and every figure is embedded with a working link."""
+Table I appears only as the paper's claims, every figure is embedded with a working link, the
+opening sentences carry the percentages computed from the summary, and partial summaries (older
+runs, failed flights without a breakdown) render with n/a instead of crashing."""
 
 from __future__ import annotations
 
@@ -22,12 +24,12 @@ def summary():
 
 
 def tables(md: str) -> dict[str, list[dict[str, str]]]:
-    """Every markdown table under each '## ' heading, as a list of {header: cell} rows."""
+    """Every markdown table under each '## ' or '### ' heading, as a list of {header: cell} rows."""
     out: dict[str, list[dict[str, str]]] = {}
     section, header = "", None
     for line in md.splitlines():
-        if line.startswith("## "):
-            section, header = line[3:].strip(), None
+        if line.startswith(("## ", "### ")):
+            section, header = line.split(" ", 1)[1].strip(), None
         elif line.startswith("|"):
             cells = [c.strip() for c in line.strip("|").split("|")]
             if header is None:
@@ -105,11 +107,11 @@ def test_figures_embedded_with_links_that_resolve(summary, tmp_path):
     assert "README.md" in md and "Deviations from the paper" in md
 
 
-def test_missing_numbers_are_dashes_not_zeros(summary):
+def test_missing_numbers_are_na_not_zeros(summary):
     other = copy.deepcopy(summary)
     other["plans"]["algorithm1"]["user_rate_bps"] = None  # summary.json writes null for NaN
     row = tables(render_report(other))["Plans (the paper's Table I, computed)"][0]
-    assert row["user rate [Mbit/s]"] == "–"
+    assert row["user rate [Mbit/s]"] == "n/a"
 
 
 def test_run_outputs_from_a_run_directory(tmp_path):
@@ -139,3 +141,211 @@ def test_run_outputs_from_a_run_directory(tmp_path):
     md = out.report.read_text()
     assert all(f"(figures/{n})" in md for n in names)
     assert "/world/flights/flight/path" in read_recording(out.recording).entities
+
+
+# --------------------------------------------------------------------------------------------
+# The validation sections, on a summary shaped like `uavrelay validate`'s (synthetic_run.validation_summary)
+
+from uavrelay.report import BREAKDOWN_COLUMNS, findings  # noqa: E402
+from synthetic_run import failed_flight, validation_summary  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def vsummary():
+    sc = paper_scenario(40)
+    plans = {"algorithm1": circle_plan(sc),
+             "circular": circle_plan(sc, center_m=(300.0, 100.0), radius_m=200.0, algorithm="circular"),
+             "zeng_ee": circle_plan(sc, radius_m=120.0, algorithm="zeng_ee"),
+             "algorithm1_aerosonde": circle_plan(sc, radius_m=150.0, algorithm="algorithm1")}
+    return validation_summary(plans)
+
+
+def flight(summary, name):
+    return next(e for e in summary["flights"] if e["name"] == name)
+
+
+def sig_close(cell: str, value: float, digits: int = 3) -> bool:
+    """The cell shows ``value`` to ``digits`` significant digits."""
+    return math.isclose(float(cell), value, rel_tol=0.5 * 10 ** (1 - digits))
+
+
+def test_opening_sentences_carry_the_computed_percentages(vsummary):
+    md = render_report(vsummary)
+    said = md.split("## What the flights say\n\n", 1)[1].split("\n\n", 1)[0]
+    prim = vsummary["flight"]
+    b = prim["breakdown"]
+    thrust = prim["measured_energy_J"]["thrust_power"]
+    assert f"measured {thrust / 1e3:.1f} kJ of thrust work" in said
+    assert f"predicts {prim['model_energy_J'] / 1e3:.1f} kJ ({prim['energy_error_pct']:+.1f} %)" in said
+    assert f"{prim['model_energy_floored_J'] / 1e3:.1f} kJ ({prim['energy_error_floored_pct']:+.1f} %)" in said
+    # the shares of the gap, computed here from the breakdown's energies
+    assert f"({100 * b['credited_J'] / b['gap_J']:.1f} %)" in said
+    assert f"({100 * b['brake_J'] / b['gap_J']:.1f} % of the gap)" in said
+    # the realistic airframe: its stall check on the primary plan, and that it cannot fly the slow loops
+    sc = flight(vsummary, "algorithm1-aerosonde-tracking")["stall_check"]
+    assert f"in {100 * sc['fraction_below']:.1f} % of its slots" in said
+    assert "the aerosonde cannot fly the paper's slow loops" in said
+    assert f"{flight(vsummary, 'algorithm1-aerosonde-tracking')['track_error_rms_m']:.1f} m RMS" in said
+    # its re-plan: identified c1, c2, v_min, the plan's EE and how it fared in flight
+    rp = vsummary["replanned"]["aerosonde"]
+    re_e = flight(vsummary, "algorithm1_aerosonde-aerosonde-tracking")
+    assert f"c1 = {rp['c1_kg_per_m']:.4g} kg/m" in said and f"v_min = {rp['v_min_mps']:.1f} m/s" in said
+    assert f"promises {vsummary['plans']['algorithm1_aerosonde']['ee_bit_per_J']:.0f} bit/J" in said
+    assert f"({re_e['energy_error_pct']:+.1f} %)" in said
+    flown = vsummary["rankings"]["aerosonde-tracking"]["plans"]["algorithm1_aerosonde"]["flown_ee_bit_per_J"]
+    assert f"reached {flown:.0f} bit/J" in said
+    assert "1 of 8 flights failed: zeng_ee-aerosonde-tracking (failed: stalled at t = 12.0 s)" in said
+    # the paper's airframe flies the primary plan above its stall limit: no "cannot fly" about it
+    assert "the paper_uav cannot fly" not in said
+
+
+def test_opening_sentences_follow_the_numbers(vsummary):
+    """Change the credited energy and the brake share and the sentence changes with them (nothing pasted)."""
+    other = copy.deepcopy(vsummary)
+    b = other["flight"]["breakdown"]
+    b["credited_J"], b["credited_share"] = 0.25 * b["gap_J"], None  # the share falls back on credited / gap
+    said = " ".join(findings(other))
+    assert "(25.0 %) is energy it books as recovered" in said
+    other["flights"][4]["stall_check"]["fraction_below"] = 0.0
+    said = " ".join(findings(other))
+    assert "the aerosonde can fly it as planned" in said and "cannot fly" not in said
+
+
+#: The breakdown columns the report must show: header -> (key path into a segment entry, scale, format); written
+#: out here rather than read from the module's BREAKDOWN_COLUMNS so that a wrong path or unit there fails.
+BREAKDOWN_EXPECTED = {
+    "time [s]": (("time_s",), 1.0, ".2f"), "time share [%]": (("time_share",), 100.0, ".1f"),
+    "measured thrust [kJ]": (("measured_J", "thrust_power"), 1e-3, ".3f"), "measured drag [kJ]": (("measured_J", "drag_power"), 1e-3, ".3f"),
+    "brake [kJ]": (("measured_J", "brake"), 1e-3, ".3f"), "electrical [kJ]": (("measured_J", "electrical"), 1e-3, ".3f"),
+    "model [kJ]": (("model_J",), 1e-3, ".3f"), "floored [kJ]": (("floored_J",), 1e-3, ".3f"),
+    "identified [kJ]": (("identified_J",), 1e-3, ".3f"), "credited [kJ]": (("credited_J",), 1e-3, ".3f"),
+    "gap [kJ]": (("gap_J",), 1e-3, ".3f"),
+}
+
+
+def test_breakdown_tables_hold_the_summary(vsummary):
+    assert [c.header for c in BREAKDOWN_COLUMNS] == list(BREAKDOWN_EXPECTED)
+    t = tables(render_report(vsummary))
+    for name in ("algorithm1-paper_uav-tracking", "algorithm1-aerosonde-tracking", "algorithm1_aerosonde-aerosonde-tracking"):
+        b = flight(vsummary, name)["breakdown"]
+        rows = {r["segment"]: r for r in t[name]}
+        expected = {**b["segments"], "total": b["total"], **{k.replace("turn_", "turn: "): v for k, v in b["turn_detail"].items()}}
+        assert list(rows) == list(expected), name
+        for label, seg in expected.items():
+            for header, (path, scale, fmt) in BREAKDOWN_EXPECTED.items():
+                value = seg
+                for k in path:
+                    value = value[k]
+                assert close(rows[label][header], value * scale, fmt), (name, label, header)
+    # the totals are the segments' sums (the synthetic breakdown keeps flight_sim.validation's identities)
+    rows = {r["segment"]: r for r in t["algorithm1-paper_uav-tracking"]}
+    parts = sum(float(rows[s]["gap [kJ]"]) for s in ("straight", "turn", "accelerating", "decelerating"))
+    assert math.isclose(parts, float(rows["total"]["gap [kJ]"]), abs_tol=3e-3)
+
+
+def test_flight_table_has_timing_beside_track_error(vsummary):
+    rows = tables(render_report(vsummary))["Flight validation"]
+    assert len(rows) == len(vsummary["flights"])
+    for r, e in zip(rows, vsummary["flights"]):
+        rms, mx = (c.strip() for c in r["timing lag rms / max [s]"].split(" / "))
+        if e["timing_error_s"] is None:
+            assert (rms, mx) == ("n/a", "n/a"), e["name"]
+        else:
+            assert close(rms, e["timing_error_s"], ".3f") and close(mx, e["timing_error"]["lag_max_abs_s"], ".3f")
+
+
+def test_airframes_table_shows_both_fits_with_significant_digits(vsummary):
+    rows = {r["airframe"]: r for r in tables(render_report(vsummary))["Airframes: identified c1, c2"]}
+    assert list(rows) == list(vsummary["airframes"])
+    for name, a in vsummary["airframes"].items():
+        r = rows[name]
+        assert sig_close(r["drag fit rms [W]"], a["identified"]["fit_rms_W"])  # 5.86e-12, not 0.00
+        assert sig_close(r["thrust fit rms [W]"], a["identified_thrust"]["fit_rms_W"])
+        assert sig_close(r["drag fit c1 [kg/m]"], a["identified"]["c1"], 5) and sig_close(r["thrust fit c1 [kg/m]"], a["identified_thrust"]["c1"], 5)
+        assert close(r["thrust fit c2 [kg m^3/s^4]"], a["identified_thrust"]["c2"], ".1f")
+        assert close(r["stall speed [m/s]"], a["identified"]["stall_speed_mps"], ".2f")
+    assert rows["paper_uav"]["drag fit rms [W]"] == "5.86e-12"
+
+
+def test_stall_table_and_replan_hold_the_summary(vsummary):
+    t = tables(md := render_report(vsummary))
+    rows = {(r["airframe"], r["plan"]): r for r in t["Stall check"]}
+    for e in vsummary["flights"]:
+        sc, r = e["stall_check"], rows[(e["aircraft"], e["plan"])]
+        assert close(r["limit [m/s]"], sc["limit_mps"], ".2f") and close(r["min planned speed [m/s]"], sc["min_speed_mps"], ".2f")
+        assert close(r["slots below [%]"], 100 * sc["fraction_below"], ".1f")
+        assert close(r["below, with load factor [%]"], 100 * sc["fraction_below_turning"], ".1f")
+    assert rows[("aerosonde", "algorithm1")]["verdict"] == "below the limit"
+    assert rows[("paper_uav", "algorithm1")]["verdict"] == "ok"
+    assert rows[("aerosonde", "algorithm1_aerosonde")]["verdict"] == "below in turns"  # at the 1 g limit, not above it in turns
+    assert "- aerosonde: 2 of 4 plans ask for speeds below the limit" in md  # zeng_ee (failed) and algorithm1
+    assert "the aerosonde cannot fly the paper's slow loops as planned" in md
+    (row,) = t["Re-planned for the airframe"]
+    rp = vsummary["replanned"]["aerosonde"]
+    assert row["plan"] == rp["plan"] and row["scenario"] == rp["scenario"]
+    assert sig_close(row["c1 [kg/m]"], rp["c1_kg_per_m"], 5) and close(row["c2 [kg m^3/s^4]"], rp["c2_kg_m3_per_s4"], ".1f")
+    assert close(row["v_min [m/s]"], rp["v_min_mps"], ".2f") and close(row["v_max [m/s]"], rp["v_max_mps"], ".2f")
+    assert close(row["v_min / stall speed"], rp["v_min_mps"] / vsummary["airframes"]["aerosonde"]["identified"]["stall_speed_mps"], ".2f")
+    assert close(row["model EE [bit/J]"], vsummary["plans"][rp["plan"]]["ee_bit_per_J"], ".1f")
+    flown = vsummary["rankings"]["aerosonde-tracking"]["plans"][rp["plan"]]["flown_ee_bit_per_J"]
+    assert close(row["flown EE, tracking [bit/J]"], flown, ".1f")
+
+
+def test_ranking_tables_hold_the_summary(vsummary):
+    md = render_report(vsummary)
+    t = tables(md)
+    for key, r in vsummary["rankings"].items():
+        rows = {row["plan"]: row for row in t[key]}
+        assert list(rows) == list(r["plans"])
+        for plan, p in r["plans"].items():
+            row = rows[plan]
+            assert row["status"] == p["status"]
+            assert close(row["model EE [bit/J]"], p["model_ee_bit_per_J"], ".1f")
+            if p["flown_ee_bit_per_J"] is None:
+                assert row["flown EE [bit/J]"] == "n/a" and row["flown rank"] == "n/a" and row["model rank"] == "n/a"
+            else:
+                assert close(row["flown EE [bit/J]"], p["flown_ee_bit_per_J"], ".1f")
+                assert int(row["model rank"]) == r["model_order"].index(plan) + 1
+                assert int(row["flown rank"]) == r["flown_order"].index(plan) + 1
+        assert f"Kendall tau = {r['kendall_tau']:.3f}" in md
+        assert f"Model order: {', '.join(r['model_order'])}." in md
+    assert t["aerosonde-tracking"][[row["plan"] for row in t["aerosonde-tracking"]].index("zeng_ee")]["status"].startswith("failed")
+
+
+def test_failed_flight_without_breakdown_renders(vsummary):
+    """The realistic airframe's primary flight failed at once: no breakdown, None everywhere; a re-plan failed too."""
+    other = copy.deepcopy(vsummary)
+    i = next(k for k, e in enumerate(other["flights"]) if e["name"] == "algorithm1-aerosonde-tracking")
+    other["flights"][i] = failed_flight("algorithm1", "aerosonde", status="failed: trim failed at 12.5 m/s")
+    other["flights"][i]["stall_check"] = None
+    other["rankings"]["aerosonde-tracking"]["plans"]["algorithm1"] = None
+    other["replanned"]["extra_uav"] = {"status": "failed: airframe_scenario: v_min above v_max"}
+    md = render_report(other)
+    t = tables(md)
+    failed = {r["flight"]: r["status"] for r in t["Failed flights"]}
+    assert failed["algorithm1-aerosonde-tracking"] == "failed: trim failed at 12.5 m/s"
+    assert failed["zeng_ee-aerosonde-tracking"] == "failed: stalled at t = 12.0 s"
+    assert failed["re-plan for extra_uav"] == "failed: airframe_scenario: v_min above v_max"
+    section = md.split("### algorithm1-aerosonde-tracking\n", 1)[1].split("###", 1)[0]
+    assert "No energy breakdown for this flight (status: failed: trim failed at 12.5 m/s): n/a." in section
+    row = next(r for r in t["Flight validation"] if r["plan"] == "algorithm1" and r["aircraft"] == "aerosonde" and r["mode"] == "tracking")
+    assert row["model [kJ]"] == "n/a" and row["measured thrust [kJ]"] == "n/a" and row["track error rms / max [m]"] == "n/a / n/a"
+    assert "algorithm1 | n/a | n/a" in md  # the ranking row of a plan whose entry is null
+    assert "Re-planning for the extra_uav did not happen" not in md  # extra_uav never flew: no sentence about it
+
+
+def test_older_and_partial_summaries_render(summary, vsummary):
+    """A summary from before the validation keys (no breakdown, rankings, airframes, replanned), and one with
+    odd partial entries, render without crashing; the missing parts are absent or n/a."""
+    md = render_report(summary)
+    assert "## What the flights say" in md and "## Failed flights" in md
+    assert "## EE ranking" not in md and "## Stall check" not in md
+    assert "fit rms 3.20 W" not in md and "3.2" == tables(md)["Airframes: identified c1, c2"][0]["drag fit rms [W]"]
+    partial = copy.deepcopy(vsummary)
+    partial["flight"] = {"plan": "algorithm1", "status": "failed: model did not load"}
+    partial["flights"] = [partial["flight"], {"aircraft": "aerosonde"}]
+    partial["airframes"] = {"aerosonde": None}
+    partial["rankings"] = {"aerosonde-tracking": {"plans": {"algorithm1": {}}}}
+    partial["replanned"] = {"aerosonde": {"plan": "algorithm1_aerosonde"}}
+    md = render_report(partial)
+    assert "## Failed flights" in md and "n/a" in md
