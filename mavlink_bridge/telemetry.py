@@ -5,9 +5,9 @@ as a flight_sim.flight_log.FlightLog and checks what replaying it needs (:func:`
 :class:`TelemetryEncoder` turns the log at a flight time into the messages a ground station
 expects:
 
-- GLOBAL_POSITION_INT: lat/lon [1e-7 deg] from ``lat_deg``/``lon_deg``, ``alt`` [mm] AMSL from
-  ``alt_m``, ``relative_alt`` [mm] above home from ``up_m``, velocities NED [cm/s], ``hdg``
-  course over ground [cdeg];
+- GLOBAL_POSITION_INT: lat/lon [1e-7 deg] from ``lat_deg``/``lon_deg`` (geodesy.deg_to_e7, as
+  missions), ``alt`` [mm] AMSL from ``alt_m``, ``relative_alt`` [mm] above home from ``up_m``,
+  velocities NED [cm/s], ``hdg`` course over ground [cdeg];
 - ATTITUDE: roll, pitch, yaw [rad] and their rates [rad/s] (central differences of the log);
 - VFR_HUD: airspeed, groundspeed [m/s], heading [deg], throttle [%], alt AMSL [m], climb [m/s];
 - GPS_RAW_INT: a 3D fix at the same position, ``cog`` the course over ground [cdeg];
@@ -29,6 +29,7 @@ import numpy as np
 
 from flight_sim.flight_log import FlightLog, FlightLogError
 
+from .geodesy import deg_to_e7
 from .link import mavlink2
 from .mission_items import MavCmd, Mission, mission_waypoints_enu
 
@@ -183,7 +184,7 @@ class TelemetryEncoder:
     def home_position(self):
         h = self.home
         return mavlink2.MAVLink_home_position_message(
-            int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)), int(round(h.alt_m * 1000)),
+            deg_to_e7(h.lat_deg), deg_to_e7(h.lon_deg), int(round(h.alt_m * 1000)),
             0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0)
 
     def messages(self, t_s: float, names, *, time_boot_ms: int) -> list:
@@ -206,7 +207,7 @@ class TelemetryEncoder:
             rates = tuple(float(r[i]) for r in self._rates)
             airspeed, groundspeed = tr.airspeed_mps[i], tr.groundspeed_mps[i]
             throttle, power, energy = tr.throttle[i], tr.electrical_power_W[i], self._energy_J[i]
-        lat_e7, lon_e7 = int(round(lat * 1e7)), int(round(lon * 1e7))
+        lat_e7, lon_e7 = deg_to_e7(lat), deg_to_e7(lon)
         course_deg = math.degrees(math.atan2(ve, vn)) % 360.0
         if name == "GLOBAL_POSITION_INT":
             return mavlink2.MAVLink_global_position_int_message(
