@@ -289,6 +289,10 @@ def test_stall_table_and_replan_hold_the_summary(vsummary):
     assert close(row["model EE [bit/J]"], vsummary["plans"][rp["plan"]]["ee_bit_per_J"], ".1f")
     flown = vsummary["rankings"]["aerosonde-tracking"]["plans"][rp["plan"]]["flown_ee_bit_per_J"]
     assert close(row["flown EE, tracking [bit/J]"], flown, ".1f")
+    sc = flight(vsummary, "algorithm1_aerosonde-aerosonde-tracking")["stall_check"]
+    assert (f"slowest planned speed {sc['min_speed_mps']:.2f} m/s against a 1 g limit of {sc['limit_mps']:.2f} m/s; "
+            f"{100 * sc['fraction_below']:.1f} % of its slots below it, {100 * sc['fraction_below_turning']:.1f} % below it "
+            "with the load factor") in md
 
 
 def test_ranking_tables_hold_the_summary(vsummary):

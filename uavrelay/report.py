@@ -675,11 +675,21 @@ def replanned_section(summary: Mapping[str, Any]) -> str | None:
                      _fmt(_get(summary, "plans", str(plan), "ee_bit_per_J"), 1.0, ".1f") if plan else NA,
                      _fmt(_ranking_plan(summary, str(ac), mode, str(plan), "flown_ee_bit_per_J"), 1.0, ".1f") if plan else NA,
                      str(status)])
+    notes = []
+    for ac, rp in rp_all.items():
+        plan = _get(rp, "plan")
+        sc = _get(_find_flight(summary, f"{plan}-{ac}-{mode}"), "stall_check") if plan else None
+        vmin, below, turning = _num(_get(sc, "min_speed_mps")), _num(_get(sc, "fraction_below")), _num(_get(sc, "fraction_below_turning"))
+        if None not in (vmin, below, turning):
+            notes.append(f"- {plan} on the {ac}: slowest planned speed {vmin:.2f} m/s against a 1 g limit of "
+                         f"{_fmt(_get(sc, 'limit_mps'), 1.0, '.2f')} m/s; {100 * below:.1f} % of its slots below it, "
+                         f"{100 * turning:.1f} % below it with the load factor of the planned turns.")
     return "\n".join([
         "Algorithm 1 planned again for each airframe other than the paper's, with its identified c1, c2 (drag-power fit), "
         "its mass, and v_min = margin x its stall speed.",
         "",
         _table(headers, rows, text_columns=3),
+        *([""] + notes if notes else []),
     ])
 
 
