@@ -313,22 +313,22 @@ class MissionGuidance:
                 return
         self.target += 1
 
-    def update(self, s: AircraftState) -> GuidanceCommand:
+    def _leg_frame(self, s: AircraftState):
+        """The current leg (from a to b), its length [m], unit direction, and the aircraft's
+        offset from a and distance along the leg [m]."""
         a, b = self._leg()
         lx, ly = b[0] - a[0], b[1] - a[1]
         length = math.hypot(lx, ly) or 1.0
         ux, uy = lx / length, ly / length
         px, py = s.east_m - a[0], s.north_m - a[1]
-        along = px * ux + py * uy
+        return a, b, length, ux, uy, px, py, px * ux + py * uy
+
+    def update(self, s: AircraftState) -> GuidanceCommand:
+        a, b, length, ux, uy, px, py, along = self._leg_frame(s)
         if math.hypot(s.east_m - b[0], s.north_m - b[1]) < self.accept_m or along >= length:
             self._advance()
             if not self.done:
-                a, b = self._leg()
-                lx, ly = b[0] - a[0], b[1] - a[1]
-                length = math.hypot(lx, ly) or 1.0
-                ux, uy = lx / length, ly / length
-                px, py = s.east_m - a[0], s.north_m - a[1]
-                along = px * ux + py * uy
+                a, b, length, ux, uy, px, py, along = self._leg_frame(s)
         cross = px * uy - py * ux  # > 0: right of the leg
         v_air = s.airspeed_mps
         vg = math.hypot(s.ve_mps, s.vn_mps)
