@@ -132,16 +132,8 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     n = 0
     for opts in attempts:
         n += 1
-        try:
-            with warnings.catch_warnings():  # "solution may be inaccurate": handled here
-                warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, warm_start=False, **opts)
-            status = str(problem.status)
-        except cp.error.SolverError as exc:  # e.g. Clarabel's InsufficientProgress without a point
-            status = f"solver_error: {str(exc).splitlines()[0][:80]}"
-        stats = problem.solver_stats
-        if stats is not None and stats.solve_time is not None:
-            solver_s += float(stats.solve_time)
+        status, seconds = _solve_once(problem, opts, reuse)
+        solver_s += seconds
         if status == "optimal" or (accept_inaccurate and status == "optimal_inaccurate"):
             _CLARABEL_SECONDS[0] += solver_s
             return SolveOutcome(status, solver_s, time.perf_counter() - t0, n)
@@ -149,14 +141,24 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
             best = opts
     if best is not None and best is not attempts[-1]:
         n += 1
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, warm_start=False, **best)
-        status = str(problem.status)
-        if problem.solver_stats is not None and problem.solver_stats.solve_time is not None:
-            solver_s += float(problem.solver_stats.solve_time)
+        status, seconds = _solve_once(problem, best, reuse)
+        solver_s += seconds
     _CLARABEL_SECONDS[0] += solver_s
     return SolveOutcome(status, solver_s, time.perf_counter() - t0, n)
+
+
+def _solve_once(problem: cp.Problem, opts: dict[str, float], reuse: bool) -> tuple[str, float]:
+    """One Clarabel solve with settings ``opts``: (cvxpy status or "solver_error: ...", Clarabel's seconds)."""
+    try:
+        with warnings.catch_warnings():  # "solution may be inaccurate": handled by the caller
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, warm_start=False, **opts)
+        status = str(problem.status)
+    except cp.error.SolverError as exc:  # e.g. Clarabel's InsufficientProgress without a point
+        status = f"solver_error: {str(exc).splitlines()[0][:80]}"
+    stats = problem.solver_stats
+    seconds = float(stats.solve_time) if stats is not None and stats.solve_time is not None else 0.0
+    return status, seconds
 
 
 _CLARABEL_SECONDS = [0.0]
