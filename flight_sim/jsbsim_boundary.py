@@ -355,9 +355,7 @@ def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, 
             except EOFError:
                 message = None
         proc.join(timeout=10.0 if answered else 0.0)
-        if proc.is_alive():
-            proc.kill()
-            proc.join()
+        _reap(proc)
         if message is None:
             code = proc.exitcode
             if not answered:
@@ -378,5 +376,15 @@ def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, 
                     "FileNotFoundError": FileNotFoundError}.get(name, RuntimeError)
         raise exc_type(f"{name} in JSBSim worker: {text}\n{tb}")
     finally:
+        _reap(proc)  # also when receiving raised (an unpicklable result, KeyboardInterrupt, ...)
+        child.close()
         parent.close()
         Path(log_path).unlink(missing_ok=True)
+
+
+def _reap(proc: Any) -> None:
+    """Kill the worker if it still runs and wait for it (no orphan, no zombie); a no-op once joined."""
+    if proc.is_alive():
+        proc.kill()
+    if proc.pid is not None:
+        proc.join()
