@@ -25,11 +25,14 @@ HOME = Home(47.397742, 8.545594, 488.0)
 def read_all(path):
     conn = mavutil.mavlink_connection(str(path))
     out = []
-    while True:
-        m = conn.recv_match()
-        if m is None:
-            return out
-        out.append(m)
+    try:
+        while True:
+            m = conn.recv_match()
+            if m is None:
+                return out
+            out.append(m)
+    finally:
+        conn.close()
 
 
 def test_tlog_round_trip_through_pymavlink(tmp_path):

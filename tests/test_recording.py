@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import socket
+import subprocess
 import time
 from pathlib import Path
 
@@ -218,8 +219,6 @@ def test_native_viewer_needs_a_display(rrd, monkeypatch):
 
 def test_the_viewer_can_load_it(rrd):
     """The bundled viewer's own loader checks every archetype of the file (``rerun rrd verify``)."""
-    import subprocess
-
     from mavlink_bridge.recording import rerun_executable
 
     res = subprocess.run([str(rerun_executable()), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
@@ -236,7 +235,7 @@ def test_viewer_command_binds_loopback(rrd):
 def test_web_viewer_serves_on_loopback_only(rrd):
     """The real bundled viewer: it serves HTTP on 127.0.0.1, and nothing listens on other interfaces."""
     web, grpc = _free_port(), _free_port()
-    proc = start_viewer(rrd, web=True, web_port=web, grpc_port=grpc, stdout=open("/dev/null", "w"), stderr=open("/dev/null", "w"))
+    proc = start_viewer(rrd, web=True, web_port=web, grpc_port=grpc, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 30
         while True:
@@ -255,4 +254,8 @@ def test_web_viewer_serves_on_loopback_only(rrd):
             assert addrs == {"0100007F"}, f"port {port} listens on {addrs}, expected only 127.0.0.1 (0100007F)"
     finally:
         proc.terminate()
-        proc.wait(timeout=10)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
