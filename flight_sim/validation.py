@@ -145,8 +145,19 @@ def _smooth(x: np.ndarray, dt_s: float, smooth_s: float) -> np.ndarray:
     return np.convolve(x, kernel, mode="same") / np.convolve(np.ones(len(x)), kernel, mode="same")
 
 
-def _smoothed_along(v: np.ndarray, a: np.ndarray, dt_s: float, smooth_s: float) -> np.ndarray:
-    return _smooth(_along_normal(v, a)[0], dt_s, smooth_s)
+def _smoothed_along_normal(v: np.ndarray, a: np.ndarray, dt_s: float, smooth_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_along_normal`, each averaged by :func:`_smooth` (what the segments are classified on)."""
+    along, normal = _along_normal(v, a)
+    return _smooth(along, dt_s, smooth_s), _smooth(normal, dt_s, smooth_s)
+
+
+def _segments(along: np.ndarray, normal: np.ndarray, turn_mps2: float, accel_mps2: float) -> np.ndarray:
+    """Segment index per step from the smoothed along-track and normal accelerations (turn first)."""
+    seg = np.zeros(len(along), dtype=int)
+    seg[along > accel_mps2] = SEGMENTS.index("accelerating")
+    seg[along < -accel_mps2] = SEGMENTS.index("decelerating")
+    seg[np.abs(normal) > turn_mps2] = SEGMENTS.index("turn")
+    return seg
 
 
 def classify_segments(v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float, *,
@@ -163,12 +174,7 @@ def classify_segments(v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float, *,
     a = np.asarray(a_mps2, dtype=float)
     if v.shape != a.shape or v.ndim != 2 or v.shape[1] != 2:
         raise ValidationError(f"classify_segments: velocity {v.shape} and acceleration {a.shape}, expected equal (m, 2)")
-    along, normal = (_smooth(x, dt_s, smooth_s) for x in _along_normal(v, a))
-    seg = np.zeros(len(along), dtype=int)
-    seg[along > accel_mps2] = SEGMENTS.index("accelerating")
-    seg[along < -accel_mps2] = SEGMENTS.index("decelerating")
-    seg[np.abs(normal) > turn_mps2] = SEGMENTS.index("turn")
-    return seg
+    return _segments(*_smoothed_along_normal(v, a, dt_s, smooth_s), turn_mps2, accel_mps2)
 
 
 # --------------------------------------------------------------------------------------------
@@ -306,7 +312,8 @@ def energy_breakdown(result: FlightResult, scenario: Scenario, *,
     """
     log = result.log
     dt, v, a = flown_kinematics(log)
-    seg = classify_segments(v, a, dt, turn_mps2=turn_mps2, accel_mps2=accel_mps2, smooth_s=smooth_s)
+    along, normal = _smoothed_along_normal(v, a, dt, smooth_s)  # once: the segments and the turn detail
+    seg = _segments(along, normal, turn_mps2, accel_mps2)
     s = scenario
     model = _required_step_J(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
     cc = _c1_c2(identified)
@@ -329,7 +336,6 @@ def energy_breakdown(result: FlightResult, scenario: Scenario, *,
 
     segments = tuple(entry(name, seg == i) for i, name in enumerate(SEGMENTS))
     total = entry("total", np.ones(len(seg), dtype=bool))
-    along = _smoothed_along(v, a, dt, smooth_s)
     turning = seg == SEGMENTS.index("turn")
     turn_detail = (entry("turn_accelerating", turning & (along > accel_mps2)),
                    entry("turn_decelerating", turning & (along < -accel_mps2)),
