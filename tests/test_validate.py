@@ -29,12 +29,12 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess]:
-    """The paper preset with 80 slots (a quarter of the planning time), flown on paper_uav."""
+    """The paper preset with 80 slots (a quarter of the planning time), on both default airframes."""
     d = tmp_path_factory.mktemp("validate")
     scenario = d / "small.toml"
     scenario.write_text('preset = "paper"\nname = "small"\n[mission]\nslots = 80\n')
     out = d / "run"
-    return out, run_cli("validate", "--scenario", str(scenario), "--aircraft", "paper_uav", "--out", str(out))
+    return out, run_cli("validate", "--scenario", str(scenario), "--out", str(out))
 
 
 @pytest.mark.slow
@@ -44,11 +44,12 @@ def test_validate_writes_the_whole_run_directory(small_run) -> None:
     for name in ("scenario.toml", "trajectory.json", "summary.json", "flight.parquet", "mission.plan",
                  "mission.waypoints", "flight.tlog", "recording.rrd", "report.md"):
         assert (out / name).is_file(), name
-    assert {p.stem for p in (out / "plans").glob("*.json")} >= {"algorithm1", "algorithm2", "non_robust", "zeng_ee",
-                                                              "circular", "out_and_back"}
+    assert {p.stem for p in (out / "plans").glob("*.json")} == {"algorithm1", "algorithm2", "non_robust", "zeng_ee",
+                                                              "circular", "out_and_back", "algorithm1_aerosonde"}
     assert list((out / "figures").glob("*.png"))
-    # 6 plans x 1 airframe x 2 modes; the primary flight is flight.parquet, the others under flights/
-    assert len(list((out / "flights").glob("*.parquet"))) == 11
+    # (6 plans x 2 airframes + the aerosonde's own re-plan) x 2 modes; the primary flight is
+    # flight.parquet, the others under flights/
+    assert len(list((out / "flights").glob("*.parquet"))) == 25
     assert "Traceback" not in proc.stderr
 
 
@@ -69,7 +70,14 @@ def test_validate_summary_holds_the_contract_keys(small_run) -> None:
     # The finding MODEL.md predicts: the model, crediting the energy shed in decelerations, under-predicts.
     assert flight["model_energy_J"] < flight["measured_energy_J"]["thrust_power"]
     assert abs(flight["energy_error_floored_pct"]) < abs(flight["energy_error_pct"])
-    assert len(summary["flights"]) == 12
+    assert len(summary["flights"]) == 26
+    # The realistic airframe is re-planned with its own identified coefficients and stall margin.
+    replan = summary["replanned"]["aerosonde"]
+    identified = summary["airframes"]["aerosonde"]["identified"]
+    assert replan["plan"] == "algorithm1_aerosonde"
+    assert replan["c1_kg_per_m"] == pytest.approx(identified["c1"])
+    assert replan["v_min_mps"] == pytest.approx(1.3 * identified["stall_speed_mps"])
+    assert set(summary["rankings"]) == {"paper_uav-tracking", "paper_uav-mission", "aerosonde-tracking", "aerosonde-mission"}
     assert all(CONTRACT_FLIGHT_KEYS <= set(f) for f in summary["flights"])
     table = pq.read_table(out / "flight.parquet")
     assert set(CONTRACT_COLUMNS) <= set(table.column_names)

@@ -1,13 +1,18 @@
-"""The wiring of a run: plan, then (later stages) fly, export, record. No physics lives here."""
+"""The wiring of a run: plan, identify, fly, compare, export, record. No physics lives here."""
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable
 
+from planner.algorithms import algorithm1, algorithm2, non_robust, zeng_ee
+from planner.circular import circular_plan
 from planner.files import atomic_write_text
+from planner.out_and_back import out_and_back_plan
+from planner.power_step import solve_power_step
 from planner.scenario import Scenario, scenario_to_toml
 from planner.trajectory import IterationRecord, Trajectory
 
@@ -23,7 +28,7 @@ class UnknownAlgorithmError(ValueError):
 class Reporter:
     """Progress sink; the CLI passes one that draws on stderr, tests pass this silent one."""
 
-    def start(self, name: str, total: int | None = None) -> None:  # noqa: D401 - interface
+    def start(self, name: str, total: int | None = None) -> None:
         pass
 
     def iteration(self, name: str, record: IterationRecord) -> None:
@@ -38,57 +43,19 @@ class Reporter:
 
 def _optimal_powers(scenario: Scenario, q_m):
     """P1 for a fixed trajectory, in the (p_b, p_u, zeta) form the geometric baselines take."""
-    from planner.power_step import solve_power_step
-
     sol = solve_power_step(scenario, q_m)
     return sol.p_b_W, sol.p_u_W, sol.zeta
 
 
-# Module-level (picklable) planning functions, so independent plans can run in worker processes.
-def plan_algorithm1(scenario: Scenario) -> Trajectory:
-    from planner.algorithms import algorithm1
-
-    return algorithm1(scenario)
-
-
-def plan_algorithm2(scenario: Scenario) -> Trajectory:
-    from planner.algorithms import algorithm2
-
-    return algorithm2(scenario)
-
-
-def plan_non_robust(scenario: Scenario) -> Trajectory:
-    from planner.algorithms import non_robust
-
-    return non_robust(scenario)
-
-
-def plan_zeng_ee(scenario: Scenario) -> Trajectory:
-    from planner.algorithms import zeng_ee
-
-    return zeng_ee(scenario)
-
-
-def plan_circular(scenario: Scenario) -> Trajectory:
-    from planner.circular import circular_plan
-
-    return circular_plan(scenario, power_step=_optimal_powers)
-
-
-def plan_out_and_back(scenario: Scenario) -> Trajectory:
-    from planner.out_and_back import out_and_back_plan
-
-    return out_and_back_plan(scenario, power_step=_optimal_powers)
-
-
 #: Every plan uavrelay computes, by the name it has in ``plans/NAME.json`` and ``summary.json``.
+#: Module-level functions and partials of them, so that independent plans can run in worker processes.
 ALGORITHMS: dict[str, Callable[[Scenario], Trajectory]] = {
-    "algorithm1": plan_algorithm1,
-    "algorithm2": plan_algorithm2,
-    "non_robust": plan_non_robust,
-    "zeng_ee": plan_zeng_ee,
-    "circular": plan_circular,
-    "out_and_back": plan_out_and_back,
+    "algorithm1": algorithm1,
+    "algorithm2": algorithm2,
+    "non_robust": non_robust,
+    "zeng_ee": zeng_ee,
+    "circular": partial(circular_plan, power_step=_optimal_powers),
+    "out_and_back": partial(out_and_back_plan, power_step=_optimal_powers),
 }
 DEFAULT_ALGORITHMS = tuple(ALGORITHMS)
 DEFAULT_JOBS = 2
@@ -229,7 +196,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
             rep.note(f"no re-plan for {name}: {exc}")
             replan_notes[name] = {"status": f"failed: {exc}"}
     plan_run = run_plan(scenario, out, algorithms, rep, jobs=jobs,
-                        extra={plan_name: (plan_algorithm1, own) for plan_name, own in replans.values()})
+                        extra={plan_name: (algorithm1, own) for plan_name, own in replans.values()})
     summary = plan_run.summary
     summary["airframes"] = {name: {**i.to_summary(), "mass_kg": i.mass_kg} for name, i in idents.items()}
     summary["replanned"] = replan_notes
