@@ -37,6 +37,7 @@ from typing import Callable, Literal
 import numpy as np
 
 from .channel import spectral_efficiency, squared_distance_m2
+from .circular import constant_powers
 from .evaluate import PlanMetrics, evaluate, slot_rates
 from .initial import initial_trajectory
 from .power_step import CLARABEL_ATTEMPTS, solve_power_step
@@ -126,7 +127,6 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
     t_start = time.perf_counter() if t_start is None else t_start
     mode = "user_rate" if objective == "user_ee" else "secrecy"
     problem: TrajectoryStepProblem = trajectory_step_problem(s, mode, robust_form)
-    bdt = s.bandwidth_Hz * s.dt_s
 
     def record(k: int, j: _Judged, lower: float, seconds: float, status: str) -> IterationRecord:
         rec = IterationRecord(
@@ -167,10 +167,6 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
                              seconds=time.perf_counter() - t_start)
 
 
-def _start(scenario: Scenario, initial: Trajectory | None, loiter_m: np.ndarray | None = None) -> Trajectory:
-    return initial_trajectory(scenario, initial, loiter_m=loiter_m)
-
-
 def algorithm1(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
                max_iterations: int = DEFAULT_MAX_ITERATIONS, robust_form: RobustForm = "cone",
                progress: Progress | None = None) -> Trajectory:
@@ -182,7 +178,7 @@ def algorithm1(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
     IterationRecord. Returns a Trajectory named "algorithm1" with its history.
     """
     t0 = time.perf_counter()
-    return _sca(scenario, _start(scenario, initial), name="algorithm1", objective="ee", tol=tol,
+    return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm1", objective="ee", tol=tol,
                 max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
 
 
@@ -191,7 +187,7 @@ def algorithm2(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
                progress: Progress | None = None) -> Trajectory:
     """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count)."""
     t0 = time.perf_counter()
-    return _sca(scenario, _start(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,
+    return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,
                 max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
 
 
@@ -206,7 +202,7 @@ def non_robust(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
     t0 = time.perf_counter()
     nominal = scenario.non_robust()
     start = None if initial is None else initial.replace(scenario=nominal)
-    plan = _sca(nominal, _start(nominal, start), name="non_robust", objective="ee", tol=tol,
+    plan = _sca(nominal, initial_trajectory(nominal, start), name="non_robust", objective="ee", tol=tol,
                 max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
     return plan.replace(scenario=scenario)
 
@@ -221,13 +217,6 @@ def zeng_ee(scenario: Scenario, initial: Trajectory | None = None, *, tol: float
     Its history's ``ee_bit_per_J`` is the planner's user-rate EE.
     """
     t0 = time.perf_counter()
-    s = scenario
-    p_u = np.full(s.slots, s.uav_avg_W)
-    p_b = np.zeros(s.slots)
-    if s.has_bs:
-        p_u[0] = 0.0
-        p_b[:-1] = s.bs_avg_W
-    start = _start(s, initial, loiter_m=np.asarray(s.user_m, dtype=float))
-    plan = _sca(s, start, name="zeng_ee", objective="user_ee", tol=tol, max_iterations=max_iterations,
-                robust_form="cone", progress=progress, fixed_powers=(p_b, p_u), t_start=t0)
-    return plan
+    start = initial_trajectory(scenario, initial, loiter_m=np.asarray(scenario.user_m, dtype=float))
+    return _sca(scenario, start, name="zeng_ee", objective="user_ee", tol=tol, max_iterations=max_iterations,
+                robust_form="cone", progress=progress, fixed_powers=constant_powers(scenario), t_start=t0)

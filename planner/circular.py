@@ -55,6 +55,7 @@ __all__ = [
     "circular_optimum",
     "circle_samples",
     "circular_plan",
+    "constant_powers",
     "constant_power_step",
     "plan_with_powers",
 ]
@@ -220,12 +221,11 @@ def circle_samples(
     return q[:-1], v[:-1], a
 
 
-def constant_power_step(scenario: Scenario, q_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The baselines' default powers: constant averages, greedy forwarding (a :data:`PowerStep`).
+def constant_powers(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Constant average powers ``(p_b_W, p_u_W)`` (N,) [W] in the slots each node transmits.
 
     ``p_u = uav_avg_W`` in the slots the UAV forwards (2..N with a BS, all without),
-    ``p_b = bs_avg_W`` in slots 1..N-1 (0 without a BS), ``zeta`` from
-    :func:`planner.evaluate.slot_rates` (greedy information causality).
+    ``p_b = bs_avg_W`` in slots 1..N-1 (0 without a BS).
     """
     n = scenario.slots
     p_u = np.full(n, scenario.uav_avg_W)
@@ -233,6 +233,15 @@ def constant_power_step(scenario: Scenario, q_m: np.ndarray) -> tuple[np.ndarray
     if scenario.has_bs:
         p_u[0] = 0.0
         p_b[:-1] = scenario.bs_avg_W
+    return p_b, p_u
+
+
+def constant_power_step(scenario: Scenario, q_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The baselines' default powers: :func:`constant_powers` with greedy forwarding (a :data:`PowerStep`).
+
+    ``zeta`` from :func:`planner.evaluate.slot_rates` (greedy information causality).
+    """
+    p_b, p_u = constant_powers(scenario)
     return p_b, p_u, slot_rates(scenario, q_m, p_b, p_u).zeta
 
 
