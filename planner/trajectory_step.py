@@ -69,6 +69,7 @@ from typing import Literal
 import cvxpy as cp
 import numpy as np
 
+from .channel import squared_distance_m2
 from .power_step import CLARABEL_ATTEMPTS, DPP_REUSE_MAX_SLOTS, LN2, SolveOutcome, causality_constraints, solve_clarabel
 from .scenario import Scenario
 
@@ -311,18 +312,19 @@ class TrajectoryStepProblem:
         mask = p_u > 0
         self.mask.value = mask.astype(float)
         q_f = q_k[self.fwd]
-        d_uk = np.sum((q_f - np.asarray(s.user_m) / L) ** 2, axis=1) + self.h2
+        h = s.altitude_m / L
+        d_uk = squared_distance_m2(q_f, np.asarray(s.user_m) / L, h)
         a_u, b_u = rate_tangent(p_u, d_uk, self.gamma)
         self.a_u.value = np.where(mask, a_u, 0.0)
         self.b_u.value = np.where(mask, b_u, 0.0)
         if self.mode == "secrecy" and s.has_bs:
-            d_bk = np.sum((q_k[:-1] - np.asarray(s.bs_m) / L) ** 2, axis=1) + self.h2
+            d_bk = squared_distance_m2(q_k[:-1], np.asarray(s.bs_m) / L, h)
             a_b, b_b = rate_tangent(np.asarray(p_b_W, dtype=float)[:-1], d_bk, self.gamma)
             self.a_b.value, self.b_b.value = a_b, b_b
         if self.mode == "secrecy" and s.adversaries:
             with np.errstate(divide="ignore"):
                 self.log_gp.value = np.where(mask, np.log(np.where(mask, self.gamma * p_u, 1.0)), 0.0)
-            self.dk2.value = np.array([np.sum((q_f - np.asarray(d.center_m) / L) ** 2, axis=1) for d in s.adversaries])
+            self.dk2.value = np.array([squared_distance_m2(q_f, np.asarray(d.center_m) / L, 0.0) for d in s.adversaries])
         outcome: SolveOutcome = solve_clarabel(self.problem, attempts, reuse=self.reuse)
         self.solves += 1
         n = s.slots
