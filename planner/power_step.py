@@ -298,7 +298,8 @@ class PowerStepProblem:
         p_b, p_u = self._feasible_powers(q, np.asarray(self.zeta.value) * self.open.value, d_u)
         zeta, objective = _greedy_secrecy(s, q, p_b, p_u)
         # With the least power for each greedy rate, re-derive p_u: it can only fall (R_e with it).
-        p_u = np.where(zeta > 0, (np.exp2(zeta) - 1.0) * squared_distance_m2(q, s.user_m, s.altitude_m) / gamma, 0.0)
+        p_u = np.zeros(s.slots)
+        p_u[fwd] = np.where(zeta[fwd] > 0, (np.exp2(zeta[fwd]) - 1.0) * d_u / gamma, 0.0)
         zeta, objective = _greedy_secrecy(s, q, p_b, p_u)
         return PowerStep(
             p_b_W=p_b, p_u_W=p_u, zeta=zeta, objective=objective,
