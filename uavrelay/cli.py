@@ -52,7 +52,11 @@ class RichReporter:
     def note(self, message: str) -> None:
         self.console.print(message)
 
-    def close(self) -> None:
+    def __enter__(self) -> "RichReporter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Stop a live status line before an error line is printed (or the command ends)."""
         if self._status is not None:
             self._status.stop()
             self._status = None
@@ -70,7 +74,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scenario = _scenario(args.scenario)
     algorithms = tuple(args.algorithm) if args.algorithm else tuple(ALGORITHMS)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
-    run = run_plan(scenario, out, algorithms, RichReporter())
+    with RichReporter() as reporter:
+        run = run_plan(scenario, out, algorithms, reporter, jobs=_jobs(args.jobs))
     print(f"wrote {out}/ ({len(run.plans)} plans)")
     return 0
 
@@ -166,11 +171,17 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / scenario.name / "paper_figures"
     reporter = RichReporter()
     reporter.note(f"planning the paper's sweeps in {args.jobs} worker process(es)")
-    paths = paper_figures(scenario, algorithm1, out, jobs=args.jobs,
+    paths = paper_figures(scenario, algorithm1, out, jobs=_jobs(args.jobs),
                           progress=lambda key, traj: reporter.note(f"done {key}: {traj.iterations} iterations"))
     for p in paths:
         print(f"wrote {p}")
     return 0
+
+
+def _jobs(jobs: int) -> int:
+    if jobs < 1:
+        raise UsageError(f"--jobs {jobs}: expected at least 1 worker process")
+    return jobs
 
 
 def _wind(values: list[float] | None) -> tuple[float, float, float]:
@@ -189,7 +200,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     scenario = _scenario(args.scenario)
     aircraft = tuple(_aircraft(a) for a in (args.aircraft or DEFAULT_AIRCRAFT))
     out = Path(args.out) if args.out else Path("runs") / scenario.name
-    run = run_validate(scenario, out, aircraft=aircraft, options=_flight_options(args), reporter=RichReporter())
+    with RichReporter() as reporter:
+        run = run_validate(scenario, out, aircraft=aircraft, options=_flight_options(args), reporter=reporter,
+                           jobs=_jobs(args.jobs))
     flight = run.summary.get("flight", {})
     print(f"wrote {out}/: {len(run.summary['plans'])} plans, {len(run.summary.get('flights', []))} flights, report.md")
     if flight.get("status") == "ok":
@@ -209,9 +222,9 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
     source = Path(args.source)
     out = Path(args.out) if args.out else Path("runs") / f"fly-{source.stem}-{args.aircraft}"
-    entry = run_fly(source, out, aircraft=_aircraft(args.aircraft), mode=args.mode, scenario=_scenario(args.scenario),
-                    laps=args.laps, braking=args.braking, reporter=RichReporter(),
-                    options=_flight_options(args))
+    with RichReporter() as reporter:
+        entry = run_fly(source, out, aircraft=_aircraft(args.aircraft), mode=args.mode, scenario=_scenario(args.scenario),
+                        laps=args.laps, braking=args.braking, reporter=reporter, options=_flight_options(args))
     print(f"wrote {out}/flight.parquet and flight.json")
     if entry["status"] != "ok":
         print(f"uavrelay fly: the flight {entry['status']}", file=sys.stderr)
@@ -237,6 +250,9 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--scenario", default="paper", metavar="NAME_OR_TOML",
                         help="preset name (paper, zeng2017) or a scenario TOML file (default: paper)")
 
+    def jobs_arg(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--jobs", type=int, default=2, help="worker processes for independent optimisations (default: 2)")
+
     def wind_args(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--wind-ned-mps", type=float, nargs=3, metavar=("N", "E", "D"),
                         help="steady wind vector, north/east/down [m/s] (default: calm)")
@@ -251,6 +267,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--algorithm", action="append", metavar="NAME",
                     help="plan only this algorithm (repeatable): algorithm1, algorithm2, non_robust, zeng_ee, circular, out_and_back")
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
+    jobs_arg(sp)
     sp.set_defaults(func=_cmd_plan)
 
     sp = sub.add_parser("identify", help="fit c1, c2 of an airframe from steady level flights and turns")
@@ -287,7 +304,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("figures", help="the paper's figures that need several optimisations, run in parallel")
     scenario_arg(sp)
-    sp.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
+    jobs_arg(sp)
     sp.add_argument("--out", metavar="DIR", help="output directory (default: runs/SCENARIO_NAME/paper_figures)")
     sp.set_defaults(func=_cmd_figures)
 
@@ -297,6 +314,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="fly on this airframe (repeatable; default: paper_uav and aerosonde)")
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
     wind_args(sp)
+    jobs_arg(sp)
     sp.set_defaults(func=_cmd_validate)
 
     sp = sub.add_parser("fly", help="fly a saved trajectory or mission file in JSBSim")
