@@ -226,10 +226,23 @@ def _peak_key(p: float) -> str:
 def radius_sweep(scenario: Scenario, plan_fn: PlanFn, radii_m: Sequence[float] = PAPER_RADII_M, jobs: int = 1,
                  progress: Callable[[str, Trajectory], None] | None = None) -> RadiusSweep:
     """Plan for each radius (and for R = 0) in parallel and judge them (see :class:`RadiusSweep`)."""
-    radii = sorted({float(r) for r in radii_m} | {0.0}, reverse=True)
-    plans = run_plans(plan_fn, {_radius_key(r): with_radius(scenario, r) for r in radii}, jobs, progress)
-    by_r = {r: plans[_radius_key(r)] for r in radii}
-    return RadiusSweep.from_plans(scenario, {r: by_r[r] for r in map(float, radii_m)}, by_r[0.0])
+    return _sweep_of(scenario, run_plans(plan_fn, _radius_scenarios(scenario, radii_m), jobs, progress), radii_m)
+
+
+def _sweep_radii(radii_m: Sequence[float]) -> list[float]:
+    """The radii a sweep plans for: those of ``radii_m`` and R = 0 (the non-robust plan), largest first [m]."""
+    return sorted({float(r) for r in radii_m} | {0.0}, reverse=True)
+
+
+def _radius_scenarios(scenario: Scenario, radii_m: Sequence[float]) -> dict[str, Scenario]:
+    """One scenario per radius of :func:`_sweep_radii`, keyed as the sweep's plans are saved."""
+    return {_radius_key(r): with_radius(scenario, r) for r in _sweep_radii(radii_m)}
+
+
+def _sweep_of(scenario: Scenario, plans: Mapping[str, Trajectory], radii_m: Sequence[float]) -> RadiusSweep:
+    """The :class:`RadiusSweep` of the plans made for :func:`_radius_scenarios` (key -> plan)."""
+    return RadiusSweep.from_plans(scenario, {float(r): plans[_radius_key(float(r))] for r in radii_m},
+                                  plans[_radius_key(0.0)])
 
 
 # -- figures -----------------------------------------------------------------------------------
@@ -339,6 +352,16 @@ def plot_transmit_power(plans: Mapping[str, Trajectory], path: str | Path) -> Pa
     return save_figure(fig, path)
 
 
+def _convergence_figures(traj: Trajectory, out: Path) -> list[Path]:
+    """The EE and energy convergence figures of ``traj`` under ``out``, as far as its history holds them."""
+    if not traj.history:
+        return []
+    written = [plot_convergence(traj, out / FIGURE_FILES["convergence_ee"])]
+    if any(math.isfinite(h.energy_J) for h in traj.history):
+        written.append(plot_energy_convergence(traj, out / FIGURE_FILES["convergence_energy"]))
+    return written
+
+
 def run_figures(out_dir: str | Path, scenario: Scenario, plans: Mapping[str, Trajectory], primary: str = "algorithm1") -> list[Path]:
     """The figures a single run can make from its own plans (``uavrelay validate``).
 
@@ -349,10 +372,7 @@ def run_figures(out_dir: str | Path, scenario: Scenario, plans: Mapping[str, Tra
     written = [plot_trajectories(scenario, plans, out / FIGURE_FILES["trajectories"])]
     main = plans.get(primary)
     if main is not None:
-        if main.history:
-            written.append(plot_convergence(main, out / FIGURE_FILES["convergence_ee"]))
-            if any(math.isfinite(h.energy_J) for h in main.history):
-                written.append(plot_energy_convergence(main, out / FIGURE_FILES["convergence_energy"]))
+        written += _convergence_figures(main, out)
         written.append(plot_transmit_power({f"{primary}, UAV peak {main.scenario.uav_peak_W:g} W": main},
                                            out / FIGURE_FILES["transmit_power"]))
     return written
@@ -371,25 +391,21 @@ def paper_figures(scenario: Scenario, plan_fn: PlanFn, out_dir: str | Path, jobs
     ``plans`` (default: the sweep's plans). Returns the PNG paths.
     """
     out = Path(out_dir)
-    radii = sorted({float(r) for r in radii_m} | {0.0}, reverse=True)
-    scenarios: dict[str, Scenario] = {_radius_key(r): with_radius(scenario, r) for r in radii}
+    scenarios = _radius_scenarios(scenario, radii_m)
     for p in peak_powers_W:
         scenarios[_peak_key(p)] = scenario.with_changes(uav_peak_W=float(p), uav_avg_W=min(scenario.uav_avg_W, float(p)),
                                                         name=f"{scenario.name}-peak{p:g}W")
     computed = run_plans(plan_fn, scenarios, jobs, progress)
     for key, traj in computed.items():
         traj.save(out / "plans" / f"{key}.json")
-    by_r = {r: computed[_radius_key(r)] for r in radii}
-    sweep = RadiusSweep.from_plans(scenario, {r: by_r[r] for r in map(float, radii_m)}, by_r[0.0])
+    sweep = _sweep_of(scenario, computed, radii_m)
     written = [plot_ee_vs_radius(sweep, out / FIGURE_FILES["ee_vs_radius"]),
                plot_secrecy_vs_radius(sweep, out / FIGURE_FILES["secrecy_vs_radius"])]
     written.append(plot_transmit_power({f"UAV peak {p:g} W": computed[_peak_key(p)] for p in peak_powers_W},
                                        out / FIGURE_FILES["transmit_power"]))
     own = next((computed[_peak_key(p)] for p in peak_powers_W if math.isclose(p, scenario.uav_peak_W)), None)
-    if own is not None and own.history:
-        written.append(plot_convergence(own, out / FIGURE_FILES["convergence_ee"]))
-        if any(math.isfinite(h.energy_J) for h in own.history):
-            written.append(plot_energy_convergence(own, out / FIGURE_FILES["convergence_energy"]))
-    shown = dict(plans) if plans else {f"R = {r:g} m": by_r[r] for r in radii}
+    if own is not None:
+        written += _convergence_figures(own, out)
+    shown = dict(plans) if plans else {f"R = {r:g} m": computed[_radius_key(r)] for r in _sweep_radii(radii_m)}
     written.append(plot_trajectories(scenario, shown, out / FIGURE_FILES["trajectories"]))
     return written
