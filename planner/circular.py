@@ -156,7 +156,7 @@ def circular_optimum(scenario: Scenario) -> CircleOptimum:
     )
 
 
-def _discrete_speed_accel(step_rad: float, radius_m: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+def _discrete_speed_accel(step_rad: float, radius_m: float | np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Slot speed and acceleration magnitude of a sampled circle (see the module docstring)."""
     speed = 2.0 * radius_m * math.tan(step_rad / 2.0) / dt_s
     return speed, speed * 2.0 * math.sin(step_rad / 2.0) / dt_s
@@ -214,7 +214,7 @@ def circle_samples(
     s = scenario
     n, dt = s.slots, s.dt_s
     theta = start_angle_rad + step_rad * np.arange(n + 1)
-    speed = 2.0 * radius_m * math.tan(step_rad / 2.0) / dt
+    speed, _ = _discrete_speed_accel(step_rad, radius_m, dt)
     q = np.asarray(s.user_m) + radius_m * np.column_stack([np.cos(theta), np.sin(theta)])
     v = speed * np.column_stack([-np.sin(theta), np.cos(theta)])
     a = (v[1:] - v[:-1]) / dt
