@@ -34,8 +34,6 @@ __all__ = [
     "GuidanceCommand",
     "ReferencePath",
     "bank_limit_rad",
-    "lift_alpha_rad",
-    "drag_N",
     "drag_and_alpha",
     "TrackingGuidance",
     "MissionGuidance",
@@ -156,19 +154,6 @@ def drag_and_alpha(p: AirframeParams, airspeed_mps: float, rho_kg_m3: float, loa
     return qs * (p.cd0 + p.k_induced * cl * cl), alpha
 
 
-def lift_alpha_rad(p: AirframeParams, airspeed_mps: float, rho_kg_m3: float, load_factor: float, g_mps2: float) -> float:
-    """Angle of attack for lift ``n W``: ``CL = n m g / (q S)``, ``alpha = (CL - CL0) / CLalpha`` [rad].
-
-    Clipped below the stall angle (by 0.03 rad) and above -0.2 rad (:func:`drag_and_alpha`).
-    """
-    return drag_and_alpha(p, airspeed_mps, rho_kg_m3, load_factor, g_mps2)[1]
-
-
-def drag_N(p: AirframeParams, airspeed_mps: float, rho_kg_m3: float, load_factor: float, g_mps2: float) -> float:
-    """Drag polar at lift ``n W``: ``D = q S (CD0 + K CL^2)``, ``CL = n m g / (q S)`` [N] (:func:`drag_and_alpha`)."""
-    return drag_and_alpha(p, airspeed_mps, rho_kg_m3, load_factor, g_mps2)[0]
-
-
 class TrackingGuidance:
     """Follow the plan's scheduled position (tracking mode).
 
@@ -203,7 +188,6 @@ class TrackingGuidance:
         self.we, self.wn = wind_en_mps
         self.k_along, self.k_cross, self.k_cross_rate = k_along, k_cross, k_cross_rate
         self.v_stall = stall_speed_1g_mps
-        self.weight_N = params.mass_kg * g_mps2
 
     def update(self, s: AircraftState) -> GuidanceCommand:
         sample = self.ref.sample
