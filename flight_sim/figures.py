@@ -32,7 +32,7 @@ from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
 from .energy_meter import step_required_power_W
-from .flight_log import FlightLogError
+from .flight_log import COLUMNS, FlightLog, FlightLogError
 
 __all__ = [
     "FlightLogError",
@@ -78,6 +78,8 @@ def log_columns(log: Any) -> list[str]:
         return list(log.column_names)
     if isinstance(log, Mapping):
         return list(log.keys())
+    if isinstance(log, FlightLog):
+        return list(COLUMNS)  # its columns are fixed: no table built just to read the names
     if hasattr(log, "to_table"):
         return list(log.to_table().column_names)
     raise FlightLogError(f"flight log: a {type(log).__name__} is not a table (expected a pyarrow Table, a mapping or a FlightLog)")
