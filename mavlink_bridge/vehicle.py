@@ -47,6 +47,7 @@ DEFAULT_LISTEN_URL = "udpout:127.0.0.1:14550"
 VEHICLE_SYSTEM_ID = 1
 VEHICLE_COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1
 _MISSION_WRITES = {44, 45, 73, 39}   # MISSION_COUNT, MISSION_CLEAR_ALL, MISSION_ITEM_INT, MISSION_ITEM
+_STREAM_BY_ID = {msg_id: name for name, msg_id in STREAM_IDS.items()}
 _CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                  | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
 
@@ -120,9 +121,6 @@ class SimulatedVehicle:
         self.system_id, self.component_id = system_id, component_id
         self.refused_frames = 0
         self._denied_pending = False
-        self.conn = open_link(listen_url, source_system=system_id, source_component=component_id)
-        if signing_key is not None:
-            enable_signing(self.conn, signing_key, on_rejected=self._on_refused)
         autopilot = mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA if self.flavour is Flavour.ARDUPILOT else mavlink2.MAV_AUTOPILOT_PX4
         if mission is not None:
             mission = mission.with_flavour(self.flavour)
@@ -135,7 +133,15 @@ class SimulatedVehicle:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._report: VehicleReport | None = None
-        self._lock = threading.Lock()
+        self._ran = False
+        # the link last: everything above can refuse its input, and then no socket is left open
+        self.conn = open_link(listen_url, source_system=system_id, source_component=component_id)
+        if signing_key is not None:
+            try:
+                enable_signing(self.conn, signing_key, on_rejected=self._on_refused)
+            except BaseException:
+                self.conn.close()
+                raise
 
     # -- public --------------------------------------------------------------------------------
     @property
@@ -155,11 +161,16 @@ class SimulatedVehicle:
     def start(self, duration_s: float | None = None) -> "SimulatedVehicle":
         self._thread = threading.Thread(target=self.run, kwargs={"duration_s": duration_s, "handle_signals": False},
                                         name="uavrelay-vehicle", daemon=True)
+        self._ran = True   # the thread owns the link from here (run closes it)
         self._thread.start()
         return self
 
     def stop(self, timeout_s: float = 5.0) -> VehicleReport | None:
+        """Stop the loop (waiting up to ``timeout_s`` for its thread); closes the link even if
+        the vehicle never ran."""
         self._stop.set()
+        if not self._ran:
+            self.conn.close()
         if self._thread is not None:
             self._thread.join(timeout_s)
             if self._thread.is_alive():
@@ -174,6 +185,7 @@ class SimulatedVehicle:
 
     def run(self, *, duration_s: float | None = None, handle_signals: bool = True) -> VehicleReport:
         """Run until ``duration_s`` [wall s], :meth:`stop`, or SIGINT/SIGTERM; closes the link."""
+        self._ran = True
         stopped_by = "stop()"
         previous = {}
         if handle_signals and threading.current_thread() is threading.main_thread():
@@ -210,7 +222,7 @@ class SimulatedVehicle:
                     next_heartbeat = max(next_heartbeat + 1.0, now)
                 wake.append(next_heartbeat)
                 t_flight = self._flight_time(now)
-                boot_ms = int((now - start) * self.speed * 1000)
+                boot_ms = self._boot_ms(now)
                 for name, interval in self.intervals.items():
                     if interval <= 0:
                         continue
@@ -245,9 +257,17 @@ class SimulatedVehicle:
     def _on_mission(self, items) -> None:
         self.encoder.set_mission(mission_from_items(items, self.flavour, self.home) if items else None)
 
+    def _sim_s(self, now: float) -> float:
+        """Simulated seconds since the loop started (wall seconds times ``speed``)."""
+        return (now - self._start) * self.speed
+
+    def _boot_ms(self, now: float) -> int:
+        """time_boot_ms of every message: simulated milliseconds since the loop started."""
+        return int(self._sim_s(now) * 1000)
+
     def _flight_time(self, now: float) -> float:
         track = self.encoder.track
-        t = (now - self._start) * self.speed
+        t = self._sim_s(now)
         if track is None:
             return 0.0
         duration_s = flight_duration_s(track)
@@ -301,11 +321,10 @@ class SimulatedVehicle:
             elif msg_id == mavlink2.MAVLINK_MSG_ID_HOME_POSITION:
                 self._ack(msg, cmd, accepted)
                 self._send(self.encoder.home_position())
-            elif msg_id in STREAM_IDS.values():
-                name = next(n for n, i in STREAM_IDS.items() if i == msg_id)
+            elif msg_id in _STREAM_BY_ID:
                 self._ack(msg, cmd, accepted)
                 now = time.monotonic()
-                self._send(self.encoder.message(name, self._flight_time(now), time_boot_ms=int((now - self._start) * 1000)))
+                self._send(self.encoder.message(_STREAM_BY_ID[msg_id], self._flight_time(now), time_boot_ms=self._boot_ms(now)))
             else:
                 self._ack(msg, cmd, unsupported)
         elif cmd == mavlink2.MAV_CMD_GET_HOME_POSITION:
@@ -313,11 +332,10 @@ class SimulatedVehicle:
             self._send(self.encoder.home_position())
         elif cmd == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
             msg_id, interval_us = int(msg.param1), float(msg.param2)
-            names = [n for n, i in STREAM_IDS.items() if i == msg_id]
-            if not names:
+            name = _STREAM_BY_ID.get(msg_id)
+            if name is None:
                 self._ack(msg, cmd, unsupported)
                 return
-            name = names[0]
             if interval_us == 0:
                 self.intervals[name] = STREAMS[name]
             elif interval_us < 0:
@@ -347,5 +365,9 @@ def serve(run_dir: str | Path, listen_url: str, *, speed: float = 1.0, duration_
     vehicle = SimulatedVehicle(listen_url, flight=track, mission=mission, home=home, speed=speed,
                                signing_key=signing_key, flavour=flavour)
     if ready is not None:
-        ready(vehicle)
+        try:
+            ready(vehicle)
+        except BaseException:
+            vehicle.stop()
+            raise
     return vehicle.run(duration_s=duration_s, handle_signals=True)

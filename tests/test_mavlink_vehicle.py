@@ -219,3 +219,21 @@ def test_serve_stops_cleanly_on_sigterm(run_dir: Path):
             proc.kill()
             proc.wait(5.0)
         gcs.close()
+
+
+def test_vehicle_closes_its_link_when_it_cannot_start_or_never_runs():
+    """A refused option (a malformed signing key) and a vehicle stopped before it ran leave no
+    socket open (Python reports a socket collected unclosed as a ResourceWarning)."""
+    import gc
+    import warnings
+
+    from mavlink_bridge.signing import SigningKeyError
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(SigningKeyError, match="not hexadecimal"):
+            SimulatedVehicle("udpin:127.0.0.1:0", home=HOME, signing_key=b"too short")
+        SimulatedVehicle("udpin:127.0.0.1:0", home=HOME).stop()
+        gc.collect()
+    leaked = [str(w.message) for w in caught if issubclass(w.category, ResourceWarning)]
+    assert leaked == []
