@@ -233,7 +233,8 @@ class JSBSimModel:
 
     def trim(self, mode: int = 1) -> None:
         """JSBSim trim (``mode`` 1 = full, 0 = longitudinal); raises ``jsbsim.TrimFailureError``."""
-        self.fdm["simulation/do_simple_trim"] = mode
+        self.node("simulation/do_simple_trim")  # checked like every other write ...
+        self.fdm["simulation/do_simple_trim"] = mode  # ... but written through FGFDMExec, which turns a trim failure into TrimFailureError
 
     def start_engines(self) -> None:
         self.fdm.get_propulsion().init_running(-1)
