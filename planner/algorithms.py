@@ -84,7 +84,7 @@ def _judge(traj: Trajectory, objective: Objective) -> _Judged:
 
 
 def _feasible(m: PlanMetrics) -> bool:
-    return max(m.kinematics_residual, m.speed_violation_mps, m.accel_violation_mps2) <= FEASIBILITY_TOL
+    return m.flight_violation <= FEASIBILITY_TOL
 
 
 def _with_powers(traj: Trajectory, fixed: tuple[np.ndarray, np.ndarray] | None) -> Trajectory:

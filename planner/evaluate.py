@@ -117,6 +117,12 @@ class PlanMetrics:
     kinematics_residual: float
     power_violation_W: float
 
+    @property
+    def flight_violation(self) -> float:
+        """The largest violation of the flight constraints: kinematics residual [m or m/s], speed
+        [m/s] and acceleration [m/s^2] limits (0 when the plan can be flown as planned)."""
+        return max(self.kinematics_residual, self.speed_violation_mps, self.accel_violation_mps2)
+
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
 

@@ -236,8 +236,7 @@ def project_onto_kinematics(scenario: Scenario, q_ref_m: np.ndarray, direction: 
 
 
 def _feasible(traj: Trajectory) -> bool:
-    m = evaluate(traj)
-    return max(m.kinematics_residual, m.speed_violation_mps, m.accel_violation_mps2) <= _FEASIBILITY_TOL and bool(
+    return evaluate(traj).flight_violation <= _FEASIBILITY_TOL and bool(
         np.allclose(traj.q_m[0], traj.scenario.start_m, atol=_FEASIBILITY_TOL))
 
 

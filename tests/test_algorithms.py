@@ -86,7 +86,7 @@ def test_baselines_are_named_and_feasible(plans, paper):
         plan = plans[name]
         assert plan.algorithm == name and plan.history
         m = evaluate(plan)
-        assert m.kinematics_residual < 1e-6 and m.speed_violation_mps < 1e-6 and m.accel_violation_mps2 < 1e-6
+        assert m.flight_violation < 1e-6
         assert m.power_violation_W <= 1e-9 and m.icc_max_violation_bits <= 1e-6
     z = plans["zeng_ee"]
     assert np.allclose(z.p_u_W[1:], paper.uav_avg_W) and np.allclose(z.p_b_W[:-1], paper.bs_avg_W)
@@ -108,7 +108,7 @@ def test_open_mission_holds_the_launch_velocity():
     m = evaluate(plan)
     first = plan.history[0]
     assert m.energy_J > 0 and m.ee_bit_per_J > first.ee_bit_per_J
-    assert m.kinematics_residual < 1e-6 and m.speed_violation_mps < 1e-6 and m.accel_violation_mps2 < 1e-6
+    assert m.flight_violation < 1e-6
     from planner.initial import initial_trajectory
 
     np.testing.assert_allclose(plan.v_mps[0], initial_trajectory(s).v_mps[0], atol=1e-6)

@@ -178,6 +178,7 @@ def test_violations_are_reported():
     m = evaluate(make(scn, q, v, a, [5.0, 0.0, 0.0, 0.0], [0.0, 0.5, 0.5, 0.5]))
     assert m.speed_violation_mps == pytest.approx(120.0 + 18.0 - 100.0)
     assert m.accel_violation_mps2 == pytest.approx(1.0)
+    assert m.flight_violation == pytest.approx(120.0 + 18.0 - 100.0)  # the largest of the three
     assert m.power_violation_W == pytest.approx(1.0)
     m = evaluate(make(scn, q, v, a, [1.0, 1.0, 1.0, 0.0], [0.0, 1.0, 0.5, 0.5]))
     assert m.power_violation_W == pytest.approx(2.0 / 3.0 - 0.5)  # UAV average over slots 2..N

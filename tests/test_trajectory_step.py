@@ -110,7 +110,7 @@ def test_step_keeps_its_promises(small):
     assert step.status == "optimal"
     new = it.replace(q_m=step.q_m, v_mps=step.v_mps, a_mps2=step.a_mps2)
     m = evaluate(new)
-    assert m.kinematics_residual < 1e-6 and m.speed_violation_mps < 1e-6 and m.accel_violation_mps2 < 1e-6
+    assert m.flight_violation < 1e-6
     bdt = s.bandwidth_Hz * s.dt_s
     assert step.secrecy_lb * bdt <= m.secrecy_bits * (1 + 1e-7)  # lower bound of the exact secrecy
     assert step.energy_ub_J >= m.energy_bound_J * (1 - 1e-7)  # upper bound of the planner's energy
