@@ -18,7 +18,9 @@ unbounded and only (1) is finite.
 Energy: ``P(v, a) >= c1 v^3 + c2 / v >= P_min = min over v in [v_min, v_max]``, attained at
 ``v* = (c2 / (3 c1))^(1/4)`` clipped to the speed limits (the function is convex in v > 0). For a
 periodic mission the kinetic term vanishes, so ``E >= E_min = T P_min``; otherwise the kinetic term
-is at least ``m (v_min^2 - v_max^2) / 2`` and ``E_min`` includes it.
+is at least ``m (max(v_min - a_max dt, 0)^2 - v_max^2) / 2`` and ``E_min`` includes it: the launch
+speed is at most ``v_max``, and the speed after the last slot, ``|v[N] + a[N] dt|``, is bounded
+below only through ``|v[N]| >= v_min`` and ``|a[N]| <= a_max`` (no limit applies to it itself).
 
 Secrecy over the mission: ``S <= B T_fwd max_q h(q)`` with ``T_fwd`` the forwarding time,
 ``(N - 1) dt`` when the BS relays (the UAV cannot forward in slot 1) and ``T`` otherwise. So
@@ -186,7 +188,8 @@ def ee_upper_bound(scenario: Scenario) -> Bound:
     p_min, v_star = min_propulsion_power(s)
     e_min = s.horizon_s * p_min
     if not s.periodic:
-        e_min += 0.5 * s.mass_kg * (s.v_min_mps**2 - s.v_max_mps**2)
+        v_end_min = max(s.v_min_mps - s.a_max_mps2 * s.dt_s, 0.0)
+        e_min += 0.5 * s.mass_kg * (v_end_min**2 - s.v_max_mps**2)
     t_fwd = (s.slots - 1) * s.dt_s if s.has_bs else s.horizon_s
     if e_min <= 0:
         ee, ee_free = math.inf, math.inf

@@ -111,3 +111,24 @@ def test_no_adversary_supremum_is_infinite_but_peak_bound_finite():
     # Straight above the user at 10 dBm: SNR 30 dB, log2(1 + 1000).
     assert b.secrecy_se_max == pytest.approx(math.log2(1001.0), rel=1e-9)
     np.testing.assert_allclose(b.point_m, [0.0, 0.0], atol=1e-3)
+
+
+def test_open_mission_energy_bound_allows_the_last_slot_to_brake(paper):
+    # Non-periodic: E = dt sum P + m (|v_end|^2 - |v[1]|^2) / 2 with v_end = v[N] + a[N] dt, which no
+    # speed limit constrains. A plan launched at v_max whose last slot runs at v_min and brakes at
+    # a_max ends at max(v_min - a_max dt, 0) = 0 m/s (paper: 3 - 5 * 0.6): its kinetic term, read
+    # off planner.energy, is exactly the one the bound must allow (not m (v_min^2 - v_max^2) / 2).
+    from planner.energy import mission_energy_J, propulsion_power_W
+
+    s = paper.with_changes(periodic=False)
+    b = ee_upper_bound(s)
+    v = np.zeros((s.slots, 2))
+    v[:, 0] = s.v_min_mps
+    v[0, 0] = s.v_max_mps
+    a = np.zeros((s.slots, 2))
+    a[-1, 0] = -s.a_max_mps2
+    args = (s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
+    e = mission_energy_J(v, a, s.dt_s, *args, s.mass_kg)
+    kinetic = e - s.dt_s * float(np.sum(propulsion_power_W(v, a, *args)))
+    assert kinetic == pytest.approx(-0.5 * s.mass_kg * s.v_max_mps**2, rel=1e-12)
+    assert b.min_energy_J == pytest.approx(s.horizon_s * b.min_power_W + kinetic, rel=1e-12)
