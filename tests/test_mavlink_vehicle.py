@@ -114,8 +114,11 @@ def test_mavsdk_downloads_uploads_and_watches_serve(run_dir: Path):
                         break
                 battery = None
                 async for b in tel.subscribe_battery():
-                    battery = b
-                    break
+                    # MAVSDK's first battery update sometimes has no current (NaN; seen in 2 of 8
+                    # runs, presumably one made from SYS_STATUS alone): wait for one that has it
+                    if math.isfinite(b.current_battery_a):
+                        battery = b
+                        break
                 return got, again, positions, battery
             finally:
                 mr.destroy()
