@@ -39,7 +39,7 @@ from planner.waypoints import WaypointPlan
 from .autopilot import InnerLoops
 from .energy_meter import MeasuredEnergy, electrical_power_W, predict_energies, trapezoid_J
 from .flight_log import FlightLog
-from .guidance import AIRSPEED_FLOOR_MARGIN, MissionGuidance, ReferencePath, TrackingGuidance
+from .guidance import AIRSPEED_FLOOR_MARGIN, GuidanceCommand, MissionGuidance, ReferencePath, TrackingGuidance
 from .jsbsim_boundary import (
     DEFAULT_DT_S,
     FT_TO_M,
@@ -397,7 +397,7 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
     scen = spec.trajectory.scenario
     home = scen.home
     r = np.array(rows, dtype=float).reshape(-1, 23)
-    c = np.array(cmds, dtype=float).reshape(-1, 9)
+    c = np.array(cmds, dtype=float).reshape(-1, len(GuidanceCommand._fields))
     t = r[:, 0] - t_start
     lat, lon, alt = r[:, 1], r[:, 2], r[:, 3] * FT_TO_M
     east, north, up = pymap3d.geodetic2enu(lat, lon, alt, home.lat_deg, home.lon_deg, home.alt_m)
@@ -409,7 +409,7 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
     near_e, near_n = _nearest_on_path(ref.dense(0.05), east, north)
     path_err = np.hypot(east - near_e, north - near_n)
     if spec.mode == "tracking":
-        ref_e, ref_n = c[:, 6], c[:, 7]
+        ref_e, ref_n = c[:, GuidanceCommand._fields.index("ref_east_m")], c[:, GuidanceCommand._fields.index("ref_north_m")]
     else:
         ref_e, ref_n = near_e, near_n
     err = np.hypot(east - ref_e, north - ref_n)

@@ -67,11 +67,12 @@ class AircraftState(NamedTuple):
 
 
 class GuidanceCommand(NamedTuple):
-    """What guidance asks of the inner loops, plus the reference it used (for the log).
+    """What guidance asks of the inner loops, plus the reference point it used (for the log).
 
     ``thrust_ff_N`` may be negative (the inner loop brakes); ``roll_rad`` positive banks right;
-    ``up_m`` is the altitude command above home; ``track_error_m`` the distance to the reference
-    point (tracking: the scheduled point; mission: the nearest point of the active leg).
+    ``up_m`` is the altitude command above home; ``ref_east_m, ref_north_m`` the reference point
+    (tracking: the scheduled point; mission: the nearest point of the active leg). The track
+    error is not computed here: :mod:`flight_sim.fly` takes it from the logged positions.
     """
 
     airspeed_mps: float
@@ -82,7 +83,6 @@ class GuidanceCommand(NamedTuple):
     climb_ff_mps: float
     ref_east_m: float
     ref_north_m: float
-    track_error_m: float
 
 
 class ReferencePath:
@@ -245,8 +245,7 @@ class TrackingGuidance:
                     a_along = 0.0
         c = math.cos(s.roll_rad)
         drag, alpha = drag_and_alpha(self.p, v_air, s.rho_kg_m3, 1.0 / (c if c > 0.5 else 0.5), self.g)
-        return GuidanceCommand(airspeed_cmd, drag + self.p.mass_kg * a_along, roll, alpha, self.up_m, 0.0, sched_e, sched_n,
-                               math.hypot(sched_e - s.east_m, sched_n - s.north_m))
+        return GuidanceCommand(airspeed_cmd, drag + self.p.mass_kg * a_along, roll, alpha, self.up_m, 0.0, sched_e, sched_n)
 
 
 class MissionGuidance:
@@ -340,5 +339,4 @@ class MissionGuidance:
         thrust, alpha = drag_and_alpha(self.p, v_air, s.rho_kg_m3, n_load, self.g)
         clamp = min(max(along, 0.0), length)
         rx, ry = a[0] + ux * clamp, a[1] + uy * clamp
-        return GuidanceCommand(airspeed_cmd, thrust, roll, alpha, b[2], 0.0, rx, ry,
-                               math.hypot(s.east_m - rx, s.north_m - ry))
+        return GuidanceCommand(airspeed_cmd, thrust, roll, alpha, b[2], 0.0, rx, ry)
