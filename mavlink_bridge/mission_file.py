@@ -36,6 +36,7 @@ from planner.scenario import Home
 
 from .geodesy import deg_to_e7, e7_to_deg
 from .mission_items import (
+    DEFAULT_CRUISE_AIRSPEED_MPS,
     Flavour,
     MavCmd,
     MavFrame,
@@ -43,6 +44,7 @@ from .mission_items import (
     MissionError,
     MissionItem,
     build_mission,
+    first_commanded_airspeed_mps,
     home_item,
 )
 
@@ -159,7 +161,7 @@ def plan_from_dict(d: Any, source: str = "plan") -> Mission:
     if len(home_list) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in home_list):
         raise MissionFileError(f"{source}: field 'mission.plannedHomePosition' = {home_list!r}, expected [lat_deg, lon_deg, alt_m]")
     home = Home(float(home_list[0]), float(home_list[1]), float(home_list[2]))
-    cruise = float(m.get("cruiseSpeed", 15.0)) if isinstance(m.get("cruiseSpeed", 15.0), (int, float)) else 15.0
+    cruise = float(_field(m, "cruiseSpeed", "mission", source, (int, float))) if "cruiseSpeed" in m else DEFAULT_CRUISE_AIRSPEED_MPS
     raw_items = _field(m, "items", "mission", source, (list,))
     items: list[MissionItem] = []
     jump_ids: dict[int, int] = {}
@@ -309,8 +311,7 @@ def waypoints_from_text(text: str, *, flavour: Flavour | str = Flavour.ARDUPILOT
     home = Home(e7_to_deg(home_line.latitude_e7), e7_to_deg(home_line.longitude_e7), home_line.altitude_m)
     user = items[1:]
     if cruise_airspeed_mps is None:
-        speeds = [it.param2 for it in user if it.command == MavCmd.DO_CHANGE_SPEED and it.param2 > 0]
-        cruise_airspeed_mps = speeds[0] if speeds else 15.0
+        cruise_airspeed_mps = first_commanded_airspeed_mps(user)
     try:
         return build_mission(user, flavour, home, cruise_airspeed_mps, user_jump_targets=False, source_first_user_seq=1)
     except MissionError as exc:

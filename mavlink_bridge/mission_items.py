@@ -46,7 +46,12 @@ __all__ = [
     "mission_waypoints_enu",
     "build_mission",
     "waypoint_plan_from_mission",
+    "DEFAULT_CRUISE_AIRSPEED_MPS",
+    "first_commanded_airspeed_mps",
 ]
+
+DEFAULT_CRUISE_AIRSPEED_MPS = 15.0
+"""Cruise airspeed [m/s] of a mission that commands none (QGC's cruiseSpeed when unknown)."""
 
 
 class MissionError(ValueError):
@@ -240,7 +245,7 @@ class Mission:
     items: tuple[MissionItem, ...]
     flavour: Flavour
     planned_home: Home = field(default_factory=Home)
-    cruise_airspeed_mps: float = 15.0
+    cruise_airspeed_mps: float = DEFAULT_CRUISE_AIRSPEED_MPS
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "items", tuple(self.items))
@@ -268,6 +273,12 @@ class Mission:
             return self
         return build_mission(self.user_items, flavour, self.planned_home, self.cruise_airspeed_mps, user_jump_targets=False,
                              source_first_user_seq=self.first_user_seq)
+
+
+def first_commanded_airspeed_mps(items, default_mps: float = DEFAULT_CRUISE_AIRSPEED_MPS) -> float:
+    """param2 [m/s] of the first DO_CHANGE_SPEED with a positive speed in ``items``, else
+    ``default_mps``: the cruise airspeed of a mission read from items alone (WPL 110, a download)."""
+    return next((it.param2 for it in items if it.command == MavCmd.DO_CHANGE_SPEED and it.param2 > 0), default_mps)
 
 
 def build_mission(user_items, flavour: Flavour | str, planned_home: Home, cruise_airspeed_mps: float, *,

@@ -39,7 +39,7 @@ from planner.scenario import Home
 
 from .geodesy import e7_to_deg
 from .link import mavlink2, open_link, recv_until
-from .mission_items import Flavour, MavCmd, MavFrame, Mission, MissionError, MissionItem, build_mission
+from .mission_items import Flavour, MavFrame, Mission, MissionError, MissionItem, build_mission, first_commanded_airspeed_mps
 from .signing import key_fingerprint
 
 __all__ = [
@@ -336,17 +336,13 @@ def mission_from_items(items, flavour: Flavour | str, planned_home: Home | None 
         vehicle_home = Home(e7_to_deg(h.latitude_e7), e7_to_deg(h.longitude_e7), h.altitude_m)
         home = planned_home or vehicle_home
         try:
-            mission = build_mission(items[1:], flavour, home, _cruise(items), user_jump_targets=False, source_first_user_seq=1)
+            mission = build_mission(items[1:], flavour, home, first_commanded_airspeed_mps(items), user_jump_targets=False,
+                                    source_first_user_seq=1)
         except MissionError as exc:
             raise MissionTransferError(f"downloaded mission is inconsistent: {exc}") from None
         # keep the vehicle's own home item exactly as it reported it
         return Mission((items[0],) + mission.items[1:], flavour, home, mission.cruise_airspeed_mps)
-    return Mission(items, flavour, planned_home or Home(), _cruise(items))
-
-
-def _cruise(items) -> float:
-    speeds = [it.param2 for it in items if it.command == MavCmd.DO_CHANGE_SPEED and it.param2 > 0]
-    return speeds[0] if speeds else 15.0
+    return Mission(items, flavour, planned_home or Home(), first_commanded_airspeed_mps(items))
 
 
 def _download(conn, target_system, target_component, settings, progress, mission_type):

@@ -84,6 +84,7 @@ def test_corrupt_plan_files_name_the_line_or_field(tmp_path: Path):
         (lambda d: d["mission"]["items"][0].__setitem__("type", "ComplexItem"), "SimpleItem"),
         (lambda d: d["mission"].__setitem__("plannedHomePosition", [47.0]), "plannedHomePosition"),
         (lambda d: d["mission"]["items"][5]["params"].__setitem__(4, 95.0), r"mission\.items\[5\].*latitude"),
+        (lambda d: d["mission"].__setitem__("cruiseSpeed", "fast"), r"'mission\.cruiseSpeed' = 'fast', expected int or float"),
     ]
     for corrupt, pattern in cases:
         _, d = _plan_text(tmp_path)
