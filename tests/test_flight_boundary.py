@@ -92,3 +92,25 @@ def test_energy_helpers():
     assert e.model_J == pytest.approx(p20 * (t[-1] - t[0]), rel=1e-9)
     assert e.floored_J == pytest.approx(e.model_J, rel=1e-9)
     assert e.identified_J == pytest.approx((1e-3 * 8000 + 100) * (t[-1] - t[0]), rel=1e-9)
+
+
+def _motor_params(aircraft: str):
+    return JSBSimModel(aircraft).airframe_params()
+
+
+@pytest.mark.parametrize("aircraft", ["paper_uav", "aerosonde"])
+def test_motor_constants_repeated_as_uav_properties_equal_the_engine_file(aircraft):
+    """The electrical power uses Kv, R, I0 and the voltage from ``uav/motor-*`` (JSBSim does not
+    expose its motor's constants); each aircraft file repeats them from its engine file, so the
+    two copies must agree (source: ``aircraft/NAME/Engines/*_motor.xml``, read here as XML)."""
+    import xml.etree.ElementTree as ET
+
+    from flight_sim.jsbsim_boundary import REPO_ROOT
+
+    folder = REPO_ROOT / "aircraft" / aircraft
+    engine = ET.parse(folder / f"{aircraft}.xml").getroot().find("propulsion/engine").get("file")
+    motor = ET.parse(folder / "Engines" / f"{engine}.xml").getroot()
+    p = run_in_worker(_motor_params, aircraft)
+    for tag, value in [("velocityconstant", p.kv_rpm_per_volt), ("coilresistance", p.resistance_ohm),
+                       ("noloadcurrent", p.noload_current_A), ("maxvolts", p.max_volts)]:
+        assert float(motor.find(tag).text) == pytest.approx(value, rel=1e-12), tag
