@@ -31,6 +31,7 @@ was expected and what was seen (or not), including the meaning of a MISSION_ACK 
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable, Iterable
@@ -40,7 +41,7 @@ from planner.scenario import Home
 from .geodesy import e7_to_deg
 from .link import mavlink2, open_link, recv_until
 from .mission_items import Flavour, MavFrame, Mission, MissionError, MissionItem, build_mission, first_commanded_airspeed_mps
-from .signing import key_fingerprint
+from .signing import enable_signing, key_fingerprint
 
 __all__ = [
     "MissionTransferError",
@@ -80,7 +81,7 @@ MISSION_RESULT_TEXT = {
 
 def describe_mission_result(result: int) -> str:
     """``NAME (code): meaning`` for a MAV_MISSION_RESULT value."""
-    name, meaning = MISSION_RESULT_TEXT.get(int(result), (f"unknown MAV_MISSION_RESULT", "not defined by MAVLink common.xml"))
+    name, meaning = MISSION_RESULT_TEXT.get(int(result), ("unknown MAV_MISSION_RESULT", "not defined by MAVLink common.xml"))
     return f"{name} ({int(result)}): {meaning}"
 
 
@@ -164,7 +165,7 @@ def item_to_message(item: MissionItem, seq: int, target_system: int, target_comp
 def item_from_message(msg) -> MissionItem:
     """A MissionItem from a received MISSION_ITEM_INT (NaN params, "unset", become 0)."""
     def finite(v: float) -> float:
-        return 0.0 if v != v or v in (float("inf"), float("-inf")) else float(v)
+        return float(v) if math.isfinite(v) else 0.0
 
     return MissionItem(command=int(msg.command), frame=int(msg.frame), param1=finite(msg.param1), param2=finite(msg.param2),
                        param3=finite(msg.param3), param4=finite(msg.param4), latitude_e7=int(msg.x), longitude_e7=int(msg.y),
@@ -211,16 +212,15 @@ def _wait_for_peer(conn, target_system: int, timeout_s: float) -> None:
 
 
 def _with_link(link, signing_key, target_system, settings, fn):
+    """``fn(conn)`` on ``link``, after :func:`_wait_for_peer`: a URL is opened (signing with
+    ``signing_key``) and closed here; an open connection gets signing turned on if asked for."""
     if isinstance(link, str):
         conn = open_link(link, signing_key=signing_key)
         try:
-            _wait_for_peer(conn, target_system, max(2.5, settings.timeout_s * (settings.retries + 1)))
-            return fn(conn)
+            return _with_link(conn, None, target_system, settings, fn)
         finally:
             conn.close()
     if signing_key is not None and link.mav.signing.secret_key is None:
-        from .signing import enable_signing
-
         enable_signing(link, signing_key)
     _wait_for_peer(link, target_system, max(2.5, settings.timeout_s * (settings.retries + 1)))
     return fn(link)
@@ -279,7 +279,7 @@ def _upload(conn, items, target_system, target_component, settings, progress, mi
             continue
         if msg.get_type() == "MISSION_ACK":
             if msg.type == mavlink2.MAV_MISSION_ACCEPTED:
-                if count == 0 or (count and sent_once[count - 1]):
+                if count == 0 or sent_once[-1]:
                     if progress is not None and n_sent < count:
                         progress(count, count)
                     return TransferReport(count, now - start, resent, repeated)
@@ -334,7 +334,7 @@ def mission_from_items(items, flavour: Flavour | str, planned_home: Home | None 
     if flavour is Flavour.ARDUPILOT and items:
         h = items[0]
         vehicle_home = Home(e7_to_deg(h.latitude_e7), e7_to_deg(h.longitude_e7), h.altitude_m)
-        home = planned_home or vehicle_home
+        home = vehicle_home if planned_home is None else planned_home
         try:
             mission = build_mission(items[1:], flavour, home, first_commanded_airspeed_mps(items), user_jump_targets=False,
                                     source_first_user_seq=1)
@@ -342,7 +342,7 @@ def mission_from_items(items, flavour: Flavour | str, planned_home: Home | None 
             raise MissionTransferError(f"downloaded mission is inconsistent: {exc}") from None
         # keep the vehicle's own home item exactly as it reported it
         return Mission((items[0],) + mission.items[1:], flavour, home, mission.cruise_airspeed_mps)
-    return Mission(items, flavour, planned_home or Home(), first_commanded_airspeed_mps(items))
+    return Mission(items, flavour, Home() if planned_home is None else planned_home, first_commanded_airspeed_mps(items))
 
 
 def _download(conn, target_system, target_component, settings, progress, mission_type):
