@@ -157,6 +157,11 @@ class _Spec:
     max_seconds: float | None
     braking: str
 
+    @property
+    def tick_s(self) -> float:
+        """Guidance (and log) period [s]: ``steps_per_guidance`` simulation steps."""
+        return self.dt_s * self.steps_per_guidance
+
 
 def fly(
     trajectory: Trajectory,
@@ -233,7 +238,7 @@ def _failed_result(spec: _Spec, status: str, log: FlightLog | None = None) -> Fl
         energy_error_pct=None, energy_error_floored_pct=None, energy_balance_residual_J=0.0,
         kinetic_change_J=0.0, potential_change_J=0.0, stall_speed_mps=None, gravity_mps2=None,
         laps=spec.laps, wind_ned_mps=spec.wind_ned_mps, turbulence_seed=spec.turbulence_seed, sim_steps=0,
-        guidance_rate_Hz=1.0 / (spec.dt_s * spec.steps_per_guidance), braking=spec.braking,
+        guidance_rate_Hz=1.0 / spec.tick_s, braking=spec.braking,
     )
 
 
@@ -330,10 +335,10 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     rows: list[list[float]] = []
     cmds: list[tuple] = []
     steps = spec.steps_per_guidance
-    ramp_ticks = int(round(WIND_RAMP_S / (spec.dt_s * steps))) if wind_on else 0
-    n_ticks = int(math.ceil(duration / (spec.dt_s * steps) - 1e-9))
+    ramp_ticks = int(round(WIND_RAMP_S / spec.tick_s)) if wind_on else 0
+    n_ticks = int(math.ceil(duration / spec.tick_s - 1e-9))
     stall_limit = params.alpha_stall_rad + STALL_ALPHA_MARGIN_RAD
-    stall_ticks_limit = max(1, int(round(STALL_PERSIST_S / (spec.dt_s * steps))))
+    stall_ticks_limit = max(1, int(round(STALL_PERSIST_S / spec.tick_s)))
     stall_ticks = 0
     status = "ok"
     sim_steps = 0
@@ -448,7 +453,7 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
         energy_balance_residual_J=measured.balance_residual_J, kinetic_change_J=measured.kinetic_change_J,
         potential_change_J=measured.potential_change_J, stall_speed_mps=v_stall, gravity_mps2=g, laps=spec.laps,
         wind_ned_mps=spec.wind_ned_mps, turbulence_seed=spec.turbulence_seed, sim_steps=sim_steps,
-        guidance_rate_Hz=1.0 / (spec.dt_s * spec.steps_per_guidance), waypoints_reached=reached,
+        guidance_rate_Hz=1.0 / spec.tick_s, waypoints_reached=reached,
         braking=spec.braking, regenerated_J=-trapezoid_J(t, np.minimum(elec_W, 0.0)),
         path_error_rms_m=float(np.sqrt(np.mean(path_err**2))) if len(path_err) else None,
         path_error_max_m=float(path_err.max()) if len(path_err) else None,
