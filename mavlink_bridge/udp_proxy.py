@@ -27,6 +27,9 @@ from dataclasses import dataclass
 
 __all__ = ["LossyUdpProxy", "ProxyStats"]
 
+_STOP_POLL_S = 0.05
+"""Longest wait in select() [s]: how soon the thread notices :meth:`LossyUdpProxy.close`."""
+
 
 @dataclass
 class ProxyStats:
@@ -129,8 +132,10 @@ class LossyUdpProxy:
                     self._held[direction] = None
                     self._out(direction, held[0])
                     self.stats.forwarded += 1
+            # wait for a datagram, the next held one's release, the end of life or the stop poll
+            wake = min([end, now + _STOP_POLL_S] + [h[1] for h in self._held.values() if h is not None])
             try:
-                ready, _, _ = select.select(socks, [], [], 0.005)
+                ready, _, _ = select.select(socks, [], [], max(0.0, wake - now))
             except (OSError, ValueError):
                 break
             for sock in ready:
@@ -139,7 +144,8 @@ class LossyUdpProxy:
                 except OSError:
                     continue
                 if sock is self.client_sock:
-                    self.client_addr = self.client_addr or addr
+                    if self.client_addr is None:
+                        self.client_addr = addr
                     if addr == self.client_addr:
                         self._forward("up", data, time.monotonic())
                 else:
