@@ -134,10 +134,12 @@ class Trajectory:
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             got = d.get("format") if isinstance(d, dict) else type(d).__name__
             raise TrajectoryError(f"{source}: field 'format' is {got!r}, expected {FORMAT!r}")
+        if "scenario" not in d:
+            raise TrajectoryError(f"{source}: field 'scenario' is missing")
+        if not isinstance(d["scenario"], dict):
+            raise TrajectoryError(f"{source}: field 'scenario' is a {type(d['scenario']).__name__}, expected a table")
         try:
             scenario = scenario_from_dict(d["scenario"])
-        except KeyError:
-            raise TrajectoryError(f"{source}: field 'scenario' is missing") from None
         except ScenarioError as exc:
             raise TrajectoryError(f"{source}: embedded {exc}") from None
 
@@ -145,29 +147,50 @@ class Trajectory:
             if key not in d:
                 raise TrajectoryError(f"{source}: field '{key}' is missing")
             try:
-                return np.asarray(d[key], dtype=float)
+                values = np.asarray(d[key], dtype=float)
             except (TypeError, ValueError):
                 raise TrajectoryError(f"{source}: field '{key}' is not an array of numbers") from None
+            if values.shape != (scenario.slots,):
+                raise TrajectoryError(f"{source}: field '{key}' is not an array of numbers of length N = "
+                                      f"{scenario.slots} (shape {values.shape})")
+            return values
+
+        raw_history = d.get("history", [])
+        if not isinstance(raw_history, list):
+            raise TrajectoryError(f"{source}: field 'history' is a {type(raw_history).__name__}, expected a list of iteration records")
+        records = []
+        for i, h in enumerate(raw_history):
+            try:
+                records.append(IterationRecord.from_dict(h))
+            except (AttributeError, TypeError) as exc:  # not a table, or a required key missing
+                raise TrajectoryError(f"{source}: field 'history[{i}]' = {h!r} is not an iteration record ({exc})") from None
+        try:
+            seconds = float(d.get("seconds", 0.0))
+        except (TypeError, ValueError):
+            raise TrajectoryError(f"{source}: field 'seconds' = {d.get('seconds')!r}, expected a number [s]") from None
 
         dt = d.get("dt")
         if not isinstance(dt, (int, float)) or not math.isclose(float(dt), scenario.dt_s, rel_tol=1e-9):
             raise TrajectoryError(f"{source}: field 'dt' = {dt!r} does not match the scenario's T/N = {scenario.dt_s}")
+        arrays = dict(
+            q_m=np.column_stack([arr("x"), arr("y")]),
+            v_mps=np.column_stack([arr("vx"), arr("vy")]),
+            a_mps2=np.column_stack([arr("ax"), arr("ay")]),
+            p_b_W=arr("p_b"),
+            p_u_W=arr("p_u"),
+            zeta=arr("zeta"),
+        )
         try:
             return Trajectory(
                 algorithm=str(d.get("algorithm", "unknown")),
                 scenario=scenario,
-                q_m=np.column_stack([arr("x"), arr("y")]),
-                v_mps=np.column_stack([arr("vx"), arr("vy")]),
-                a_mps2=np.column_stack([arr("ax"), arr("ay")]),
-                p_b_W=arr("p_b"),
-                p_u_W=arr("p_u"),
-                zeta=arr("zeta"),
-                history=tuple(IterationRecord.from_dict(h) for h in d.get("history", [])),
+                **arrays,
+                history=tuple(records),
                 converged=bool(d.get("converged", True)),
                 status=str(d.get("status", "optimal")),
-                seconds=float(d.get("seconds", 0.0)),
+                seconds=seconds,
             )
-        except ValueError as exc:  # column_stack of unequal lengths, or our own shape checks
+        except TrajectoryError as exc:  # the dataclass's own checks (e.g. NaN), naming the field
             raise TrajectoryError(f"{source}: {exc}") from None
 
     @staticmethod
