@@ -410,16 +410,18 @@ def write_recording(
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
     with atomic_path(target) as tmp:
         rec.save(str(tmp), default_blueprint=_blueprint(bool(flights), has_history))
-        rec.send_recording_name(f"uavrelay {scenario.name}")
-        _log_scene(rec, scenario)
-        for k, (name, traj) in enumerate(plans.items()):
-            _log_plan(rec, k, name, traj, name == primary_name)
-        for k, (name, source) in enumerate((flights or {}).items()):
-            _log_flight(rec, k, name, _read_log(name, source), scenario, _flight_entry(summary, name))
-        if summary is not None:
-            rec.log("/summary", rr.TextDocument(_summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
-        rec.flush()
-        rec.disconnect()
+        try:
+            rec.send_recording_name(f"uavrelay {scenario.name}")
+            _log_scene(rec, scenario)
+            for k, (name, traj) in enumerate(plans.items()):
+                _log_plan(rec, k, name, traj, name == primary_name)
+            for k, (name, source) in enumerate((flights or {}).items()):
+                _log_flight(rec, k, name, _read_log(name, source), scenario, _flight_entry(summary, name))
+            if summary is not None:
+                rec.log("/summary", rr.TextDocument(_summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+            rec.flush()
+        finally:
+            rec.disconnect()   # also on a bad flight: the file sink is closed before the temporary file goes
     return target
 
 
