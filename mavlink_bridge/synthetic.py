@@ -3,7 +3,8 @@
 :func:`circle_flight` flies a coordinated counter-clockwise circle around home at constant
 airspeed and height; its latitude/longitude come from pymap3d (mavlink_bridge.geodesy) so the
 log is self-consistent; its "measured" electrical power is the paper's model power
-``c1 v^3 + c2 / v (1 + (v^2/r)^2 / g^2)`` (MODEL.md) divided by an efficiency.
+``c1 v^3 + c2 / v (1 + (v^2/r)^2 / g^2)`` (planner.energy.propulsion_power_W, MODEL.md) divided by
+an efficiency.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import math
 import numpy as np
 
 from flight_sim.flight_log import FlightLog
+from planner.energy import propulsion_power_W
 from planner.scenario import Home
 
 from .geodesy import enu_to_latlon
@@ -34,8 +36,8 @@ def circle_flight(home: Home = Home(), *, radius_m: float = 150.0, airspeed_mps:
     roll = np.full_like(t, -math.atan(airspeed_mps**2 / radius_m / g_mps2))
     yaw = np.mod(np.arctan2(ve, vn), 2 * np.pi)
     v = airspeed_mps
-    power = c1_kg_per_m * v**3 + c2_kg_m3_per_s4 / v * (1 + (v**2 / radius_m) ** 2 / g_mps2**2)
-    thrust_power = np.full_like(t, power)
+    centripetal = -(v**2 / radius_m) * np.column_stack([np.cos(th), np.sin(th)])   # towards home [m/s^2]
+    thrust_power = propulsion_power_W(np.column_stack([ve, vn]), centripetal, c1_kg_per_m, c2_kg_m3_per_s4, g_mps2)
     cols = {
         "t_s": t, "east_m": east, "north_m": north, "up_m": up, "lat_deg": lat, "lon_deg": lon,
         "alt_m": home.alt_m + up, "airspeed_mps": np.full_like(t, v), "groundspeed_mps": np.full_like(t, v),
