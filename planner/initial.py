@@ -37,9 +37,11 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from .bound import best_secrecy_point, secrecy_se_map
+from .circular import constant_powers
 from .energy import propulsion_power_W
 from .evaluate import evaluate
-from .power_step import solve_clarabel
+from .power_step import solve_clarabel, solve_power_step
 from .scenario import Scenario
 from .trajectory import Trajectory
 from .trajectory_step import LENGTH_UNIT_M, kinematics_constraints
@@ -69,8 +71,6 @@ class LoopDesign:
 
 def loiter_point(scenario: Scenario) -> np.ndarray:
     """The point of best per-slot worst-case secrecy (planner.bound.best_secrecy_point) [m]."""
-    from .bound import best_secrecy_point
-
     point, _ = best_secrecy_point(scenario)
     return np.asarray(point, dtype=float)
 
@@ -167,8 +167,6 @@ def design_loops(scenario: Scenario, loiter_m: np.ndarray | None = None, keep: i
     every speed in ``[v_min, v_max]`` and every centripetal acceleration below ``0.9 a_max``.
     The best constant-speed loop (transit speed = loiter speed) is always among those returned.
     """
-    from .bound import secrecy_se_map
-
     s = scenario
     p = loiter_point(s) if loiter_m is None else np.asarray(loiter_m, dtype=float)
     found: list[LoopDesign] = []
@@ -261,8 +259,6 @@ def initial_trajectory(scenario: Scenario, start: Trajectory | None = None, *, l
             return cand
         q, v, a = project_onto_kinematics(s, start.q_m, start.v_mps)
         return Trajectory(algorithm, s, q, v, a, zeros, zeros, zeros)
-    from .power_step import solve_power_step
-
     best: tuple[float, Trajectory] | None = None
     for design in design_loops(s, loiter_m):
         v_t = None if design.transit_speed_mps == design.speed_mps else design.transit_speed_mps
@@ -272,9 +268,9 @@ def initial_trajectory(scenario: Scenario, start: Trajectory | None = None, *, l
         if s.adversaries or s.has_bs:  # judge by the exact worst-case EE with P1's powers
             sol = solve_power_step(s, q)
             score = evaluate(cand.replace(p_b_W=sol.p_b_W, p_u_W=sol.p_u_W, zeta=sol.zeta)).ee_bit_per_J
-        else:
-            p_u = np.full(s.slots, s.uav_avg_W)
-            score = evaluate(cand.replace(p_u_W=p_u, zeta=np.zeros(s.slots))).ee_bit_per_J
+        else:  # nothing to optimise in the powers: the baselines' constant average
+            p_b, p_u = constant_powers(s)
+            score = evaluate(cand.replace(p_b_W=p_b, p_u_W=p_u)).ee_bit_per_J
         if best is None or score > best[0]:
             best = (score, cand)
     return best[1]
