@@ -26,6 +26,7 @@ index in the file's numbering. WPL keeps the home to 1e-7 degree.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -96,8 +97,8 @@ def plan_to_dict(mission: Mission) -> dict[str, Any]:
         if item.command == MavCmd.DO_JUMP:
             param1 = float(int(item.param1) - first + 1)     # seq -> doJumpId of the target
         positional = item.frame in _HAS_POSITION
-        lat = float(_e7_text(item.latitude_e7)) if positional else 0.0
-        lon = float(_e7_text(item.longitude_e7)) if positional else 0.0
+        lat = item.latitude_deg if positional else 0.0     # the nearest double to e7 / 1e7: round(lat * 1e7) gives e7 back
+        lon = item.longitude_deg if positional else 0.0
         entry: dict[str, Any] = {
             "type": "SimpleItem",
             "autoContinue": bool(item.autocontinue),
@@ -205,7 +206,7 @@ def plan_from_dict(d: Any, source: str = "plan") -> Mission:
         target_id = int(items[i].param1)
         if target_id not in jump_ids:
             raise MissionFileError(f"{source}: field '{path}.params[0]' = {target_id}: no item has doJumpId {target_id}")
-        items[i] = MissionItem(**{**items[i].__dict__, "param1": float(jump_ids[target_id])})
+        items[i] = dataclasses.replace(items[i], param1=float(jump_ids[target_id]))
     try:
         return build_mission(items, flavour, home, cruise, user_jump_targets=True)
     except MissionError as exc:
@@ -348,7 +349,8 @@ def read_mission(path: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT
     told apart by content."""
     p = Path(path)
     try:
-        head = p.read_bytes()[:64].lstrip()
+        with p.open("rb") as f:
+            head = f.read(64).lstrip()    # enough to tell the formats apart; the reader reads the file
     except FileNotFoundError:
         raise MissionFileError(f"mission file '{p}': not found") from None
     if head.startswith(b"QGC WPL"):
