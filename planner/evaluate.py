@@ -129,7 +129,7 @@ class PlanMetrics:
 
 def _power_violation_W(s: Scenario, traj: Trajectory) -> float:
     """Peak and average limits; averages over the slots in which each node transmits."""
-    p_u = traj.p_u_W[1:] if s.has_bs else traj.p_u_W
+    p_u = traj.p_u_W[s.forwarding_slots]
     worst = max(0.0, float(p_u.max()) - s.uav_peak_W, float(p_u.mean()) - s.uav_avg_W, -float(traj.p_u_W.min()))
     if s.has_bs:
         p_b = traj.p_b_W[:-1]

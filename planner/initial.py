@@ -184,9 +184,7 @@ def design_loops(scenario: Scenario, loiter_m: np.ndarray | None = None, keep: i
                 vel = t * np.where(np.isclose(np.hypot(*(q - p).T), r, rtol=1e-6), v_l, v_t)[:, None]
                 acc = (np.roll(vel, -1, axis=0) - vel) / s.dt_s
                 power = propulsion_power_W(vel, acc, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
-                sec = secrecy_se_map(s, q[:, 0], q[:, 1], s.uav_avg_W)
-                if s.has_bs:
-                    sec = sec[1:]
+                sec = secrecy_se_map(s, q[:, 0], q[:, 1], s.uav_avg_W)[s.forwarding_slots]
                 proxy = s.bandwidth_Hz * float(np.mean(sec)) / float(np.mean(power))
                 design = LoopDesign(p, float(r), loops, float(v_l), proxy, float(v_t), r_s)
                 found.append(design)

@@ -41,7 +41,7 @@ import cvxpy as cp
 import numpy as np
 
 from .channel import squared_distance_m2
-from .evaluate import min_adversary_distance_m2, slot_rates  # min_adversary_distance_m2 re-exported
+from .evaluate import min_adversary_distance_m2, slot_rates
 from .scenario import Scenario
 
 __all__ = [
@@ -51,7 +51,6 @@ __all__ = [
     "causality_constraints",
     "solve_clarabel",
     "SolveOutcome",
-    "min_adversary_distance_m2",
     "clarabel_seconds",
     "DPP_REUSE_MAX_SLOTS",
 ]
@@ -263,7 +262,7 @@ class PowerStepProblem:
         if q.shape != (s.slots, 2):
             raise ValueError(f"power step: q_m has shape {q.shape}, expected ({s.slots}, 2)")
         gamma = s.gamma_m2_per_W
-        fwd = slice(1, None) if s.has_bs else slice(None)
+        fwd = s.forwarding_slots
         d_u = squared_distance_m2(q, s.user_m, s.altitude_m)[fwd]
         d_e = min_adversary_distance_m2(s, q)
         rho = np.zeros_like(d_u) if d_e is None else d_u / d_e[fwd]

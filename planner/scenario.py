@@ -158,6 +158,12 @@ class Scenario:
     def has_bs(self) -> bool:
         return self.bs_m is not None
 
+    @property
+    def forwarding_slots(self) -> slice:
+        """The slots in which the UAV transmits, as a slice of the (N,) per-slot arrays: 2..N with a
+        BS (information causality: nothing to forward in slot 1), 1..N when the UAV is the source."""
+        return slice(1, None) if self.has_bs else slice(None)
+
     def with_changes(self, **changes: Any) -> "Scenario":
         """A validated copy with some fields replaced (e.g. ``adversaries=...``)."""
         new = dataclasses.replace(self, **changes)

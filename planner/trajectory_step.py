@@ -171,7 +171,7 @@ class TrajectoryStepProblem:
         self.scenario, self.mode, self.robust_form = s, mode, robust_form
         L = LENGTH_UNIT_M
         n = s.slots
-        self.fwd = slice(1, None) if s.has_bs else slice(None)
+        self.fwd = s.forwarding_slots
         m = n - 1 if s.has_bs else n
         self.m = m
         h2 = (s.altitude_m / L) ** 2
