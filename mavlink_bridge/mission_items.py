@@ -48,6 +48,7 @@ __all__ = [
     "waypoint_plan_from_mission",
     "DEFAULT_CRUISE_AIRSPEED_MPS",
     "first_commanded_airspeed_mps",
+    "home_for",
 ]
 
 DEFAULT_CRUISE_AIRSPEED_MPS = 15.0
@@ -281,6 +282,14 @@ def first_commanded_airspeed_mps(items, default_mps: float = DEFAULT_CRUISE_AIRS
     return next((it.param2 for it in items if it.command == MavCmd.DO_CHANGE_SPEED and it.param2 > 0), default_mps)
 
 
+def home_for(mission: "Mission | None", home: Home | None = None) -> Home:
+    """``home`` if given, else the mission's planned home, else planner.scenario.Home(): the
+    origin telemetry and the vehicle report positions around."""
+    if home is not None:
+        return home
+    return mission.planned_home if mission is not None else Home()
+
+
 def build_mission(user_items, flavour: Flavour | str, planned_home: Home, cruise_airspeed_mps: float, *,
                   user_jump_targets: bool, source_first_user_seq: int = 0) -> Mission:
     """Assemble a mission from the items after home, renumbering DO_JUMP targets.
@@ -350,7 +359,7 @@ def mission_waypoints_enu(mission: Mission, home: Home | None = None):
     launch heading; its position is not a waypoint). Used by the simulated vehicle to tell which
     item the flight is heading for, and by :func:`waypoint_plan_from_mission`.
     """
-    home = home or mission.planned_home
+    home = home_for(mission, home)
     seqs, lats, lons, alts = [], [], [], []
     for seq, item in enumerate(mission.items):
         if (seq < mission.first_user_seq or not item.is_nav or item.command == MavCmd.NAV_TAKEOFF

@@ -23,7 +23,7 @@ from planner.files import atomic_write_bytes
 from planner.scenario import Home
 
 from .link import mavlink2
-from .mission_items import Mission
+from .mission_items import Mission, home_for
 from .telemetry import STREAMS, BatteryModel, TelemetryEncoder, load_flight
 
 __all__ = ["write_tlog", "tlog_bytes", "DEFAULT_START_UNIX_S"]
@@ -38,9 +38,7 @@ def tlog_bytes(flight, *, home: Home | None = None, mission: Mission | None = No
     """The tlog content for ``flight`` (a FlightLog, Parquet path or pyarrow Table) and its
     message count. ``streams`` maps message names to intervals [s] (default STREAMS)."""
     track = load_flight(flight)
-    if home is None:
-        home = mission.planned_home if mission is not None else Home()
-    enc = TelemetryEncoder(track, home, mission=mission, battery=battery)
+    enc = TelemetryEncoder(track, home_for(mission, home), mission=mission, battery=battery)
     mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
     streams = dict(STREAMS if streams is None else streams)
     streams["HEARTBEAT"] = 1.0

@@ -30,11 +30,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from flight_sim.flight_log import FlightLog
-from planner.scenario import Home
+from planner.scenario import Home, ScenarioError, load_scenario
 
 from .link import local_port, mavlink2, open_link
 from .mission_file import MissionFileError, read_mission
-from .mission_items import Flavour, Mission
+from .mission_items import Flavour, Mission, home_for
 from .mission_protocol import MissionServer, TransferSettings, mission_from_items
 from .signing import enable_signing
 from .telemetry import STREAM_IDS, STREAMS, BatteryModel, TelemetryEncoder, flight_duration_s, load_flight
@@ -92,15 +92,11 @@ def load_run(run_dir: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT)
             break
     home = None
     if (d / "scenario.toml").exists():
-        from planner.scenario import ScenarioError, load_scenario
-
         try:
             home = load_scenario(d / "scenario.toml").home
         except ScenarioError as exc:
             raise VehicleError(f"run directory '{d}': {exc}") from None
-    if home is None:
-        home = mission.planned_home if mission is not None else Home()
-    return track, mission, home
+    return track, mission, home_for(mission, home)
 
 
 class SimulatedVehicle:
@@ -115,7 +111,7 @@ class SimulatedVehicle:
         if not speed > 0:
             raise VehicleError(f"vehicle speed = {speed}, expected > 0 (1 = real time)")
         self.flavour = Flavour.parse(flavour)
-        self.home = home or (mission.planned_home if mission is not None else Home())
+        self.home = home_for(mission, home)
         self.speed = float(speed)
         self.loop_flight = loop_flight
         self.system_id, self.component_id = system_id, component_id
