@@ -129,9 +129,9 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = 1500) -> tuple[np.n
     m = n // k
     blocks = y[: m * k].reshape(m, k)
     base = np.arange(m) * k
-    finite = np.where(np.isfinite(blocks), blocks, np.nan)
-    lo = base + np.nanargmin(np.where(np.isnan(finite), np.inf, finite), axis=1)
-    hi = base + np.nanargmax(np.where(np.isnan(finite), -np.inf, finite), axis=1)
+    finite = np.isfinite(blocks)  # NaN and infinite samples are never a bucket's extreme
+    lo = base + np.argmin(np.where(finite, blocks, np.inf), axis=1)
+    hi = base + np.argmax(np.where(finite, blocks, -np.inf), axis=1)
     idx = np.unique(np.concatenate([base, lo, hi, np.arange(m * k, n)]))
     return t[idx], y[idx]
 
