@@ -187,11 +187,8 @@ class TelemetryEncoder:
             deg_to_e7(h.lat_deg), deg_to_e7(h.lon_deg), int(round(h.alt_m * 1000)),
             0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0)
 
-    def messages(self, t_s: float, names, *, time_boot_ms: int) -> list:
-        """The messages named in ``names`` (keys of STREAMS) at flight time ``t_s`` [s]."""
-        return [self.message(name, t_s, time_boot_ms=time_boot_ms) for name in names]
-
     def message(self, name: str, t_s: float, *, time_boot_ms: int):
+        """The message ``name`` (a key of STREAMS) at flight time ``t_s`` [s]."""
         tr = self.track
         i = _index_at(tr, t_s) if tr is not None else 0
         boot = int(time_boot_ms) & 0xFFFFFFFF
