@@ -233,7 +233,7 @@ def _failed_result(spec: _Spec, status: str, log: FlightLog | None = None) -> Fl
         aircraft=spec.aircraft, plan=spec.trajectory.algorithm, mode=spec.mode, status=status,
         log=log if log is not None else FlightLog.empty(), flight_seconds=0.0, sim_wall_seconds=0.0,
         track_error_rms_m=None, track_error_max_m=None,
-        measured_energy_J={"thrust_power": 0.0, "drag_power": 0.0, "shaft": 0.0, "electrical": 0.0, "brake": 0.0},
+        measured_energy_J=MeasuredEnergy(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).contract_dict(),
         model_energy_J=0.0, model_energy_floored_J=0.0, model_energy_identified_J=None,
         energy_error_pct=None, energy_error_floored_pct=None, energy_balance_residual_J=0.0,
         kinetic_change_J=0.0, potential_change_J=0.0, stall_speed_mps=None, gravity_mps2=None,
