@@ -133,12 +133,14 @@ def test_out_of_order_and_repeated_requests_are_answered():
 
     t = threading.Thread(target=vehicle_side, daemon=True)
     t.start()
-    gcs = open_link(f"udpout:127.0.0.1:{port}")
     try:
-        report = upload_mission(gcs, m, settings=TransferSettings(timeout_s=1.0))
+        gcs = open_link(f"udpout:127.0.0.1:{port}")
+        try:
+            report = upload_mission(gcs, m, settings=TransferSettings(timeout_s=1.0))
+        finally:
+            gcs.close()
     finally:
         t.join(5)
-        gcs.close()
         fake.close()
     assert report.repeated_requests == 2
     for seq, answers in got.items():
@@ -147,20 +149,19 @@ def test_out_of_order_and_repeated_requests_are_answered():
 
 
 def test_mission_ack_errors_become_clear_messages():
-    v = SimulatedVehicle("udpin:127.0.0.1:0", home=HOME).start()
-    v.server.max_items = 10
-    gcs = open_link(f"udpout:127.0.0.1:{v.port}")
-    try:
-        with pytest.raises(MissionTransferError, match=r"MAV_MISSION_NO_SPACE \(4\): the mission does not fit") as info:
-            upload_mission(gcs, mission(20))
-        assert info.value.result == 4
-        local = MissionItem(command=16, frame=mavlink2.MAV_FRAME_LOCAL_NED, latitude_e7=10, longitude_e7=10, altitude_m=5.0)
-        with pytest.raises(MissionTransferError, match=r"rejected after 3 of 3 items: MAV_MISSION_UNSUPPORTED_FRAME"):
-            upload_mission(gcs, [waypoint_item(47.0, 8.0, 50.0), waypoint_item(47.0, 8.1, 50.0), local])
-        assert v.server.items == ()
-    finally:
-        gcs.close()
-        v.stop()
+    with SimulatedVehicle("udpin:127.0.0.1:0", home=HOME) as v:
+        v.server.max_items = 10
+        gcs = open_link(f"udpout:127.0.0.1:{v.port}")
+        try:
+            with pytest.raises(MissionTransferError, match=r"MAV_MISSION_NO_SPACE \(4\): the mission does not fit") as info:
+                upload_mission(gcs, mission(20))
+            assert info.value.result == 4
+            local = MissionItem(command=16, frame=mavlink2.MAV_FRAME_LOCAL_NED, latitude_e7=10, longitude_e7=10, altitude_m=5.0)
+            with pytest.raises(MissionTransferError, match=r"rejected after 3 of 3 items: MAV_MISSION_UNSUPPORTED_FRAME"):
+                upload_mission(gcs, [waypoint_item(47.0, 8.0, 50.0), waypoint_item(47.0, 8.1, 50.0), local])
+            assert v.server.items == ()
+        finally:
+            gcs.close()
     for code in range(16):
         text = describe_mission_result(code)
         assert text.startswith("MAV_MISSION_") and f"({code})" in text
