@@ -450,9 +450,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "name": s.name,
         "nodes": nodes,
         "adversary": [{"center_m": list(d.center_m), "radius_m": d.radius_m} for d in s.adversaries],
-        "channel": {"bandwidth_Hz": s.bandwidth_Hz, "noise_dBm": s.noise_dBm, "beta0_dB": s.beta0_dB},
-        "power": {"uav_peak_W": s.uav_peak_W, "uav_avg_W": s.uav_avg_W, "bs_peak_W": s.bs_peak_W, "bs_avg_W": s.bs_avg_W},
-        "uav": {k: getattr(s, k) for k in _SCHEMA["uav"]},
+        **{section: {k: getattr(s, k) for k in _SCHEMA[section]} for section in ("channel", "power", "uav")},
         "mission": {"horizon_s": s.horizon_s, "slots": s.slots, "periodic": s.periodic, "start_m": list(s.start_m)},
         "home": dataclasses.asdict(s.home),
     }
