@@ -141,8 +141,10 @@ class TrajectoryStep:
     surrogate's forwarded rates [bit/s/Hz]; ``secrecy_lb`` the surrogate's ``sum(zeta - r_e)``
     (a lower bound of the exact worst-case secrecy of the new trajectory with the old powers,
     summed over slots [bit/s/Hz]); ``energy_ub_J`` the surrogate's energy (an upper bound of the
-    exact energy) [J]; ``status`` cvxpy's status; ``solve_seconds`` inside Clarabel,
-    ``wall_seconds`` the whole call.
+    exact energy) [J]; ``objective`` P2's optimum, ``(secrecy_lb - lambda E_ub) / m`` over the
+    ``m`` forwarding slots; ``status`` cvxpy's status; ``solve_seconds`` inside Clarabel,
+    ``wall_seconds`` the whole call; ``attempts`` the Clarabel solves it took. On a failed solve
+    the iterate is returned unchanged, with zero accelerations and NaN bounds.
     """
 
     q_m: np.ndarray
