@@ -251,8 +251,7 @@ def _upload(conn, items, target_system, target_component, settings, progress, mi
     resent = repeated = 0
     last_sent: int | None = None
     last_sent_time = start
-    last_was_retry = False
-    misses = 0
+    misses = 0    # timeouts in a row since the last request (> 0: the answer may be to a resend)
     types = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
     conn.mav.mission_count_send(target_system, target_component, count, mission_type)
     deadline = start + timer.timeout(0)
@@ -274,7 +273,6 @@ def _upload(conn, items, target_system, target_component, settings, progress, mi
             else:
                 conn.mav.send(messages[last_sent])
             resent += 1
-            last_was_retry = True
             deadline = now + timer.timeout(misses)
             continue
         if msg.get_type() == "MISSION_ACK":
@@ -290,10 +288,8 @@ def _upload(conn, items, target_system, target_component, settings, progress, mi
         seq = int(msg.seq)
         if not 0 <= seq < count:
             continue  # a request from some other transfer
-        if last_sent is not None and not last_was_retry and seq == last_sent + 1:
-            timer.sample(now - last_sent_time)
-        elif last_sent is None and not last_was_retry:
-            timer.sample(now - start)
+        if misses == 0 and (last_sent is None or seq == last_sent + 1):
+            timer.sample(now - last_sent_time)      # a round trip not muddled by a resend
         conn.mav.send(messages[seq])
         if sent_once[seq]:
             repeated += 1
@@ -302,8 +298,7 @@ def _upload(conn, items, target_system, target_component, settings, progress, mi
             n_sent += 1
             if progress is not None:
                 progress(n_sent, count)
-        last_sent, last_sent_time, last_was_retry = seq, now, False
-        misses = 0
+        last_sent, last_sent_time, misses = seq, now, 0
         deadline = now + timer.timeout(0)
 
 
@@ -356,7 +351,6 @@ def _download(conn, target_system, target_component, settings, progress, mission
         nonlocal resent
         t_sent = time.monotonic()
         send()
-        retried = False
         for attempt in range(settings.retries + 1):
             deadline = time.monotonic() + timer.timeout(attempt)
             # an error MISSION_ACK ends the download; an ACCEPTED one is left over from an upload
@@ -366,11 +360,10 @@ def _download(conn, target_system, target_component, settings, progress, mission
                 raise MissionTransferError(f"{where} failed after {done} of {total} items: the vehicle answered "
                                            f"{describe_mission_result(msg.type)}", result=int(msg.type), items_done=done, items_total=total)
             if msg is not None:
-                if not retried:
+                if attempt == 0:   # not retried: a clean round trip
                     timer.sample(time.monotonic() - t_sent)
                 return msg
             if attempt < settings.retries:
-                retried = True
                 resent += 1
                 send()
         raise MissionTransferError(f"{where} failed: no {what} after {settings.retries} retries with timeouts up to "
@@ -424,8 +417,7 @@ class MissionServer:
         self._rx_expected = 0
         self._rx_deadline = 0.0
         self._rx_requested_at = 0.0
-        self._rx_retried = False
-        self._rx_misses = 0
+        self._rx_misses = 0                              # timeouts since the last item (> 0: re-requested)
         self._done_peer: tuple[int, int] | None = None  # last completed upload, for re-acking
         self._done_count = 0
         self._done_until = 0.0
@@ -497,7 +489,6 @@ class MissionServer:
         self._rx_peer = peer
         self._rx_expected = 0
         self._rx_misses = 0
-        self._rx_retried = False
         self._done_peer = None
         self._request(now)
 
@@ -523,12 +514,11 @@ class MissionServer:
             self._abort()
             self._ack(peer, mavlink2.MAV_MISSION_INVALID_PARAM6_Y)
             return
-        if not self._rx_retried:
+        if self._rx_misses == 0:   # not re-requested: a clean round trip
             self._timer.sample(now - self._rx_requested_at)
         self._rx[seq] = item
         self._rx_expected += 1
         self._rx_misses = 0
-        self._rx_retried = False
         if self._rx_expected == len(self._rx):
             items = tuple(self._rx)
             self._rx = None
@@ -565,6 +555,5 @@ class MissionServer:
             if partial:   # tell the sender; a COUNT never followed by an item (a stale duplicate) ends silently
                 self._ack(peer, mavlink2.MAV_MISSION_OPERATION_CANCELLED)
             return None
-        self._rx_retried = True
         self._request(now)
         return self._rx_deadline
