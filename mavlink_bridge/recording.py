@@ -451,7 +451,12 @@ def load_run(run_dir: str | Path) -> tuple[Scenario, dict[str, Trajectory], dict
         flights["flight"] = d / "flight.parquet"
     for p in sorted((d / "flights").glob("*.parquet")):
         flights[p.stem] = p
-    summary = json.loads((d / "summary.json").read_text(encoding="utf-8")) if (d / "summary.json").is_file() else None
+    summary = None
+    if (d / "summary.json").is_file():
+        try:
+            summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise RecordingError(f"summary '{d / 'summary.json'}': line {exc.lineno} column {exc.colno}: not valid JSON: {exc.msg}") from None
     return scenario, plans, flights, summary
 
 

@@ -165,6 +165,9 @@ def test_run_directory_and_parquet(run, tmp_path):
     # its summary entry (matched by plan-aircraft-mode) supplies the identified c1, c2
     assert "/power/flights/circular-paper_uav-tracking/model_identified" in e
     assert not list(tmp_path.glob(".recording.rrd.*"))  # the temporary file was renamed away
+    (tmp_path / "summary.json").write_text("{")
+    with pytest.raises(RecordingError, match=r"summary.json': line 1 column 2: not valid JSON"):
+        load_run(tmp_path)
 
 
 def test_errors_name_what_is_wrong(run, tmp_path):
