@@ -167,6 +167,7 @@ class TelemetryEncoder:
             p = np.maximum(track.electrical_power_W, 0.0)
             dt = np.diff(t)
             self._energy_J = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * dt)])
+            self._lat_e7, self._lon_e7 = deg_to_e7(track.lat_deg), deg_to_e7(track.lon_deg)   # once, not per message
         self.set_mission(mission)
 
     def set_mission(self, mission: Mission | None) -> None:
@@ -193,18 +194,19 @@ class TelemetryEncoder:
         i = _index_at(tr, t_s) if tr is not None else 0
         boot = int(time_boot_ms) & 0xFFFFFFFF
         if tr is None:
-            lat, lon, alt, rel = self.home.lat_deg, self.home.lon_deg, self.home.alt_m, 0.0
+            lat_e7, lon_e7 = deg_to_e7(self.home.lat_deg), deg_to_e7(self.home.lon_deg)
+            alt, rel = self.home.alt_m, 0.0
             vn = ve = vd = roll = pitch = yaw = 0.0
             rates = (0.0, 0.0, 0.0)
             airspeed = groundspeed = throttle = power = energy = 0.0
         else:
-            lat, lon, alt, rel = tr.lat_deg[i], tr.lon_deg[i], tr.alt_m[i], tr.up_m[i]
+            lat_e7, lon_e7 = int(self._lat_e7[i]), int(self._lon_e7[i])
+            alt, rel = tr.alt_m[i], tr.up_m[i]
             vn, ve, vd = tr.vn_mps[i], tr.ve_mps[i], tr.vd_mps[i]
             roll, pitch, yaw = tr.roll_rad[i], tr.pitch_rad[i], tr.yaw_rad[i]
             rates = tuple(float(r[i]) for r in self._rates)
             airspeed, groundspeed = tr.airspeed_mps[i], tr.groundspeed_mps[i]
             throttle, power, energy = tr.throttle[i], tr.electrical_power_W[i], self._energy_J[i]
-        lat_e7, lon_e7 = deg_to_e7(lat), deg_to_e7(lon)
         course_deg = math.degrees(math.atan2(ve, vn)) % 360.0
         if name == "GLOBAL_POSITION_INT":
             return mavlink2.MAVLink_global_position_int_message(
