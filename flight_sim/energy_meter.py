@@ -47,7 +47,6 @@ __all__ = [
     "electrical_power_W",
     "energy_balance_residual_J",
     "predict_energies",
-    "step_required_power_W",
     "trapezoid_J",
 ]
 
@@ -103,23 +102,6 @@ def electrical_power_W(shaft_power_W: np.ndarray, rpm: np.ndarray, params: Airfr
     current = torque / kt + params.noload_current_A
     emf = r / params.kv_rpm_per_volt
     return (emf + current * params.resistance_ohm) * current
-
-
-def step_required_power_W(v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float | np.ndarray, c1: float, c2: float,
-                          g_mps2: float, mass_kg: float) -> np.ndarray:
-    """Required thrust power averaged over each step, ``P(v, a) + m a.(v + a dt / 2)`` [W], shape (m,).
-
-    ``v`` (m, 2) [m/s] at the step starts, ``a`` (m, 2) [m/s^2] constant over the step, ``dt_s`` [s]
-    a scalar or (m,). ``P`` is MODEL.md's exact propulsion power
-    (:func:`planner.energy.propulsion_power_W`); the kinetic term is ``m a.v`` averaged over the
-    step (the velocity runs linearly), so ``dt`` times it is exactly the step's change of kinetic
-    energy: the summand of :func:`planner.energy.floored_energy_J` before the floor, and its sum
-    over the steps is :func:`planner.energy.mission_energy_J`.
-    """
-    v = np.asarray(v_mps, dtype=float)
-    a = np.asarray(a_mps2, dtype=float)
-    dt = np.asarray(dt_s, dtype=float)[..., None]
-    return propulsion_power_W(v, a, c1, c2, g_mps2) + mass_kg * np.sum(a * (v + 0.5 * dt * a), axis=-1)
 
 
 def energy_balance_residual_J(thrust_J: float, drag_J: float, kinetic_change_J: float, potential_change_J: float) -> float:

@@ -24,14 +24,13 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from planner.energy import propulsion_power_W
+from planner.energy import propulsion_power_W, required_power_W
 from planner.figures import envelope
 from planner.figures import new_figure as _new_figure
 from planner.figures import save_figure
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
-from .energy_meter import step_required_power_W
 from .flight_log import COLUMNS, FlightLog, FlightLogError
 
 __all__ = [
@@ -120,7 +119,7 @@ def modelled_power_along_flight(log: Any, scenario: Scenario, identified: Mappin
     the forward difference ``a[n] = (v[n+1] - v[n]) / dt[n]`` [m/s^2] (the last step repeats the
     one before), as flight_sim.energy_meter.predict_energies takes them, so ``sum(P[n] dt[n])``
     over the steps is its energy. The floored power is per step
-    ``max(P(v, a) + m a.(v + a dt/2), 0)`` (flight_sim.energy_meter.step_required_power_W, the
+    ``max(P(v, a) + m a.(v + a dt/2), 0)`` (planner.energy.required_power_W, the
     summand of planner.energy.floored_energy_J; the scenario's
     mass ``m`` [kg]). ``identified``: a mapping with ``c1`` [kg/m] and ``c2`` [kg m^3/s^4]
     (summary ``flight.identified``) or None.
@@ -136,7 +135,7 @@ def modelled_power_along_flight(log: Any, scenario: Scenario, identified: Mappin
     dt = np.append(dt, dt[-1])
     s = scenario
     paper = propulsion_power_W(v, a, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
-    floored = np.maximum(step_required_power_W(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg), 0.0)
+    floored = np.maximum(required_power_W(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg), 0.0)
     ident = None
     if identified is not None and identified.get("c1") is not None and identified.get("c2") is not None:
         ident = propulsion_power_W(v, a, float(identified["c1"]), float(identified["c2"]), s.g_mps2)

@@ -30,7 +30,7 @@ with ``a_k = (v_{k+1} - v_k) / dt`` (as :func:`flight_sim.energy_meter.predict_e
     credited_k = max(-model_k, 0)                                    (what the model gets back)
 
 ``P`` is MODEL.md's exact propulsion power (:func:`planner.energy.propulsion_power_W`;
-``model_k / dt`` is :func:`flight_sim.energy_meter.step_required_power_W`). The kinetic
+``model_k / dt`` is :func:`planner.energy.required_power_W`). The kinetic
 term ``m a_k . (v_k + a_k dt/2) dt`` is exactly ``m (|v_{k+1}|^2 - |v_k|^2) / 2``, so
 ``sum_k model_k`` equals :func:`planner.energy.mission_energy_J` (with ``v_end`` the last logged
 velocity) and ``sum_k floored_k`` equals :func:`planner.energy.floored_energy_J`; hence
@@ -54,11 +54,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from planner.energy import required_power_W
 from planner.evaluate import evaluate, slot_rates
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
-from .energy_meter import predict_energies, step_required_power_W
+from .energy_meter import predict_energies
 from .flight_log import FlightLog
 from .fly import FlightResult
 from .identify import Identification
@@ -310,9 +311,9 @@ def energy_breakdown(result: FlightResult, scenario: Scenario, *,
     seg = _segments(along, normal, turn_mps2, accel_mps2)
     s = scenario
     # model_k of the module docstring [J], shape (m,)
-    model = dt * step_required_power_W(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
+    model = dt * required_power_W(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
     cc = _c1_c2(identified)
-    ident = None if cc is None else dt * step_required_power_W(v, a, dt, cc[0], cc[1], s.g_mps2, s.mass_kg)
+    ident = None if cc is None else dt * required_power_W(v, a, dt, cc[0], cc[1], s.g_mps2, s.mass_kg)
     t = np.asarray(log.t_s, dtype=float)
     step_t = np.diff(t)
     measured = {k: 0.5 * (getattr(log, col)[1:] + getattr(log, col)[:-1]) * step_t for k, col in MEASURED_KEYS.items()}

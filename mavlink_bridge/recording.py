@@ -283,9 +283,9 @@ def _log_plan(rec: Any, k: int, name: str, traj: Trajectory, primary: bool) -> N
     t = traj.t_s
     speed = np.hypot(traj.v_mps[:, 0], traj.v_mps[:, 1])
     power = propulsion_power_W(traj.v_mps, traj.a_mps2, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
-    # Floored per slot as planner.energy.floored_energy_J integrates it: m a.(v + a dt/2) over the slot.
-    floored = np.maximum(required_power_W(traj.v_mps, traj.a_mps2, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
-                         + 0.5 * s.mass_kg * s.dt_s * np.sum(traj.a_mps2**2, axis=1), 0.0)
+    # Floored per slot as planner.energy.floored_energy_J integrates it.
+    floored = np.maximum(required_power_W(traj.v_mps, traj.a_mps2, s.dt_s, s.c1_kg_per_m, s.c2_kg_m3_per_s4,
+                                          s.g_mps2, s.mass_kg), 0.0)
     rates = slot_rates(s, traj.q_m, traj.p_b_W, traj.p_u_W)
     bw = s.bandwidth_Hz
     _series(rec, f"/speed/plans/{e}", t, speed, f"{name} planned", color)

@@ -48,12 +48,22 @@ def propulsion_power_bound_W(v_mps: np.ndarray, a_mps2: np.ndarray, c1: float, c
 
 
 def required_power_W(
-    v_mps: np.ndarray, a_mps2: np.ndarray, c1: float, c2: float, g_mps2: float, mass_kg: float
+    v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float | np.ndarray, c1: float, c2: float, g_mps2: float, mass_kg: float
 ) -> np.ndarray:
-    """Thrust power the airframe needs, ``P(v, a) + m a.v`` [W] (may be negative: shedding energy)."""
+    """Thrust power the airframe needs over each slot, ``P(v, a) + m a.(v + a dt/2)`` [W] (may be negative).
+
+    ``v`` (..., 2) [m/s] at the slot starts, ``a`` (..., 2) [m/s^2] constant over the slot,
+    ``dt_s`` [s] a scalar or one per slot. The kinetic power ``m a.v`` is averaged over the slot,
+    in which the velocity runs linearly from ``v`` to ``v + a dt``: ``dt`` times it is exactly the
+    slot's change of kinetic energy, so the sum of ``dt`` times this power is
+    :func:`mission_energy_J`, and :func:`floored_energy_J` floors it at zero. (``m a.v`` at the
+    slot start would under-count each slot by ``m |a|^2 dt / 2``: 45 W on a 5 m/s^2 turn with
+    dt = 0.6 s and m = 10 kg.) Negative values are energy the airframe sheds.
+    """
     v = np.asarray(v_mps, dtype=float)
     a = np.asarray(a_mps2, dtype=float)
-    return propulsion_power_W(v, a, c1, c2, g_mps2) + mass_kg * np.sum(a * v, axis=-1)
+    dt = np.asarray(dt_s, dtype=float)[..., None]
+    return propulsion_power_W(v, a, c1, c2, g_mps2) + mass_kg * np.sum(a * (v + 0.5 * dt * a), axis=-1)
 
 
 def mission_energy_J(
@@ -86,17 +96,10 @@ def floored_energy_J(
 ) -> float:
     """Energy with no recovery, ``E_floor = dt sum_n max(P(v[n], a[n]) + m a[n].(v[n] + a[n] dt/2), 0)`` [J].
 
-    The integral of :func:`mission_energy_J` lets the required thrust power go negative, which
-    assumes the airframe gets back the kinetic energy it sheds; this is the prediction for an
-    airframe that cannot (MODEL.md "What the energy model leaves out").
-
-    The kinetic power ``m a.v`` is averaged over the slot, in which the velocity runs linearly
-    from ``v[n]`` to ``v[n] + a[n] dt``: its slot energy ``m a.(v + a dt/2) dt`` is exactly the
-    change of kinetic energy, so without the floor the sum telescopes to ``mission_energy_J``'s
-    kinetic term. (``m a.v`` at the slot start would under-count each slot by ``m |a|^2 dt^2 / 2``,
-    e.g. 45 W on a 5 m/s^2 turn with dt = 0.6 s and m = 10 kg.)
+    The integral of :func:`mission_energy_J` lets the required thrust power
+    (:func:`required_power_W`) go negative, which assumes the airframe gets back the kinetic
+    energy it sheds; this is the prediction for an airframe that cannot (MODEL.md "What the
+    energy model leaves out").
     """
-    v = np.asarray(v_mps, dtype=float)
-    a = np.asarray(a_mps2, dtype=float)
-    power = propulsion_power_W(v, a, c1, c2, g_mps2) + mass_kg * np.sum(a * (v + 0.5 * dt_s * a), axis=-1)
+    power = required_power_W(v_mps, a_mps2, dt_s, c1, c2, g_mps2, mass_kg)
     return float(dt_s * np.sum(np.maximum(power, 0.0)))
