@@ -101,7 +101,8 @@ def _propose(problem: TrajectoryStepProblem, cur: Trajectory, lam: float, attemp
              objective: Objective, fixed_powers: tuple[np.ndarray, np.ndarray] | None
              ) -> tuple[_Judged | None, float, str]:
     """One P2 solve at ``cur`` then P1: (judged candidate or None, surrogate EE lower bound, status)."""
-    step = problem.solve(cur.q_m, cur.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts)
+    end = cur.v_mps[-1] + cur.scenario.dt_s * cur.a_mps2[-1]  # used by non-periodic missions only
+    step = problem.solve(cur.q_m, cur.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts, end_mps=end)
     if step.status not in ("optimal", "optimal_inaccurate"):
         return None, math.nan, step.status
     s = cur.scenario

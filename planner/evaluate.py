@@ -97,7 +97,8 @@ class PlanMetrics:
     """What a plan achieves under the true worst case, and how far it breaks each constraint.
 
     Rates are averages over the N slots in bit/s (bandwidth included). Violations are >= 0;
-    0 means the constraint holds.
+    0 means the constraint holds. ``speed_violation_mps`` checks ``v_min <= |v| <= v_max`` for the
+    N slot velocities and the end velocity ``v[N] + a[N] dt`` (``= v[1]`` for a periodic mission).
     """
 
     ee_bit_per_J: float
@@ -147,10 +148,14 @@ def evaluate(traj: Trajectory, scenario: Scenario | None = None) -> PlanMetrics:
     rates = slot_rates(s, traj.q_m, traj.p_b_W, traj.p_u_W)
     secrecy_bits = float(bw * dt * rates.secrecy.sum())
     args = (s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
-    v_end = traj.v_mps[0] if s.periodic else None
+    # The velocity after the last slot: v[N+1] = v[1] closes a loop, else v[N] + a[N] dt.
+    v_end = traj.v_mps[0] if s.periodic else traj.v_mps[-1] + dt * traj.a_mps2[-1]
     energy = mission_energy_J(traj.v_mps, traj.a_mps2, dt, *args, v_end_mps=v_end)
     energy_bound = mission_energy_J(traj.v_mps, traj.a_mps2, dt, *args, v_end_mps=v_end, bound=True)
     speed = np.hypot(traj.v_mps[:, 0], traj.v_mps[:, 1])
+    # The speed limits hold for the end velocity too (it sets the kinetic term of E: unchecked, a
+    # plan could end below v_min and count the kinetic energy it sheds as a gain).
+    limited = np.append(speed, np.hypot(v_end[0], v_end[1]))
     accel = np.hypot(traj.a_mps2[:, 0], traj.a_mps2[:, 1])
     if s.has_bs:
         # The plan's own forwarding schedule against what the BS has delivered by then.
@@ -171,7 +176,7 @@ def evaluate(traj: Trajectory, scenario: Scenario | None = None) -> PlanMetrics:
         adversary_rate_bps=float(bw * rates.r_e.mean()),
         secrecy_rate_bps=float(bw * rates.secrecy.mean()),
         icc_max_violation_bits=icc,
-        speed_violation_mps=float(max(0.0, (speed - s.v_max_mps).max(), (s.v_min_mps - speed).max())),
+        speed_violation_mps=float(max(0.0, (limited - s.v_max_mps).max(), (s.v_min_mps - limited).max())),
         accel_violation_mps2=float(max(0.0, (accel - s.a_max_mps2).max())),
         kinematics_residual=kinematics_residual_m(traj),
         power_violation_W=_power_violation_W(s, traj),

@@ -15,6 +15,11 @@ subject to
   - ``|v| <= v_max``, ``|a| <= a_max``; Zeng's slack ``v_min <= tau``,
     ``tau^2 <= 2 v_k.v - |v_k|^2`` (so ``tau <= |v|``), ``|a|^2 <= s tau`` (rotated cone): the
     energy term is an upper bound of the planner's energy bound, tight at the iterate;
+  - for a non-periodic mission, the same limits on the end velocity ``v_end = v[N] + a[N] dt``
+    (it sets the kinetic term ``m (|v_end|^2 - |v_1|^2) / 2`` of the energy, so left free it is
+    rewarded for ending below ``v_min``): ``|v_end| <= v_max`` and
+    ``2 w_k.v_end - |w_k|^2 >= v_min^2``, Zeng's slack at the iterate's end velocity ``w_k`` with
+    its ``tau`` eliminated (it is not in the energy); the launch velocity ``v[1]`` is held;
   - ``zeta[n] <= R_u(D_u,k) + R_u'(D_u,k) (D_u(q) - D_u,k)``: the tangent of
     ``R(D) = log2(1 + gamma p / D)``, which is convex in D, so a lower bound of the user rate
     (concave in q because ``R' < 0`` and ``D_u(q)`` is convex);
@@ -226,6 +231,13 @@ class TrajectoryStepProblem:
             self.v_launch2 = cp.Parameter(nonneg=True)
             cons.append(v[0] == self.v_launch)
             v_end = v[-1] + s.dt_s * a[-1]
+            # The end velocity obeys the slot speed limits (else ending below v_min turns the
+            # kinetic term into a reward): |v_end| <= v_max, and Zeng's slack linearised at the
+            # iterate's end velocity w_k, tau_end >= v_min, tau_end^2 <= 2 w_k.v_end - |w_k|^2,
+            # with tau_end (not in the energy) eliminated: 2 w_k.v_end - |w_k|^2 >= v_min^2.
+            self.w_k = cp.Parameter(2)
+            self.w_k2 = cp.Parameter(nonneg=True)  # |w_k|^2
+            cons += [cp.norm(v_end, 2) <= v_max, 2 * (self.w_k @ v_end) - self.w_k2 >= v_min**2]
             half_m = 0.5 * s.mass_kg * L**2
             energy = energy + half_m * (cp.sum_squares(v_end) - self.v_launch2)
             self.lam_launch2 = cp.Parameter(nonneg=True)  # lambda |v_launch|^2
@@ -292,11 +304,14 @@ class TrajectoryStepProblem:
     # ------------------------------------------------------------------------------------------
     def solve(self, q_m: np.ndarray, v_mps: np.ndarray, p_b_W: np.ndarray, p_u_W: np.ndarray,
               lam: float, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS,
-              launch_mps: np.ndarray | None = None) -> TrajectoryStep:
+              launch_mps: np.ndarray | None = None, end_mps: np.ndarray | None = None) -> TrajectoryStep:
         """P2 at the iterate ``(q_m, v_mps)`` [m, m/s] with powers ``p_b_W``, ``p_u_W`` (N,) [W]
         and Dinkelbach ratio ``lam`` [(bit/s/Hz slot) per J] (0: secrecy or rate only);
         ``attempts``: the Clarabel settings tried in turn (planner.power_step.solve_clarabel);
-        ``launch_mps`` (2,): the launch velocity of a non-periodic mission (default ``v_mps[0]``)."""
+        ``launch_mps`` (2,): the launch velocity of a non-periodic mission (default ``v_mps[0]``);
+        ``end_mps`` (2,): the iterate's end velocity ``v[N] + a[N] dt`` of a non-periodic mission
+        [m/s] (default ``v_mps[-1]``), where the end's speed slack is linearised (see
+        :func:`_end_linearisation_point`)."""
         t0 = time.perf_counter()
         s, L = self.scenario, LENGTH_UNIT_M
         q_k = np.asarray(q_m, dtype=float) / L
@@ -310,6 +325,10 @@ class TrajectoryStepProblem:
             self.v_launch.value = v_launch
             self.v_launch2.value = float(v_launch @ v_launch)
             self.lam_launch2.value = float(lam) * float(v_launch @ v_launch)
+            w_k = _end_linearisation_point(np.asarray(end_mps if end_mps is not None else v_mps[-1], dtype=float) / L,
+                                           v_k[-1], s.v_min_mps / L)
+            self.w_k.value = w_k
+            self.w_k2.value = float(w_k @ w_k)
         p_u = np.asarray(p_u_W, dtype=float)[self.fwd]
         mask = p_u > 0
         self.mask.value = mask.astype(float)
@@ -345,6 +364,21 @@ class TrajectoryStepProblem:
             objective=float(self.problem.value), status=outcome.status, solve_seconds=outcome.solver_seconds,
             wall_seconds=time.perf_counter() - t0, attempts=outcome.attempts,
         )
+
+
+def _end_linearisation_point(end: np.ndarray, last: np.ndarray, v_min: float) -> np.ndarray:
+    """Where the end velocity's speed slack is linearised: the iterate's end velocity ``end``,
+    scaled out radially to ``|w| = v_min`` when it is slower (then the constraint is
+    ``w.v_end >= v_min |w|``, the half-plane tangent to the ``v_min`` circle: an iterate that
+    ends too slow is pushed back to ``v_min`` instead of facing the far half-plane
+    ``(|w|^2 + v_min^2) / (2 |w|)`` of a tiny ``w``), in the direction of the last slot's
+    velocity ``last`` if ``end`` is ~0. Same length unit for all.
+
+    For ``|end| >= v_min`` (a feasible iterate) ``w = end`` exactly: Zeng's linearisation.
+    """
+    w = end if np.hypot(end[0], end[1]) > 1e-9 else last
+    norm = float(np.hypot(w[0], w[1]))
+    return w * (v_min / norm) if norm < v_min else w
 
 
 def _lmi_3x3(diag: cp.Expression, off: cp.Expression, corner: cp.Expression, m: int) -> cp.Expression:

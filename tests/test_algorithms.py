@@ -112,3 +112,16 @@ def test_open_mission_holds_the_launch_velocity():
     from planner.initial import initial_trajectory
 
     np.testing.assert_allclose(plan.v_mps[0], initial_trajectory(s).v_mps[0], atol=1e-6)
+
+
+def test_open_mission_ends_within_the_speed_limits():
+    # With v_min = 10 m/s the kinetic term pulls the end speed down (unconstrained, the plan ended
+    # at 3.8 m/s and the evaluator did not notice); planned and judged, it ends at >= v_min.
+    s = load_scenario("paper").with_changes(periodic=False, slots=60, v_min_mps=10.0)
+    plan = algorithm1(s, max_iterations=15)
+    v_end = plan.v_mps[-1] + s.dt_s * plan.a_mps2[-1]
+    speed = float(np.hypot(v_end[0], v_end[1]))
+    assert s.v_min_mps - 1e-5 <= speed <= s.v_max_mps + 1e-5
+    m = evaluate(plan)
+    assert m.speed_violation_mps < 1e-5 and m.flight_violation < 1e-5
+    assert m.ee_bit_per_J > plan.history[0].ee_bit_per_J

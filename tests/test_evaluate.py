@@ -176,12 +176,29 @@ def test_violations_are_reported():
     q, v, a = straight(scn, 120.0, 6.0)  # above v_max = 100 and a_max = 5
     # BS: 5 W in slot 1 breaks the 4 W peak by 1 W (its 1..N-1 average, 5/3 W, by 2/3 W).
     m = evaluate(make(scn, q, v, a, [5.0, 0.0, 0.0, 0.0], [0.0, 0.5, 0.5, 0.5]))
-    assert m.speed_violation_mps == pytest.approx(120.0 + 18.0 - 100.0)
+    # The worst speed is the end velocity v[N] + a[N] dt = 120 + 4 * 6 (non-periodic mission).
+    assert m.speed_violation_mps == pytest.approx(120.0 + 24.0 - 100.0)
     assert m.accel_violation_mps2 == pytest.approx(1.0)
-    assert m.flight_violation == pytest.approx(120.0 + 18.0 - 100.0)  # the largest of the three
+    assert m.flight_violation == pytest.approx(120.0 + 24.0 - 100.0)  # the largest of the three
     assert m.power_violation_W == pytest.approx(1.0)
     m = evaluate(make(scn, q, v, a, [1.0, 1.0, 1.0, 0.0], [0.0, 1.0, 0.5, 0.5]))
     assert m.power_violation_W == pytest.approx(2.0 / 3.0 - 0.5)  # UAV average over slots 2..N
+
+
+@pytest.mark.parametrize("v0, accel, expected", [(10.0, -2.0, 1.0), (94.0, 2.0, 2.0)])
+def test_end_speed_alone_breaks_the_limit(v0, accel, expected):
+    # Slot speeds v0 + accel t (t = 0..3 s) all within [v_min, v_max] = [3, 100] m/s; only the end
+    # velocity v[N] + a[N] dt = v0 + 4 accel (2 m/s, 102 m/s) is outside, and it is reported for an
+    # open mission (it sets the kinetic term of E). A loop ends at v[1], so nothing more to check.
+    scn = small_scenario(periodic=False)
+    q, v, a = straight(scn, v0, accel)
+    speeds = np.hypot(v[:, 0], v[:, 1])
+    assert speeds.min() >= scn.v_min_mps and speeds.max() <= scn.v_max_mps
+    m = evaluate(make(scn, q, v, a, [1.0] * 4, [0.5] * 4))
+    assert m.speed_violation_mps == pytest.approx(expected, rel=1e-12)
+    assert m.flight_violation == pytest.approx(expected, rel=1e-12)
+    loop = evaluate(make(small_scenario(periodic=True), q, v, a, [1.0] * 4, [0.5] * 4))
+    assert loop.speed_violation_mps == 0.0
 
 
 def test_judging_under_another_scenario():

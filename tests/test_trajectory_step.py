@@ -21,7 +21,7 @@ from planner.evaluate import evaluate
 from planner.initial import initial_trajectory
 from planner.power_step import solve_power_step
 from planner.scenario import load_scenario
-from planner.trajectory_step import TrajectoryStepProblem, adversary_tangent_m2, rate_tangent
+from planner.trajectory_step import TrajectoryStepProblem, _end_linearisation_point, adversary_tangent_m2, rate_tangent
 
 coord = st.floats(-500.0, 500.0)
 
@@ -53,6 +53,23 @@ def test_zeng_speed_slack_bounds_the_speed(vx, vy, kx, ky):
     rhs = 2 * v_k @ v - v_k @ v_k
     assert rhs <= v @ v + 1e-9
     assert 2 * v_k @ v_k - v_k @ v_k == pytest.approx(v_k @ v_k)
+
+
+@settings(max_examples=60, deadline=None)
+@given(vx=st.floats(-100, 100), vy=st.floats(-100, 100), ex=st.floats(-100, 100), ey=st.floats(-100, 100),
+       v_min=st.floats(1.0, 20.0))
+def test_end_speed_half_plane_keeps_v_min(vx, vy, ex, ey, v_min):
+    # 2 w.v - |w|^2 >= v_min^2 (the end's Zeng slack with tau eliminated) implies |v| >= v_min;
+    # w is the iterate's end velocity when that is feasible, else scaled out to |w| = v_min.
+    v, end = np.array([vx, vy]), np.array([ex, ey])
+    w = _end_linearisation_point(end, np.array([1.0, 0.0]), v_min)
+    speed = float(np.hypot(ex, ey))
+    if speed >= v_min:
+        np.testing.assert_array_equal(w, end)
+    else:
+        assert float(np.hypot(w[0], w[1])) == pytest.approx(v_min, rel=1e-12)
+    if 2 * w @ v - w @ w >= v_min**2:
+        assert float(np.hypot(vx, vy)) >= v_min * (1 - 1e-12)
 
 
 def _z_max(q, q_k, c, radius, h):
@@ -131,3 +148,18 @@ def test_zero_radius_and_user_rate_modes_solve(small):
     e = mission_energy_J(user.v_mps, user.a_mps2, s.dt_s, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg,
                          v_end_mps=user.v_mps[0], bound=True)
     assert user.energy_ub_J >= e * (1 - 1e-7)
+
+
+def test_open_mission_step_keeps_the_end_speed_within_limits():
+    # Non-periodic: the kinetic term m (|v_end|^2 - |v_1|^2) / 2 rewards ending slow, and the last
+    # slot may shed a_max dt = 25 m/s here; the step must still end within [v_min, v_max].
+    s = load_scenario("paper").with_changes(slots=24, periodic=False, v_min_mps=15.0)
+    it = _iterate(s)
+    m0 = evaluate(it)
+    lam = 3 * m0.secrecy_bits / (s.bandwidth_Hz * s.dt_s) / m0.energy_J  # weigh energy heavily
+    end_k = it.v_mps[-1] + s.dt_s * it.a_mps2[-1]
+    step = TrajectoryStepProblem(s).solve(it.q_m, it.v_mps, it.p_b_W, it.p_u_W, lam, end_mps=end_k)
+    assert step.status == "optimal"
+    v_end = step.v_mps[-1] + s.dt_s * step.a_mps2[-1]
+    assert s.v_min_mps * (1 - 1e-6) <= float(np.hypot(v_end[0], v_end[1])) <= s.v_max_mps * (1 + 1e-6)
+    assert evaluate(it.replace(q_m=step.q_m, v_mps=step.v_mps, a_mps2=step.a_mps2)).flight_violation < 1e-6
