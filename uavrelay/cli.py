@@ -144,11 +144,12 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    from mavlink_bridge import serve
+    from mavlink_bridge import DEFAULT_LISTEN_URL, serve
 
-    print(f"serving {args.run_dir} on {args.listen} (speed x{args.speed:g}"
+    listen = args.listen or DEFAULT_LISTEN_URL
+    print(f"serving {args.run_dir} on {listen} (speed x{args.speed:g}"
           f"{f', for {args.duration:g} s' if args.duration else ', until Ctrl-C'})", file=sys.stderr)
-    report = serve(args.run_dir, args.listen, speed=args.speed, duration_s=args.duration,
+    report = serve(args.run_dir, listen, speed=args.speed, duration_s=args.duration,
                    signing_key=_signing_key(args.signing_key))
     print(f"stopped ({report.stopped_by}) after {report.wall_s:.1f} s: {report.sent} messages sent, "
           f"{report.uploads_accepted} uploads accepted, {report.refused_frames} frames refused", file=sys.stderr)
@@ -290,7 +291,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("serve", help="a simulated MAVLink vehicle that serves the mission and streams the flight")
     sp.add_argument("run_dir", metavar="RUN_DIR")
-    sp.add_argument("--listen", default="udpout:127.0.0.1:14550",
+    sp.add_argument("--listen", metavar="URL",
                     help="pymavlink connection string (default: udpout:127.0.0.1:14550, where QGroundControl listens)")
     sp.add_argument("--speed", type=float, default=1.0, help="replay speed, times real time")
     sp.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until Ctrl-C)")

@@ -168,8 +168,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
     """
     from flight_sim.fly import fly
     from flight_sim.identify import identify
-    from flight_sim.validation import (ValidationError, airframe_scenario, ee_ranking, energy_breakdown,
-                                       flight_entry, stall_check)
+    from flight_sim.validation import airframe_scenario, ee_ranking
 
     rep = reporter or Reporter()
     out = Path(out_dir)
@@ -226,13 +225,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
                 res = fly(traj, aircraft=name, mode=mode, wind_ned_mps=options.wind_ned_mps,
                           turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2))
                 results[plan_name] = res
-                try:
-                    breakdown = energy_breakdown(res, traj.scenario, identified=ident) if res.ok else None
-                except ValidationError:
-                    breakdown = None
-                stall = stall_check(traj, ident.stall_speed_mps)
-                entry = flight_entry(res, plan_name, name, mode, identification=ident, breakdown=breakdown,
-                                     stall=stall, scenario=traj.scenario)
+                entry = _flight_summary(res, traj, plan_name, ident)
                 primary = (plan_name, name, mode) == (PRIMARY_PLAN, PRIMARY_AIRCRAFT, PRIMARY_MODE)
                 res.log.save(out / "flight.parquet" if primary else out / "flights" / f"{entry['name']}.parquet")
                 if primary:
@@ -258,6 +251,20 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
     rep.note(f"recording, {len(looked.figures)} figures and report.md written "
              f"({looked.recording_s + looked.figures_s + looked.report_s:.1f} s)")
     return ValidateRun(plan_run, summary, failed, out)
+
+
+def _flight_summary(res: Any, traj: Trajectory, plan_name: str, ident: Any) -> dict[str, Any]:
+    """A finished flight's summary entry (CONTRACT.md ``flight`` keys), with its energy breakdown
+    (none for a flight that failed or logged too little) and the plan's stall check against the
+    airframe's identified stall speed."""
+    from flight_sim.validation import ValidationError, energy_breakdown, flight_entry, stall_check
+
+    try:
+        breakdown = energy_breakdown(res, traj.scenario, identified=ident) if res.ok else None
+    except ValidationError:
+        breakdown = None
+    return flight_entry(res, plan_name, res.aircraft, res.mode, identification=ident, breakdown=breakdown,
+                        stall=stall_check(traj, ident.stall_speed_mps), scenario=traj.scenario)
 
 
 def _flight_line(entry: dict[str, Any]) -> str:
@@ -304,7 +311,6 @@ def run_fly(source: str | Path, out_dir: str | Path, *, aircraft: str = PRIMARY_
     """
     from flight_sim.fly import fly
     from flight_sim.identify import identify
-    from flight_sim.validation import ValidationError, energy_breakdown, flight_entry, stall_check
     from planner.scenario import load_scenario
 
     rep = reporter or Reporter()
@@ -314,12 +320,7 @@ def run_fly(source: str | Path, out_dir: str | Path, *, aircraft: str = PRIMARY_
     rep.start(f"flying {Path(source).name} on {aircraft}, {mode} mode")
     res = fly(traj, aircraft=aircraft, mode=mode, waypoints=waypoints, laps=laps, wind_ned_mps=options.wind_ned_mps,
               turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2), braking=braking)
-    try:
-        breakdown = energy_breakdown(res, traj.scenario, identified=ident) if res.ok else None
-    except ValidationError:
-        breakdown = None
-    entry = flight_entry(res, traj.algorithm, aircraft, mode, identification=ident, breakdown=breakdown,
-                         stall=stall_check(traj, ident.stall_speed_mps), scenario=traj.scenario)
+    entry = _flight_summary(res, traj, traj.algorithm, ident)
     out = Path(out_dir)
     res.log.save(out / "flight.parquet")
     import json
