@@ -75,7 +75,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     algorithms = tuple(args.algorithm) if args.algorithm else tuple(ALGORITHMS)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     with RichReporter() as reporter:
-        run = run_plan(scenario, out, algorithms, reporter, jobs=_jobs(args.jobs))
+        run = run_plan(scenario, out, algorithms, reporter, jobs=_jobs(args.jobs), cache=args.cache)
     print(f"wrote {out}/ ({len(run.plans)} plans)")
     return 0
 
@@ -203,7 +203,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     with RichReporter() as reporter:
         run = run_validate(scenario, out, aircraft=aircraft, options=_flight_options(args), reporter=reporter,
-                           jobs=_jobs(args.jobs))
+                           jobs=_jobs(args.jobs), cache=args.cache)
     flight = run.summary.get("flight", {})
     print(f"wrote {out}/: {len(run.summary['plans'])} plans, {len(run.summary.get('flights', []))} flights, report.md")
     if flight.get("status") == "ok":
@@ -259,6 +259,11 @@ def _parser() -> argparse.ArgumentParser:
                         help="steady wind vector, north/east/down [m/s] (default: calm)")
         sp.add_argument("--turbulence-seed", type=int, metavar="SEED", help="Dryden turbulence with this seed (default: none)")
 
+    def cache_arg(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--no-cache", dest="cache", action="store_false",
+                        help="re-plan everything, ignoring and not filling the plan cache "
+                             "($UAVRELAY_CACHE_DIR, else $XDG_CACHE_HOME/uavrelay/plans, else ~/.cache/uavrelay/plans)")
+
     def signing_arg(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--signing-key", metavar="FILE",
                         help="MAVLink 2 signing key file (64 hex characters or 32 bytes); default: $UAVRELAY_SIGNING_KEY if set")
@@ -269,6 +274,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="plan only this algorithm (repeatable): algorithm1, algorithm2, non_robust, zeng_ee, circular, out_and_back")
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
     jobs_arg(sp)
+    cache_arg(sp)
     sp.set_defaults(func=_cmd_plan)
 
     sp = sub.add_parser("identify", help="fit c1, c2 of an airframe from steady level flights and turns")
@@ -316,6 +322,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
     wind_args(sp)
     jobs_arg(sp)
+    cache_arg(sp)
     sp.set_defaults(func=_cmd_validate)
 
     sp = sub.add_parser("fly", help="fly a saved trajectory or mission file in JSBSim")

@@ -72,7 +72,8 @@ class PlanRun:
 
 def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS,
              reporter: Reporter | None = None, *, jobs: int = DEFAULT_JOBS,
-             extra: dict[str, tuple[Callable[[Scenario], Trajectory], Scenario]] | None = None) -> PlanRun:
+             extra: dict[str, tuple[Callable[[Scenario], Trajectory], Scenario]] | None = None,
+             cache: bool = True) -> PlanRun:
     """Plan every requested algorithm (and ``extra`` name -> (function, scenario) tasks) in ``jobs``
     worker processes, and write the run directory's planning files.
 
@@ -80,12 +81,19 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
     (a later failure loses nothing already written), ``trajectory.json`` (Algorithm 1) and
     ``summary.json`` (``plans`` and ``bound``). Plans are judged by the evaluator under their own
     scenario (for ``non_robust``: the true one).
+
+    With ``cache`` (the default; ``--no-cache`` turns it off) each task is first looked up in the
+    plan cache (:mod:`planner.plan_cache`: keyed by its scenario, name, function and options and the
+    planner's code); only misses go to the workers, and each is stored when done. A plan's summary
+    entry says ``"cached": true`` when it came from the cache; its ``seconds`` is then the original
+    planning time, not the time of this run.
     """
     unknown = [a for a in algorithms if a not in ALGORITHMS]
     if unknown:
         raise UnknownAlgorithmError(f"unknown algorithm '{unknown[0]}': choose from {', '.join(ALGORITHMS)}")
     from planner.bound import ee_upper_bound
     from planner.parallel import plan_in_parallel
+    from planner.plan_cache import PlanCache, PlanCacheError, plan_key
 
     rep = reporter or Reporter()
     out = Path(out_dir)
@@ -100,23 +108,48 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
     run.summary["plans"] = {}
     tasks = {name: (ALGORITHMS[name], scenario) for name in algorithms}
     tasks.update(extra or {})
-    rep.start(f"planning {', '.join(tasks)} in {min(jobs, len(tasks))} worker process(es)")
+    store, keys, hits = (PlanCache() if cache else None), {}, {}
+    for name, (fn, task_scenario) in (tasks.items() if store is not None else ()):
+        try:
+            keys[name] = plan_key(name, fn, task_scenario)
+        except PlanCacheError as exc:
+            rep.note(f"{exc}: planning {name} without the cache")
+            continue
+        if (hit := store.get(keys[name])) is not None:
+            hits[name] = hit
+    misses = {name: task for name, task in tasks.items() if name not in hits}
+    if misses:
+        rep.start(f"planning {', '.join(misses)} in {min(jobs, len(misses))} worker process(es)")
     planned = {}
-    for name, traj in plan_in_parallel(tasks, jobs):
+
+    def finished(name: str, traj: Trajectory, cached: bool) -> None:
         traj = traj.replace(algorithm=name)
         traj.save(out / "plans" / f"{name}.json")
         if name == "algorithm1":
             traj.save(out / "trajectory.json")
+        if store is not None and not cached and name in keys:
+            try:
+                store.put(keys[name], traj)
+            except OSError as exc:
+                rep.note(f"plan cache: could not store {name} in {store.directory}: {exc}")
         planned[name] = traj
         entry = plan_entry(traj, ee_max_bit_per_J=bound.ee_max_bit_per_J if name in algorithms else None)
+        entry["cached"] = cached
         run.summary["plans"][name] = entry
         write_summary(out / "summary.json", run.summary)
-        rep.done(name, f"EE {entry['ee_bit_per_J']:.1f} bit/J, {entry['iterations']} iterations, "
-                       f"{entry['seconds']:.1f} s, {'converged' if entry['converged'] else 'NOT converged: ' + entry['status']}")
+        rep.done(name, (f"cached {keys[name][:12]}: " if cached else "")
+                 + f"EE {entry['ee_bit_per_J']:.1f} bit/J, {entry['iterations']} iterations, "
+                   f"{entry['seconds']:.1f} s{' when planned' if cached else ''}, "
+                   f"{'converged' if entry['converged'] else 'NOT converged: ' + entry['status']}")
+
+    for name, traj in hits.items():
+        finished(name, traj, cached=True)
+    for name, traj in plan_in_parallel(misses, jobs):
+        finished(name, traj, cached=False)
         if len(planned) < len(tasks):
             rep.start(f"planning: {len(planned)}/{len(tasks)} done, waiting for "
                       f"{', '.join(n for n in tasks if n not in planned)}")
-    rep.note(f"planning: {len(planned)} plans in {time.perf_counter() - t0:.1f} s")
+    rep.note(f"planning: {len(planned)} plans ({len(hits)} from the cache) in {time.perf_counter() - t0:.1f} s")
     run.plans = {name: planned[name] for name in tasks}  # in the order asked for
     run.summary["plans"] = {name: run.summary["plans"][name] for name in tasks}
     return run
@@ -152,11 +185,12 @@ class ValidateRun:
 
 def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str, ...] = DEFAULT_AIRCRAFT,
                  algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS, options: FlightOptions = FlightOptions(),
-                 reporter: Reporter | None = None, jobs: int = DEFAULT_JOBS) -> ValidateRun:
+                 reporter: Reporter | None = None, jobs: int = DEFAULT_JOBS, cache: bool = True) -> ValidateRun:
     """The main job (CONTRACT.md ``uavrelay validate``), writing the whole run directory.
 
     1. identify each airframe's c1, c2 and stall speed from JSBSim trims;
-    2. plan every algorithm (:func:`run_plan`, in ``jobs`` worker processes);
+    2. plan every algorithm (:func:`run_plan`, in ``jobs`` worker processes; from the plan cache
+       unless ``cache`` is False);
     3. fly every plan on every airframe in tracking and mission mode, with the energy breakdown,
        the stall check of the plan against the airframe and the timing error;
     4. for every airframe but the paper's, re-plan Algorithm 1 with its identified c1, c2 and
@@ -194,7 +228,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
         except ValueError as exc:
             rep.note(f"no re-plan for {name}: {exc}")
             replan_notes[name] = {"status": f"failed: {exc}"}
-    plan_run = run_plan(scenario, out, algorithms, rep, jobs=jobs,
+    plan_run = run_plan(scenario, out, algorithms, rep, jobs=jobs, cache=cache,
                         extra={plan_name: (algorithm1, own) for plan_name, own in replans.values()})
     summary = plan_run.summary
     summary["airframes"] = {name: {**i.to_summary(), "mass_kg": i.mass_kg} for name, i in idents.items()}
