@@ -149,9 +149,11 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
         if len(planned) < len(tasks):
             rep.start(f"planning: {len(planned)}/{len(tasks)} done, waiting for "
                       f"{', '.join(n for n in tasks if n not in planned)}")
-    rep.note(f"planning: {len(planned)} plans ({len(hits)} from the cache) in {time.perf_counter() - t0:.1f} s")
     run.plans = {name: planned[name] for name in tasks}  # in the order asked for
     run.summary["plans"] = {name: run.summary["plans"][name] for name in tasks}
+    run.summary["planning_wall_seconds"] = time.perf_counter() - t0  # bound, cache look-ups and planning
+    write_summary(out / "summary.json", run.summary)
+    rep.note(f"planning: {len(planned)} plans ({len(hits)} from the cache) in {run.summary['planning_wall_seconds']:.1f} s")
     return run
 
 
@@ -199,7 +201,10 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
     6. export the mission and telemetry log, the Rerun recording, the figures and the report.
 
     A failed flight is recorded with its reason and the run goes on; nothing written is lost.
+    ``summary.json`` gains ``wall_seconds`` (this call, imports and outputs included) and
+    ``planning_wall_seconds`` (:func:`run_plan`'s share of it).
     """
+    t_run = time.perf_counter()
     from flight_sim.fly import fly
     from flight_sim.identify import identify
     from flight_sim.validation import airframe_scenario, ee_ranking
@@ -284,6 +289,8 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
     looked = write_looking_outputs(out, primary=PRIMARY_PLAN)
     rep.note(f"recording, {len(looked.figures)} figures and report.md written "
              f"({looked.recording_s + looked.figures_s + looked.report_s:.1f} s)")
+    summary["wall_seconds"] = time.perf_counter() - t_run  # the whole run, outputs included
+    write_summary(out / "summary.json", summary)
     return ValidateRun(plan_run, summary, failed, out)
 
 
