@@ -37,6 +37,8 @@ STATE_PROPERTIES = (
     "propulsion/engine[0]/propeller-rpm",
     "position/h-agl-ft",
     "velocities/r-rad_sec",
+    "atmosphere/total-wind-north-fps",  # steady wind + gusts + turbulence, what the aerodynamics saw
+    "atmosphere/total-wind-east-fps",
 )
 COMMAND_PROPERTIES = (
     "ap/vt-cmd-fps",

@@ -18,10 +18,21 @@ Energy balance (work-energy theorem in the air-mass frame, steady or no wind, no
 ``int P_T dt = int P_D dt + Delta(m V^2 / 2) + Delta(m g h)`` with JSBSim's effective gravity;
 :func:`energy_balance_residual_J` returns the left side minus the right side.
 
-Predictions (MODEL.md): :func:`predict_energies` applies the paper's model
-(:func:`planner.energy.mission_energy_J`), its floored form (:func:`planner.energy.floored_energy_J`)
-and the model with identified coefficients to the *flown* horizontal ground velocities and
-their accelerations, sampled at the log rate.
+Predictions (MODEL.md): :func:`predict_energies` applies the paper's model, its floored form
+and the model with identified coefficients to the *flown* horizontal air-relative velocities
+(:func:`air_relative_steps`: ground velocity minus the wind that acted, MODEL.md "Steady wind")
+and the flown accelerations, sampled at the log rate. Each log step k of length dt needs
+
+    E_k = dt [P(v_air_k, a_k) + m a_k . (v_air_k + a_k dt / 2)]      (planner.energy.required_power_W)
+
+with ``a_k = (v_{k+1} - v_k) / dt`` the acceleration of the ground velocity. That is the exact
+thrust work in the air-mass frame: ``T.v_air = D V + m a.v_air`` in level flight, with the lift
+(normal to ``v_air``) carrying the part of ``m a`` normal to ``v_air``. Under a steady wind
+``a_k`` is also the air-relative acceleration, the kinetic terms telescope to
+``m (|v_air,end|^2 - |v_air,0|^2) / 2`` and ``sum_k E_k`` is :func:`planner.energy.mission_energy_J`
+on the air-relative track (in still air: on the ground track, as before); while the wind changes
+(the ramp-in after trim, gusts) the air mass accelerates and only this form counts the work the
+thrust really does. The floored form is ``sum_k max(E_k, 0)`` (:func:`planner.energy.floored_energy_J`).
 
 The split of these energies by flight segment (straight, turn, accelerating, decelerating) is
 :func:`flight_sim.validation.energy_breakdown`, the one implementation.
@@ -35,7 +46,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.energy import floored_energy_J, mission_energy_J, propulsion_power_W
+from planner.energy import required_power_W
 from planner.scenario import Scenario
 
 if TYPE_CHECKING:  # an annotation only: flight_sim.figures imports this module without JSBSim
@@ -44,6 +55,7 @@ if TYPE_CHECKING:  # an annotation only: flight_sim.figures imports this module 
 __all__ = [
     "MeasuredEnergy",
     "EnergyPredictions",
+    "air_relative_steps",
     "electrical_power_W",
     "energy_balance_residual_J",
     "predict_energies",
@@ -109,27 +121,49 @@ def energy_balance_residual_J(thrust_J: float, drag_J: float, kinetic_change_J: 
     return float(thrust_J - drag_J - kinetic_change_J - potential_change_J)
 
 
-def predict_energies(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray, scenario: Scenario,
-                     identified_c1_c2: tuple[float, float] | None = None) -> EnergyPredictions:
-    """The paper's model, floored model and identified model on flown ground velocities [J].
+def air_relative_steps(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray,
+                       wind_east_mps: np.ndarray | None = None,
+                       wind_north_mps: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(dt, v_air, a)`` of a log's steps: ``dt = t[1] - t[0]`` [s], the air-relative velocity at
+    each step start ``v_air_k = (ve_k - w_east_k, vn_k - w_north_k)`` (n-1, 2) [m/s] and the ground
+    velocity's acceleration ``a_k = (v_{k+1} - v_k) / dt`` (n-1, 2) [m/s^2] (module docstring).
 
-    Velocities ``(ve, vn)`` at times ``t_s`` (uniform steps) become slots of length
-    ``dt = t[1] - t[0]`` with accelerations ``a[n] = (v[n+1] - v[n]) / dt``; the kinetic term
-    uses the first and last velocities (``v_end``). Mass, gravity and c1, c2 are the scenario's
-    (the paper's); ``identified_c1_c2`` replaces c1, c2 for the third figure.
+    ``t_s``, the ground velocities and the winds are (n,) arrays, n >= 2 (uniform steps); a wind
+    of None is still air. Under a steady wind ``a`` is also the air-relative acceleration.
+    """
+    t = np.asarray(t_s, dtype=float)
+    v = np.column_stack([ve_mps, vn_mps]).astype(float)
+    dt = float(t[1] - t[0])
+    a = np.diff(v, axis=0) / dt
+    v_air = v[:-1]
+    if wind_east_mps is not None or wind_north_mps is not None:
+        zeros = np.zeros(len(t))
+        w = np.column_stack([zeros if wind_east_mps is None else wind_east_mps,
+                             zeros if wind_north_mps is None else wind_north_mps]).astype(float)
+        v_air = v_air - w[:-1]
+    return dt, v_air, a
+
+
+def predict_energies(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray, scenario: Scenario,
+                     identified_c1_c2: tuple[float, float] | None = None, *,
+                     wind_east_mps: np.ndarray | None = None,
+                     wind_north_mps: np.ndarray | None = None) -> EnergyPredictions:
+    """The paper's model, floored model and identified model on the flown air-relative velocities [J].
+
+    Ground velocities ``(ve, vn)`` and the wind that acted ``(wind_east, wind_north)`` (None:
+    still air) at times ``t_s`` (uniform steps) become the steps of :func:`air_relative_steps`;
+    ``model_J = sum_k E_k``, ``floored_J = sum_k max(E_k, 0)`` (module docstring). Mass, gravity
+    and c1, c2 are the scenario's (the paper's); ``identified_c1_c2`` replaces c1, c2 for the
+    third figure.
     """
     t = np.asarray(t_s, dtype=float)
     if len(t) < 3:
         return EnergyPredictions(0.0, 0.0, None if identified_c1_c2 is None else 0.0)
-    v = np.column_stack([ve_mps, vn_mps]).astype(float)
-    dt = float(t[1] - t[0])
-    a = np.diff(v, axis=0) / dt
-    v0 = v[:-1]
+    dt, v_air, a = air_relative_steps(t, ve_mps, vn_mps, wind_east_mps, wind_north_mps)
     s = scenario
-    model = mission_energy_J(v0, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg, v_end_mps=v[-1])
-    floored = floored_energy_J(v0, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
+    step_J = dt * required_power_W(v_air, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
     ident = None
     if identified_c1_c2 is not None:
         c1, c2 = identified_c1_c2
-        ident = mission_energy_J(v0, a, dt, c1, c2, s.g_mps2, s.mass_kg, v_end_mps=v[-1])
-    return EnergyPredictions(model, floored, ident)
+        ident = float(np.sum(dt * required_power_W(v_air, a, dt, c1, c2, s.g_mps2, s.mass_kg)))
+    return EnergyPredictions(float(np.sum(step_J)), float(np.sum(np.maximum(step_J, 0.0))), ident)

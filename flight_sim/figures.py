@@ -6,8 +6,8 @@ Inputs follow CONTRACT.md: a flight log is a table (pyarrow) with the contract's
 (no pyplot, no global state: safe in worker processes) and written atomically.
 
 The modelled power along a flight (:func:`modelled_power_along_flight`) is Zeng & Zhang 2017's
-fixed-wing model (planner.energy) evaluated on the *flown* horizontal velocity and its time
-derivative, in three variants (MODEL.md "What the energy model leaves out"):
+fixed-wing model (planner.energy) evaluated on the *flown* horizontal air-relative velocity and the time
+derivative of the ground velocity, in three variants (MODEL.md "What the energy model leaves out"):
 
 - ``paper_W``: ``P(v, a) = c1 |v|^3 + (c2/|v|)(1 + a_n^2 / g^2)`` with the scenario's c1, c2;
 - ``floored_W``: the required thrust power with no recovery, ``max(P(v, a) + m a.v, 0)``
@@ -113,10 +113,11 @@ class ModelledPower:
 
 
 def modelled_power_along_flight(log: Any, scenario: Scenario, identified: Mapping[str, float] | None = None) -> ModelledPower:
-    """Zeng & Zhang 2017 eq. (7) on the flown horizontal velocity (see the module docstring).
+    """Zeng & Zhang 2017 eq. (7) on the flown horizontal air-relative velocity (see the module docstring).
 
-    Each logged step is a slot: ``v[n] = (ve_mps, vn_mps)`` [m/s], ``dt[n] = t[n+1] - t[n]`` and
-    the forward difference ``a[n] = (v[n+1] - v[n]) / dt[n]`` [m/s^2] (the last step repeats the
+    Each logged step is a slot: ``v[n] = (ve_mps - wind_east_mps, vn_mps - wind_north_mps)`` [m/s]
+    (air-relative; a log without the wind columns is still air), ``dt[n] = t[n+1] - t[n]`` and
+    the forward difference of the ground velocity ``a[n] = (v_g[n+1] - v_g[n]) / dt[n]`` [m/s^2] (the last step repeats the
     one before), as flight_sim.energy_meter.predict_energies takes them, so ``sum(P[n] dt[n])``
     over the steps is its energy. The floored power is per step
     ``max(P(v, a) + m a.(v + a dt/2), 0)`` (planner.energy.required_power_W, the
@@ -133,6 +134,8 @@ def modelled_power_along_flight(log: Any, scenario: Scenario, identified: Mappin
     a = np.diff(v, axis=0) / dt[:, None]
     a = np.vstack([a, a[-1:]])
     dt = np.append(dt, dt[-1])
+    if "wind_east_mps" in log_columns(log):  # air-relative, as predict_energies (an older log: still air)
+        v = v - np.column_stack([log_column(log, "wind_east_mps"), log_column(log, "wind_north_mps")])
     s = scenario
     paper = propulsion_power_W(v, a, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
     floored = np.maximum(required_power_W(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg), 0.0)

@@ -5,13 +5,18 @@ Columns (SI, units in the names; positions east/north/up of the scenario origin,
 see :data:`COLUMNS`. ``drag_power_W`` includes the speed brake, ``brake_power_W`` is its share.
 ``ref_east_m, ref_north_m`` is the reference point guidance used at that step and
 ``track_error_m`` the horizontal distance to it (tracking mode: the scheduled point of the plan;
-mission mode: the nearest point of the planned path).
+mission mode: the nearest point of the planned path). ``wind_east_mps, wind_north_mps`` is the
+horizontal wind acting on the airframe at that step (JSBSim's total wind: the steady wind, ramped
+in after trim, plus any turbulence; the direction it blows towards), so that the air-relative
+velocity is ``(ve - wind_east, vn - wind_north)`` (MODEL.md "Steady wind"). These two come after
+CONTRACT.md's columns; a log written before they existed reads them as zeros (still air, which is
+what every model energy of such a log assumed).
 """
 
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -20,14 +25,16 @@ import pyarrow.parquet as pq
 
 from planner.files import atomic_write_bytes
 
-__all__ = ["COLUMNS", "FlightLog", "FlightLogError"]
+__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "FlightLog", "FlightLogError"]
 
 COLUMNS = (
     "t_s", "east_m", "north_m", "up_m", "lat_deg", "lon_deg", "alt_m", "airspeed_mps", "groundspeed_mps",
     "vn_mps", "ve_mps", "vd_mps", "roll_rad", "pitch_rad", "yaw_rad", "alpha_rad", "thrust_N", "thrust_power_W",
     "drag_power_W", "shaft_power_W", "electrical_power_W", "brake_power_W", "throttle", "brake",
-    "ref_east_m", "ref_north_m", "track_error_m",
+    "ref_east_m", "ref_north_m", "track_error_m", "wind_east_mps", "wind_north_mps",
 )
+#: Columns a log may lack (older logs): read as zeros.
+OPTIONAL_COLUMNS = ("wind_east_mps", "wind_north_mps")
 
 
 class FlightLogError(ValueError):
@@ -36,7 +43,10 @@ class FlightLogError(ValueError):
 
 @dataclass(frozen=True)
 class FlightLog:
-    """A flight's log: every field an (n,) float array (read-only), one entry per logged step."""
+    """A flight's log: every field an (n,) float array (read-only), one entry per logged step.
+
+    The wind columns may be omitted (None): they are then zeros, still air.
+    """
 
     t_s: np.ndarray
     east_m: np.ndarray
@@ -65,11 +75,14 @@ class FlightLog:
     ref_east_m: np.ndarray
     ref_north_m: np.ndarray
     track_error_m: np.ndarray
+    wind_east_mps: np.ndarray | None = field(default=None)
+    wind_north_mps: np.ndarray | None = field(default=None)
 
     def __post_init__(self) -> None:
         n = None
         for f in fields(self):
-            arr = np.array(getattr(self, f.name), dtype=float)
+            value = getattr(self, f.name)
+            arr = np.zeros(n or 0) if value is None and f.name in OPTIONAL_COLUMNS else np.array(value, dtype=float)
             if arr.ndim != 1:
                 raise FlightLogError(f"flight log column '{f.name}': shape {arr.shape}, expected (n,)")
             if n is None:
@@ -105,11 +118,11 @@ class FlightLog:
     @staticmethod
     def from_table(table: pa.Table, source: str = "flight log") -> "FlightLog":
         names = set(table.column_names)
-        missing = [c for c in COLUMNS if c not in names]
+        missing = [c for c in COLUMNS if c not in names and c not in OPTIONAL_COLUMNS]
         extra = sorted(names - set(COLUMNS))
         if missing or extra:
             raise FlightLogError(f"{source}: columns missing {missing}, unexpected {extra} (CONTRACT.md 'Flight log columns')")
-        return FlightLog(**{c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in COLUMNS})
+        return FlightLog(**{c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in COLUMNS if c in names})
 
     @staticmethod
     def load(path: str | Path) -> "FlightLog":

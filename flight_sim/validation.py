@@ -22,18 +22,22 @@ out" is the subject; the functions are:
 
 Per-step energies (the breakdown's unit of account). A log of ``n`` rows at times ``t_0..t_{n-1}``
 (uniform step ``dt``, :mod:`flight_sim.fly` logs at the guidance rate) has ``n - 1`` steps; step k
-runs from ``t_k`` to ``t_{k+1}``. On the flown horizontal ground velocities ``v_k = (ve, vn)``
-with ``a_k = (v_{k+1} - v_k) / dt`` (as :func:`flight_sim.energy_meter.predict_energies`):
+runs from ``t_k`` to ``t_{k+1}``. On the flown horizontal air-relative velocities
+``v_k = (ve - wind_east, vn - wind_north)`` (MODEL.md "Steady wind"; in still air the ground
+velocities) with ``a_k`` the acceleration of the ground velocity ``(v_g,{k+1} - v_g,k) / dt``
+(:func:`flight_sim.energy_meter.air_relative_steps`, as
+:func:`flight_sim.energy_meter.predict_energies`; under a steady wind it is also the
+air-relative acceleration):
 
     model_k    = dt [P(v_k, a_k) + m a_k . (v_k + a_k dt / 2)]      (required thrust power)
     floored_k  = max(model_k, 0)                                     (no energy recovery)
     credited_k = max(-model_k, 0)                                    (what the model gets back)
 
 ``P`` is MODEL.md's exact propulsion power (:func:`planner.energy.propulsion_power_W`;
-``model_k / dt`` is :func:`planner.energy.required_power_W`). The kinetic
-term ``m a_k . (v_k + a_k dt/2) dt`` is exactly ``m (|v_{k+1}|^2 - |v_k|^2) / 2``, so
+``model_k / dt`` is :func:`planner.energy.required_power_W`). Under a steady wind (or none) the
+kinetic term ``m a_k . (v_k + a_k dt/2) dt`` is exactly ``m (|v_{k+1}|^2 - |v_k|^2) / 2``, so
 ``sum_k model_k`` equals :func:`planner.energy.mission_energy_J` (with ``v_end`` the last logged
-velocity) and ``sum_k floored_k`` equals :func:`planner.energy.floored_energy_J`; hence
+velocity); ``sum_k floored_k`` equals :func:`planner.energy.floored_energy_J`; hence
 ``floored - model = credited`` exactly. Measured step energies are the trapezoid of the logged
 powers over the step (``sum`` = :func:`flight_sim.energy_meter.trapezoid_J`); they differ slightly
 from the meter's totals (integrated by JSBSim at the simulation rate), and the breakdown reports
@@ -43,7 +47,8 @@ Segment thresholds (:func:`classify_segments`; on accelerations smoothed over ``
 energies use the raw ones): ``|a_n| > TURN_ACCEL_MPS2`` (0.5 m/s^2, about a 3 degree bank) is a
 turn; otherwise ``a_t > ACCEL_THRESHOLD_MPS2`` (+0.2 m/s^2) is accelerating, ``a_t <
 -ACCEL_THRESHOLD_MPS2`` decelerating, and the rest straight. ``a_t = a.v/|v|`` is the along-track
-and ``a_n = (a x v)/|v|`` the normal acceleration of the flown ground track.
+and ``a_n = (a x v)/|v|`` the normal acceleration relative to the flown air-relative velocity
+(in still air: of the ground track): the airspeed change and the load the energy depends on.
 """
 
 from __future__ import annotations
@@ -59,7 +64,7 @@ from planner.evaluate import evaluate, slot_rates
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
-from .energy_meter import predict_energies
+from .energy_meter import air_relative_steps, predict_energies
 from .flight_log import FlightLog
 from .fly import FlightResult
 from .identify import Identification
@@ -112,8 +117,10 @@ class ValidationError(ValueError):
 # --------------------------------------------------------------------------------------------
 # Flown kinematics and segments
 def flown_kinematics(log: FlightLog) -> tuple[float, np.ndarray, np.ndarray]:
-    """``(dt, v, a)`` of the flown ground track: ``v`` the (n-1, 2) east/north velocities at the
-    step starts [m/s] and ``a = (v_{k+1} - v_k) / dt`` (n-1, 2) [m/s^2] (module docstring).
+    """``(dt, v, a)`` of the flown steps: ``v`` the (n-1, 2) east/north air-relative velocities at
+    the step starts [m/s] (ground velocity minus the logged wind) and ``a`` (n-1, 2) [m/s^2] the
+    ground velocity's ``(v_{k+1} - v_k) / dt`` (module docstring,
+    :func:`flight_sim.energy_meter.air_relative_steps`).
 
     Raises :class:`ValidationError` for fewer than 3 rows or a non-uniform time step (the log of
     :func:`flight_sim.fly.fly` is uniform).
@@ -125,8 +132,8 @@ def flown_kinematics(log: FlightLog) -> tuple[float, np.ndarray, np.ndarray]:
     dt = float(steps.mean())
     if not dt > 0 or np.max(np.abs(steps - dt)) > 1e-6 * max(dt, 1.0) + 1e-9:
         raise ValidationError(f"flight log time step varies from {steps.min():.6g} to {steps.max():.6g} s, expected uniform")
-    vel = np.column_stack([log.ve_mps, log.vn_mps]).astype(float)
-    return dt, vel[:-1], np.diff(vel, axis=0) / dt
+    _, v, a = air_relative_steps(t, log.ve_mps, log.vn_mps, log.wind_east_mps, log.wind_north_mps)
+    return dt, v, a
 
 
 def _along_normal(v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -664,7 +671,7 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
     error percentage without a positive measured energy), plus
     ``name`` = ``f"{plan_name}-{aircraft}-{mode}"`` (the ``flights/NAME.parquet`` stem). When
     the flight carries no ``model_energy_identified_J`` and an identification is given, it is
-    computed here on the flown velocities (:func:`flight_sim.energy_meter.predict_energies`, which
+    computed here on the flown air-relative velocities (:func:`flight_sim.energy_meter.predict_energies`, which
     needs ``scenario``: the plan's). Extras: ``timing_error`` (tracking mode, :func:`timing_error`)
     and ``timing_error_s`` (its RMS lag; None in mission mode), ``breakdown`` and ``stall_check`` when given,
     ``energy_balance_residual_J``, ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``.
@@ -675,7 +682,8 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
         entry.update(identification.to_summary())
         if entry["model_energy_identified_J"] is None and scenario is not None and len(result.log) >= 3:
             log = result.log
-            pred = predict_energies(log.t_s, log.ve_mps, log.vn_mps, scenario, (identification.c1, identification.c2))
+            pred = predict_energies(log.t_s, log.ve_mps, log.vn_mps, scenario, (identification.c1, identification.c2),
+                                    wind_east_mps=log.wind_east_mps, wind_north_mps=log.wind_north_mps)
             entry["model_energy_identified_J"] = pred.identified_J
     else:
         entry["identified"] = {**_NO_IDENTIFIED, "stall_speed_mps": result.stall_speed_mps}

@@ -6,7 +6,10 @@ A straight eastward leg of 600 m:
   energy with the tailwind (less time in the air at the same power);
 - tracking mode keeps the planned ground speed (16 m/s), so the airspeed is about 11 m/s with the
   tailwind and 21 m/s with the headwind.
-Wind is given as north, east, down [m/s], the direction it blows towards.
+Wind is given as north, east, down [m/s], the direction it blows towards. The model energies of a
+flight in wind are evaluated on its air-relative velocities (MODEL.md "Steady wind"): checked on
+the straight leg and on a racetrack in 5 m/s wind, and the kinetic term's form through the wind's
+ramp-in (an accelerating air mass).
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ import pytest
 from planner.scenario import load_scenario
 from planner.trajectory import Trajectory
 from planner.waypoints import Waypoint, WaypointPlan
-from flight_sim.fly import fly
+from flight_sim.energy_meter import predict_energies
+from flight_sim.fly import fly, racetrack_trajectory
 
 SPEED = 16.0
 LEG = 600.0
@@ -60,6 +64,15 @@ def test_mission_mode_tailwind_raises_ground_speed_and_saves_energy(straight, le
     assert tail.flight_seconds < head.flight_seconds
     assert tail.measured_energy_J["thrust_power"] < head.measured_energy_J["thrust_power"]
     assert tail.measured_energy_J["electrical"] < head.measured_energy_J["electrical"]
+    # At a fixed airspeed the air-relative model meets the thrust work (measured: +0.5 % with the
+    # tailwind, -1.4 % with the headwind, +0.5 % in calm air); on the ground velocities it would
+    # miss by -11 % and +46 %, since the ground speed is not what the drag depends on.
+    for r in (tail, head):
+        log = r.log
+        thrust = r.measured_energy_J["thrust_power"]
+        assert r.model_energy_J == pytest.approx(thrust, rel=0.03)
+        ground = predict_energies(log.t_s, log.ve_mps, log.vn_mps, straight.scenario)
+        assert abs(ground.model_J - thrust) > 0.1 * thrust
 
 
 def test_tracking_mode_keeps_ground_speed_and_pays_in_airspeed(straight):
@@ -71,8 +84,12 @@ def test_tracking_mode_keeps_ground_speed_and_pays_in_airspeed(straight):
         assert r.track_error_rms_m < 3.0
     assert float(np.median(tail.log.airspeed_mps[_steady(tail)])) == pytest.approx(SPEED - 5.0, abs=1.0)
     assert float(np.median(head.log.airspeed_mps[_steady(head)])) == pytest.approx(SPEED + 5.0, abs=1.0)
-    # The paper's model sees only the ground velocities: it predicts the same energy for both.
-    assert tail.model_energy_J == pytest.approx(head.model_energy_J, rel=0.02)
+    # The model is evaluated on the air-relative velocities (MODEL.md "Steady wind"): paper_uav's
+    # least-power speed is about 30 m/s, so at 11 m/s of airspeed (tailwind) the leg costs more
+    # than at 21 m/s (headwind), in the model as in the airframe (on the ground velocities the
+    # model would see the same 16 m/s for both).
+    assert tail.model_energy_J > 1.3 * head.model_energy_J
+    assert tail.measured_energy_J["thrust_power"] > 1.3 * head.measured_energy_J["thrust_power"]
 
 
 def test_turbulence_is_seeded(straight):
@@ -88,3 +105,57 @@ def test_turbulence_is_seeded(straight):
     assert np.std(a.log.airspeed_mps[steady]) > 2 * np.std(calm.log.airspeed_mps[_steady(calm)])
     # Severity 3 gusts push a 10 kg airframe around: it still completes the leg near its schedule.
     assert a.track_error_rms_m < 15.0
+
+
+@pytest.fixture(scope="module")
+def windy_racetrack():
+    """A gentle racetrack (20 to 22 m/s, 80 m turns, 0.2 m/s^2: no braking in calm air) flown in
+    tracking mode in a 5 m/s wind blowing east (about 0.3 s of wall time)."""
+    plan = racetrack_trajectory(load_scenario("paper"), slow_mps=20.0, fast_mps=22.0, radius_m=80.0, accel_mps2=0.2)
+    return plan, fly(plan, mode="tracking", wind_ned_mps=TAIL)
+
+
+def test_model_energy_in_wind_uses_the_air_relative_velocities(windy_racetrack):
+    """At a constant ground speed in wind the airspeed swings by +-5 m/s around each turn, so the
+    airframe brakes with the wind and the paper's model (free braking) misses; its floored form
+    on the air-relative velocities meets the thrust work (measured -0.7 %; -0.5 % in calm air),
+    on the ground velocities it misses by -8.5 % (the drag follows the airspeed)."""
+    plan, r = windy_racetrack
+    assert r.ok, r.status
+    log = r.log
+    # The log's wind is the wind that acted: ramped in over 5 s, then steady (no turbulence), and
+    # the logged airspeed is |v_ground - wind| (vertical speed included).
+    ramp_end = log.t_s > 5.0 + 1e-6  # the row at 5 s still shows the wind of the step before it
+    np.testing.assert_allclose(log.wind_east_mps[ramp_end], 5.0, atol=1e-9)
+    np.testing.assert_allclose(log.wind_north_mps, 0.0, atol=1e-9)
+    assert log.wind_east_mps[0] == pytest.approx(0.0, abs=1e-9)
+    air = np.sqrt((log.ve_mps - log.wind_east_mps) ** 2 + (log.vn_mps - log.wind_north_mps) ** 2 + log.vd_mps**2)
+    np.testing.assert_allclose(air, log.airspeed_mps, atol=1e-6)
+    thrust = r.measured_energy_J["thrust_power"]
+    assert r.model_energy_floored_J == pytest.approx(thrust, rel=0.03)
+    ground = predict_energies(log.t_s, log.ve_mps, log.vn_mps, plan.scenario)
+    assert abs(ground.floored_J - thrust) > 0.05 * thrust
+    assert r.model_energy_J != pytest.approx(ground.model_J, rel=0.01)
+
+
+def test_the_model_counts_the_work_of_an_accelerating_air_mass(windy_racetrack):
+    """While the wind ramps in the air mass accelerates: the thrust work is ``D V + m a.v_air``
+    with ``a`` the ground velocity's acceleration (flight_sim.energy_meter's docstring), not the
+    change of the air-relative kinetic energy. Step by step over the ramp (the logged thrust and
+    drag power, trapezoids): the first closes within a few joules, the second misses by the
+    kinetic energy the wind itself gave (measured: 4 J against 1100 J on a similar racetrack)."""
+    _, r = windy_racetrack
+    log = r.log
+    dt = float(log.t_s[1] - log.t_s[0])
+    ramp = slice(0, int(round(5.0 / dt)))
+    m, g = 10.0, r.gravity_mps2
+    v_ground = np.column_stack([log.ve_mps, log.vn_mps, -log.vd_mps])
+    v_air = v_ground - np.column_stack([log.wind_east_mps, log.wind_north_mps, np.zeros(len(log))])
+    a = np.diff(v_ground, axis=0) / dt
+    thrust_minus_drag = 0.5 * np.diff(log.t_s) * ((log.thrust_power_W - log.drag_power_W)[1:] + (log.thrust_power_W - log.drag_power_W)[:-1])
+    potential = m * g * np.diff(log.up_m)
+    inertial = m * np.sum(a * (v_air[:-1] + 0.5 * a * dt), axis=1) * dt + potential
+    air_kinetic = 0.5 * m * np.diff(np.sum(v_air**2, axis=1)) + potential
+    work = thrust_minus_drag[ramp].sum()
+    assert inertial[ramp].sum() == pytest.approx(work, abs=20.0)
+    assert abs(air_kinetic[ramp].sum() - work) > 200.0
