@@ -16,7 +16,8 @@ electrical energy, integrated here at the log rate):
 
 Energy balance (work-energy theorem in the air-mass frame, steady or no wind, no turbulence):
 ``int P_T dt = int P_D dt + Delta(m V^2 / 2) + Delta(m g h)`` with JSBSim's effective gravity;
-:func:`energy_balance_residual_J` returns the left side minus the right side.
+:func:`energy_balance_residual_J` returns the left side minus the right side. :mod:`flight_sim.fly`
+evaluates it from the end of the wind's ramp-in (while the air mass accelerates it cannot hold).
 
 Predictions (MODEL.md): :func:`predict_energies` applies the paper's model, its floored form
 and the model with identified coefficients to the *flown* horizontal air-relative velocities

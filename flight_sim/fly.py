@@ -28,7 +28,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pymap3d
@@ -79,7 +79,11 @@ class FlightResult:
     (None when none were given). Track errors, stall speed and gravity are None when the flight
     failed before it started (no NaN placeholders: the summary is JSON). ``energy_error_pct`` compares the model with the measured
     thrust-power energy (a finding, not a target). ``energy_balance_residual_J`` is the energy
-    meter's closure error (thrust work - drag work - change of kinetic and potential energy).
+    meter's closure error (thrust work - drag work - change of kinetic and potential energy,
+    ``kinetic_change_J`` and ``potential_change_J``) from ``balance_start_s`` to the end: the start
+    in still air, the end of the wind's ramp-in otherwise (while the air mass accelerates, the
+    air-relative work-energy balance does not hold); the measured energies are the whole flight's.
+    It closes only in a steady wind: turbulence keeps the air mass accelerating.
     ``path_error_*_m`` is the distance to the nearest point of the planned path (the schedule
     aside; in mission mode it equals the track error), ``timing_slip_max_s`` the largest lag or
     lead of the tracking reference once the schedule was out of reach (0 when it never was).
@@ -118,6 +122,7 @@ class FlightResult:
     path_error_rms_m: float | None = None
     path_error_max_m: float | None = None
     timing_slip_max_s: float = 0.0
+    balance_start_s: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -334,11 +339,15 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     e_start = [nd.get_double_value() for nd in energy_nodes]
     v_air_start, h_start = raw[7] * FT_TO_M, raw[3] * FT_TO_M
     t_start = raw[0]
+    balance = _BalanceStart(0.0, e_start, v_air_start, h_start)  # moved to the end of the wind ramp below
 
     rows: list[list[float]] = []
     cmds: list[tuple] = []
     steps = spec.steps_per_guidance
     ramp_ticks = int(round(WIND_RAMP_S / spec.tick_s)) if wind_on else 0
+    # The energy balance starts at the first logged step whose preceding simulation steps all ran
+    # in the full wind (the wind is set at the start of a tick, so one tick after the ramp's last).
+    balance_tick = ramp_ticks + 1 if wind_on else 0
     n_ticks = int(math.ceil(duration / spec.tick_s - 1e-9))
     stall_limit = params.alpha_stall_rad + STALL_ALPHA_MARGIN_RAD
     stall_ticks_limit = max(1, int(round(STALL_PERSIST_S / spec.tick_s)))
@@ -353,6 +362,9 @@ def _fly_worker(spec: _Spec) -> FlightResult:
                 f = tick / ramp_ticks if ramp_ticks else 1.0
                 model.set_wind_ned_mps((wn * f, we * f, wd * f))
             raw = loops.read_raw()
+            if tick == balance_tick and tick > 0:
+                balance = _BalanceStart(raw[0] - t_start, [nd.get_double_value() for nd in energy_nodes],
+                                        raw[7] * FT_TO_M, raw[3] * FT_TO_M)
             dlat, dlon = raw[1] - hlat, raw[2] - hlon
             st = loops.state(raw, k_ee * dlon + k_en * dlat, k_ne * dlon + k_nn * dlat)
             cmd = guidance.update(st)
@@ -395,13 +407,23 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     wall = time.perf_counter() - wall0
     e_end = [nd.get_double_value() for nd in energy_nodes]
     return _assemble(spec, params, rows, cmds, ref, status, wall, sim_steps, g, v_stall,
-                     e_start, e_end, v_air_start, h_start, t_start,
+                     e_start, e_end, v_air_start, h_start, t_start, balance,
                      guidance.reached if is_mission else 0, 0.0 if is_mission else guidance.max_slip_s)
+
+
+class _BalanceStart(NamedTuple):
+    """Where the energy balance starts: time since the flight's start [s], the energy integrators
+    (``_ENERGY_PROPS``, JSBSim's ft lbf), airspeed [m/s] and geodetic altitude [m] there."""
+
+    t_s: float
+    energies: list
+    airspeed_mps: float
+    alt_m: float
 
 
 def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePath, status: str, wall: float,
               sim_steps: int, g: float, v_stall: float, e_start: list, e_end: list, v_air_start: float,
-              h_start: float, t_start: float, reached: int, max_slip_s: float) -> FlightResult:
+              h_start: float, t_start: float, balance: _BalanceStart, reached: int, max_slip_s: float) -> FlightResult:
     scen = spec.trajectory.scenario
     home = scen.home
     r = np.array(rows, dtype=float).reshape(-1, len(STATE_PROPERTIES))
@@ -442,6 +464,16 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
         kinetic_change_J=0.5 * mass * (v_end**2 - v_air_start**2),
         potential_change_J=mass * g * (h_end - h_start),
     )
+    # The work-energy balance over [balance.t_s, end]: in a steady (or no) wind the air mass is an
+    # inertial frame there; while the wind ramps in it accelerates and the balance cannot close.
+    window = t >= balance.t_s - 1e-9
+    e_bal = [(b - a) * FTLBF_TO_J for a, b in zip(balance.energies, e_end)]
+    balanced = MeasuredEnergy(
+        thrust_power_J=e_bal[0], drag_power_J=e_bal[1], shaft_J=e_bal[2], brake_J=e_bal[3],
+        electrical_J=trapezoid_J(t[window], elec_W[window]),
+        kinetic_change_J=0.5 * mass * (v_end**2 - balance.airspeed_mps**2),
+        potential_change_J=mass * g * (h_end - balance.alt_m),
+    )
     pred = predict_energies(t, ve, vn, scen, spec.identified_c1_c2, wind_east_mps=wind_e, wind_north_mps=wind_n)
 
     def pct(model_J: float) -> float | None:
@@ -455,8 +487,8 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
         measured_energy_J=measured.contract_dict(),
         model_energy_J=pred.model_J, model_energy_floored_J=pred.floored_J, model_energy_identified_J=pred.identified_J,
         energy_error_pct=pct(pred.model_J), energy_error_floored_pct=pct(pred.floored_J),
-        energy_balance_residual_J=measured.balance_residual_J, kinetic_change_J=measured.kinetic_change_J,
-        potential_change_J=measured.potential_change_J, stall_speed_mps=v_stall, gravity_mps2=g, laps=spec.laps,
+        energy_balance_residual_J=balanced.balance_residual_J, kinetic_change_J=balanced.kinetic_change_J,
+        potential_change_J=balanced.potential_change_J, balance_start_s=balance.t_s, stall_speed_mps=v_stall, gravity_mps2=g, laps=spec.laps,
         wind_ned_mps=spec.wind_ned_mps, turbulence_seed=spec.turbulence_seed, sim_steps=sim_steps,
         guidance_rate_Hz=1.0 / spec.tick_s, waypoints_reached=reached,
         braking=spec.braking, regenerated_J=-trapezoid_J(t, np.minimum(elec_W, 0.0)),

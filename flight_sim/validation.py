@@ -674,7 +674,8 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
     computed here on the flown air-relative velocities (:func:`flight_sim.energy_meter.predict_energies`, which
     needs ``scenario``: the plan's). Extras: ``timing_error`` (tracking mode, :func:`timing_error`)
     and ``timing_error_s`` (its RMS lag; None in mission mode), ``breakdown`` and ``stall_check`` when given,
-    ``energy_balance_residual_J``, ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``.
+    ``energy_balance_residual_J`` (from ``balance_start_s``, the end of the wind's ramp-in; 0 in
+    still air), ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``.
     """
     entry = result.summary_dict()
     entry.update(aircraft=aircraft, plan=plan_name, mode=mode)
@@ -697,6 +698,7 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
         entry["breakdown"] = breakdown.as_dict()
     if stall is not None:
         entry["stall_check"] = stall.as_dict()
-    entry.update(energy_balance_residual_J=result.energy_balance_residual_J, regenerated_J=result.regenerated_J,
+    entry.update(energy_balance_residual_J=result.energy_balance_residual_J, balance_start_s=result.balance_start_s,
+                 regenerated_J=result.regenerated_J,
                  braking=result.braking, laps=result.laps, stall_speed_mps=result.stall_speed_mps)
     return entry

@@ -159,3 +159,21 @@ def test_the_model_counts_the_work_of_an_accelerating_air_mass(windy_racetrack):
     work = thrust_minus_drag[ramp].sum()
     assert inertial[ramp].sum() == pytest.approx(work, abs=20.0)
     assert abs(air_kinetic[ramp].sum() - work) > 200.0
+
+
+def test_energy_balance_in_wind_starts_after_the_ramp(windy_racetrack):
+    """The work-energy balance (thrust - drag - dK - dU, air-mass frame) holds only while the air
+    mass is inertial: from the end of the wind's 5 s ramp-in. Measured on this racetrack: 0.0001 %
+    of the thrust work from there, against 11.5 % over the whole flight (the ramp's air-relative
+    kinetic energy, which the thrust never supplied); the measured energies stay the whole flight's."""
+    _, r = windy_racetrack
+    log = r.log
+    thrust = r.measured_energy_J["thrust_power"]
+    assert r.balance_start_s == pytest.approx(5.0 + log.t_s[1], abs=1e-6)   # one tick after the ramp's last
+    assert abs(r.energy_balance_residual_J) < 1e-3 * thrust
+    m, g = 10.0, r.gravity_mps2
+    whole = (thrust - r.measured_energy_J["drag_power"] - 0.5 * m * (log.airspeed_mps[-1] ** 2 - log.airspeed_mps[0] ** 2)
+             - m * g * (log.alt_m[-1] - log.alt_m[0]))
+    assert abs(whole) > 0.01 * thrust
+    # The whole-flight thrust work is the log's (trapezoid at 20 Hz, within 1 % of the 120 Hz meter).
+    assert thrust == pytest.approx(float(np.sum(0.5 * np.diff(log.t_s) * (log.thrust_power_W[1:] + log.thrust_power_W[:-1]))), rel=0.01)
