@@ -134,7 +134,9 @@ class FlightResult:
         return self.flight_seconds / self.sim_wall_seconds if self.sim_wall_seconds > 0 else 0.0
 
     def summary_dict(self) -> dict[str, Any]:
-        """The CONTRACT.md ``flight`` keys this module knows (the identification adds its own)."""
+        """The CONTRACT.md ``flight`` keys this module knows (the identification adds its own), with
+        the steady wind it was flown in, ``wind_ned_mps`` [north, east, down] [m/s], and the
+        turbulence seed (None: no turbulence)."""
         return {
             "aircraft": self.aircraft, "plan": self.plan, "mode": self.mode, "status": self.status,
             "flight_seconds": self.flight_seconds, "sim_wall_seconds": self.sim_wall_seconds,
@@ -143,6 +145,7 @@ class FlightResult:
             "model_energy_identified_J": self.model_energy_identified_J,
             "measured_energy_J": dict(self.measured_energy_J),
             "energy_error_pct": self.energy_error_pct, "energy_error_floored_pct": self.energy_error_floored_pct,
+            "wind_ned_mps": list(self.wind_ned_mps), "turbulence_seed": self.turbulence_seed,
         }
 
 

@@ -664,7 +664,8 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
                  stall: StallCheck | None = None, scenario: Scenario | None = None) -> dict[str, Any]:
     """One CONTRACT.md ``flight`` / ``flights`` entry for ``result``.
 
-    Every contract key (from :meth:`FlightResult.summary_dict`, with ``plan``, ``aircraft`` and
+    Every contract key (from :meth:`FlightResult.summary_dict`, including ``wind_ned_mps`` [N, E, D]
+    [m/s] and ``turbulence_seed`` (None without turbulence), with ``plan``, ``aircraft`` and
     ``mode`` as given, and ``identified`` / ``identified_thrust`` from
     :meth:`Identification.to_summary`; None (JSON null) for what is unknown: the identified values
     without an identification (the flight's stall speed still fills ``stall_speed_mps``), an

@@ -14,6 +14,8 @@ ramp-in (an accelerating air mass).
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -22,6 +24,7 @@ from planner.trajectory import Trajectory
 from planner.waypoints import Waypoint, WaypointPlan
 from flight_sim.energy_meter import predict_energies
 from flight_sim.fly import fly, racetrack_trajectory
+from flight_sim.validation import flight_entry
 
 SPEED = 16.0
 LEG = 600.0
@@ -105,6 +108,11 @@ def test_turbulence_is_seeded(straight):
     assert np.std(a.log.airspeed_mps[steady]) > 2 * np.std(calm.log.airspeed_mps[_steady(calm)])
     # Severity 3 gusts push a 10 kg airframe around: it still completes the leg near its schedule.
     assert a.track_error_rms_m < 15.0
+    # The flight's summary entry (flight.json, summary.json) says what it was flown in.
+    entry = flight_entry(a, "straight", "paper_uav", "tracking")
+    assert entry["wind_ned_mps"] == [0.0, 3.0, 0.0] and entry["turbulence_seed"] == 7
+    calm_entry = json.loads(json.dumps(flight_entry(calm, "straight", "paper_uav", "tracking"), allow_nan=False))
+    assert calm_entry["wind_ned_mps"] == [0.0, 3.0, 0.0] and calm_entry["turbulence_seed"] is None
 
 
 @pytest.fixture(scope="module")

@@ -336,6 +336,7 @@ def test_flight_entry_has_every_contract_key(flights, racetrack, identified):
                                                  "stall_speed_mps": ident.stall_speed_mps})
     assert set(entry["identified_thrust"]) == {"c1", "c2", "fit_rms_W"}
     assert entry["name"] == "racetrack_near-paper_uav-tracking"
+    assert entry["wind_ned_mps"] == [0.0, 0.0, 0.0] and entry["turbulence_seed"] is None
     assert isinstance(entry["timing_error_s"], float) and entry["timing_error_s"] < 0.5
     assert entry["breakdown"]["segments"].keys() == set(SEGMENTS)
     assert "stall_check" in entry
