@@ -47,11 +47,14 @@ def plan_entry(traj: Trajectory, metrics: PlanMetrics | None = None, ee_max_bit_
 
 
 def bound_entry(bound: Any) -> dict[str, Any]:
-    """The ``bound`` part: the best per-slot worst-case secrecy and the EE cap it implies."""
+    """The ``bound`` part: the best per-slot worst-case secrecy, the least propulsion power (and its
+    speed) and the EE cap they imply."""
     return {
         "secrecy_se_max": bound.secrecy_se_max,
         "ee_max_bit_per_J": bound.ee_max_bit_per_J,
         "point_m": [float(x) for x in bound.point_m],
+        "min_power_W": bound.min_power_W,
+        "min_power_speed_mps": bound.min_power_speed_mps,
     }
 
 
