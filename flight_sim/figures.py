@@ -219,7 +219,7 @@ def plot_energy_predicted_vs_measured(flights: Sequence[Mapping[str, Any]], path
 
     ``flights``: summary.json's ``flights`` entries (CONTRACT.md). Grouped bars per flight, in kJ:
     ``model_energy_J``, ``model_energy_floored_J``, ``model_energy_identified_J`` and the measured
-    ``thrust_power`` and ``drag_power`` energies; a failed flight is drawn hatched and labelled.
+    ``thrust_power`` and ``drag_power`` energies; a failed or not-tracked flight is drawn hatched and labelled so.
     """
     if not flights:
         raise ValueError("plot_energy_predicted_vs_measured: no flights given (summary 'flights' is empty)")
@@ -239,7 +239,12 @@ def plot_energy_predicted_vs_measured(flights: Sequence[Mapping[str, Any]], path
         for bar, e in zip(bars, flights):
             if str(e.get("status", "ok")) != "ok":
                 bar.set_hatch("//")
-    ax.set_xticks(x, [_label(e, i) + ("" if str(e.get("status", "ok")) == "ok" else "\n(failed)") for i, e in enumerate(flights)], fontsize=8)
+
+    def mark(e: Mapping[str, Any]) -> str:
+        status = str(e.get("status", "ok"))
+        return "" if status == "ok" else "\n(not tracked)" if status.startswith("not tracked") else "\n(failed)"
+
+    ax.set_xticks(x, [_label(e, i) + mark(e) for i, e in enumerate(flights)], fontsize=8)
     ax.set_ylabel("energy over the flight [kJ]")
     ax.set_title("Propulsion energy: the paper's model against the JSBSim measurement")
     ax.legend(fontsize=8)

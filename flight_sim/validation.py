@@ -541,7 +541,8 @@ class PlanEE:
     ``model_ee`` = ``planner.evaluate`` (worst-case secrecy / model energy);
     ``flown_ee`` = worst-case secrecy on the flown positions / measured thrust-power energy;
     ``planned_secrecy_flown_ee`` = the plan's own secrecy / measured thrust-power energy (what the
-    energy alone changes). None when the flight failed. Energies per lap. ``track_error_rms_m`` is
+    energy alone changes). None when the flight failed or was not tracked (``status`` says which
+    and why: a flight far from its plan measures another trajectory). Energies per lap. ``track_error_rms_m`` is
     the flight's (a plan the airframe cannot follow changes its secrecy, not only its energy).
     """
 
@@ -561,7 +562,7 @@ class PlanEE:
 class Ranking:
     """Plans ranked by EE as the model predicts and as measured in flight (best first).
 
-    ``model_order`` ranks every plan with a successful flight by ``model_ee``; ``flown_order``
+    ``model_order`` ranks every plan whose flight flew it (status "ok") by ``model_ee``; ``flown_order``
     the same plans by ``flown_ee`` and ``planned_secrecy_order`` by the plan's secrecy over the
     measured energy. ``kendall_tau`` compares model and flown orders (1: same order, -1:
     reversed; None for fewer than two plans); ``agree`` is True when the orders are identical.
@@ -620,7 +621,8 @@ def ee_ranking(plans: Mapping[str, Trajectory], flights: Mapping[str, FlightResu
     """Rank ``plans`` by EE as modelled (:func:`planner.evaluate.evaluate`) and as flown.
 
     ``flights`` maps a plan name to its flight (one airframe, one mode); plans without a flight
-    are an error, flights that failed are listed but not ranked. Flown EE = :func:`flown_secrecy_bits`
+    are an error, flights that failed or were not tracked (:attr:`FlightResult.ok` False) are listed
+    with their status but not ranked. Flown EE = :func:`flown_secrecy_bits`
     / (measured thrust-power energy / laps). Ties keep the order of ``plans``.
     """
     missing = [name for name in plans if name not in flights]

@@ -216,16 +216,17 @@ def test_a_turn_too_tight_for_the_aerosonde_is_flown_degraded_not_stalled():
     airframe that stalls at 16 m/s. Before the alpha limiter had priority over the pitch loop
     (aircraft/systems/uav_autopilot.xml) this flight departed in an accelerated stall (alpha
     33 deg at 18 m/s, like the paper's non_robust plan at alpha 42 deg, 21.5 m/s); now it flies
-    wide turns at a safe angle of attack. Bounds: alpha below the stall angle (23.6 deg, the
-    peak of the published lift model) and a bounded height loss (measured: alpha 21.2 deg,
-    at most 20 m below the commanded 100 m)."""
+    wide turns at a safe angle of attack, so far from the plan that it is reported as not
+    tracked (measured: 319 m RMS from the schedule). Bounds: alpha below the stall angle (23.6
+    deg, the peak of the published lift model) and a bounded height loss (measured: alpha 21.2
+    deg, at most 20 m below the commanded 100 m)."""
     from flight_sim.fly import fly, racetrack_trajectory
     from planner.scenario import load_scenario
 
     plan = racetrack_trajectory(load_scenario("paper"), straight_m=150.0, radius_m=25.0,
                                 fast_mps=22.0, slow_mps=19.0, accel_mps2=1.5)
     r = fly(plan, aircraft="aerosonde", mode="tracking", laps=2)
-    assert r.ok, r.status
+    assert r.finished and r.status.startswith("not tracked"), r.status
     assert float(np.degrees(r.log.alpha_rad).max()) < 23.6
     assert float(r.log.up_m.min()) > 70.0
     # the same plan without the envelope protection (plain loops, no alpha limiter) stalls

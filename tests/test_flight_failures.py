@@ -91,8 +91,9 @@ def test_forced_stall_without_stall_protection(racetrack):
 def test_stall_protection_keeps_the_same_plan_flying():
     slow = racetrack_trajectory(load_scenario("paper"), fast_mps=7.5, slow_mps=7.0, radius_m=30.0, straight_m=100.0)
     result = fly(slow)
-    # It cannot keep to a schedule below the stall speed, but it does not stall.
-    assert result.status == "ok", result.status
+    # It cannot keep to a schedule below the stall speed (measured: 33 m RMS from it, so the
+    # status says not tracked), but it flies to the end and does not stall.
+    assert result.finished and result.status.startswith("not tracked: track error"), result.status
     # Below the 1.2 V_s floor it trades height for speed; it may dip under the 1 g stall speed
     # briefly (the alpha limiter keeps the wing flying) but never far.
     assert float(result.log.airspeed_mps.min()) > 0.85 * result.stall_speed_mps

@@ -338,6 +338,25 @@ def test_failed_flight_without_breakdown_renders(vsummary):
     assert "Re-planning for the extra_uav did not happen" not in md  # extra_uav never flew: no sentence about it
 
 
+def test_a_not_tracked_flight_is_shown_measured_and_not_counted_as_failed(vsummary):
+    """A flight that finished far from its plan (flight_sim.fly's "not tracked" status) keeps its
+    numbers in the flight table and its stall sentence, is listed with why, and is no failure."""
+    other = copy.deepcopy(vsummary)
+    e = flight(other, "algorithm1-aerosonde-tracking")
+    e["status"] = f"not tracked: track error {e['track_error_rms_m']:.1f} m RMS > 15 m"
+    md = render_report(other)
+    said = md.split("## What the flights say\n\n", 1)[1].split("\n\n", 1)[0]
+    assert f"its track error was {e['track_error_rms_m']:.1f} m RMS" in said
+    assert "reported as not tracked and left out of the EE ranking" in said
+    assert "1 of 8 flights failed: zeng_ee-aerosonde-tracking (failed: stalled at t = 12.0 s)." in said
+    assert f"1 finished far from their plan (measured, not ranked): algorithm1-aerosonde-tracking ({e['status']})." in said
+    t = tables(md)
+    assert {r["flight"]: r["status"] for r in t["Failed flights"]}["algorithm1-aerosonde-tracking"] == e["status"]
+    assert "1 failure(s) and 1 flight(s) not tracked" in md
+    row = next(r for r in t["Flight validation"] if r["plan"] == "algorithm1" and r["aircraft"] == "aerosonde" and r["mode"] == "tracking")
+    assert row["status"] == e["status"] and row["measured thrust [kJ]"] != "n/a"
+
+
 def test_older_and_partial_summaries_render(summary, vsummary):
     """A summary from before the validation keys (no breakdown, rankings, airframes, replanned), and one with
     odd partial entries, render without crashing; the missing parts are absent or n/a."""

@@ -97,9 +97,11 @@ def _aircraft(name: str) -> str:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
+    if args.log:
+        return _cmd_identify_log(args)
     from flight_sim.identify import identify
 
-    ident = identify(_aircraft(args.aircraft))
+    ident = identify(_aircraft(args.aircraft or "paper_uav"))
     print(f"{ident.aircraft}: identified at {ident.altitude_msl_m:.0f} m MSL, rho = {ident.density_kg_m3:.4f} kg/m^3, "
           f"g = {ident.gravity_mps2:.5f} m/s^2, mass {ident.mass_kg:.2f} kg")
     print(f"  drag-power fit   c1 = {ident.c1:.6g} kg/m   c2 = {ident.c2:.6g} kg m^3/s^4   rms {ident.fit_rms_W:.3g} W")
@@ -116,6 +118,37 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         from planner.files import atomic_write_text
 
         atomic_write_text(args.out, json.dumps(ident.to_summary(), indent=1))
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_identify_log(args: argparse.Namespace) -> int:
+    """``identify --log``: c1, c2 from a flight log (flight_sim.log_fit; a tlog via mavlink_bridge.tlog_reader)."""
+    import json
+    import math
+
+    from flight_sim.log_fit import DEFAULT_GRAVITY_MPS2, fit_log, run_mass
+    from mavlink_bridge.tlog_reader import log_series
+    from planner.files import atomic_write_text
+
+    if args.aircraft is not None:
+        raise UsageError("--aircraft with --log: a log fit identifies the airframe that flew the log; give its mass with --mass-kg")
+    series = log_series(args.log)
+    if args.mass_kg is not None:
+        if not (math.isfinite(args.mass_kg) and args.mass_kg > 0):
+            raise UsageError(f"--mass-kg {args.mass_kg}: expected a positive, finite mass [kg]")
+        run = run_mass(args.log)
+        mass, g, where = args.mass_kg, run.gravity_mps2 if run else DEFAULT_GRAVITY_MPS2, "--mass-kg"
+    else:
+        run = run_mass(args.log)
+        if run is None:
+            raise UsageError(f"--log {args.log}: --mass-kg is required (the log is not in a uavrelay run directory "
+                             "with a summary.json or scenario.toml to take the mass from)")
+        mass, g, where = run.mass_kg, run.gravity_mps2, run.source
+    fit = fit_log(series, mass, g, mass_source=where)
+    print("\n".join(fit.summary_lines()))
+    if args.out:
+        atomic_write_text(args.out, json.dumps(fit.as_dict(), indent=1))
         print(f"wrote {args.out}")
     return 0
 
@@ -227,9 +260,12 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         entry = run_fly(source, out, aircraft=_aircraft(args.aircraft), mode=args.mode, scenario=_scenario(args.scenario),
                         laps=args.laps, braking=args.braking, reporter=reporter, options=_flight_options(args))
     print(f"wrote {out}/flight.parquet and flight.json")
-    if entry["status"] != "ok":
+    if entry["status"].startswith("failed"):
         print(f"uavrelay fly: the flight {entry['status']}", file=sys.stderr)
         return EXIT_FAILED
+    if entry["status"] != "ok":  # finished, but far from the plan: measured, not a failure
+        print(f"uavrelay fly: the flight finished but was {entry['status']}; its energies are measured on the path it flew",
+              file=sys.stderr)
     return 0
 
 
@@ -277,8 +313,11 @@ def _parser() -> argparse.ArgumentParser:
     cache_arg(sp)
     sp.set_defaults(func=_cmd_plan)
 
-    sp = sub.add_parser("identify", help="fit c1, c2 of an airframe from steady level flights and turns")
-    sp.add_argument("--aircraft", default="paper_uav", help="airframe under aircraft/ (paper_uav, aerosonde)")
+    sp = sub.add_parser("identify", help="fit c1, c2 of an airframe from steady level flights and turns, or from a flight log")
+    sp.add_argument("--aircraft", help="airframe under aircraft/ (paper_uav, aerosonde; default: paper_uav)")
+    sp.add_argument("--log", metavar="FILE", help="fit c1, c2 from this flight log instead: a flight.parquet or a MAVLink .tlog")
+    sp.add_argument("--mass-kg", type=float, metavar="M",
+                    help="with --log: the airframe's mass [kg] (default: from the log's uavrelay run directory)")
     sp.add_argument("--out", metavar="FILE", help="also write the identified coefficients as JSON")
     sp.set_defaults(func=_cmd_identify)
 

@@ -270,7 +270,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
                 if primary:
                     summary["flight"] = entry
                 entries.append(entry)
-                if not res.ok:
+                if not res.finished:  # a flight not tracked is measured and reported, not failed
                     failed.append(f"{entry['name']} ({res.status})")
                 rep.done(entry["name"], _flight_line(entry))
             summary["flights"] = entries
@@ -301,7 +301,7 @@ def _flight_summary(res: Any, traj: Trajectory, plan_name: str, ident: Any) -> d
     from flight_sim.validation import ValidationError, energy_breakdown, flight_entry, stall_check
 
     try:
-        breakdown = energy_breakdown(res, traj.scenario, identified=ident) if res.ok else None
+        breakdown = energy_breakdown(res, traj.scenario, identified=ident) if res.finished else None
     except ValidationError:
         breakdown = None
     return flight_entry(res, plan_name, res.aircraft, res.mode, identification=ident, breakdown=breakdown,

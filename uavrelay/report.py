@@ -217,7 +217,13 @@ def _primary(summary: Mapping[str, Any]) -> Mapping[str, Any] | None:
 
 
 def _ok(e: Mapping[str, Any]) -> bool:
+    """The flight flew its plan (status "ok"): ranked, and its numbers describe the plan."""
     return e.get("status") == "ok"
+
+
+def _finished(e: Mapping[str, Any]) -> bool:
+    """The flight ran to its end, tracked or not ("not tracked: ..."): its energies are measured."""
+    return _ok(e) or str(e.get("status", "")).startswith("not tracked")
 
 
 def _error_pct(e: Mapping[str, Any], pct_key: str, model_key: str) -> float | None:
@@ -327,12 +333,14 @@ def _stall_sentence(summary: Mapping[str, Any], aircraft: str, prim: Mapping[str
         return head + f": the {aircraft} can fly it as planned."
     track, track_prim = _num(e.get("track_error_rms_m")), _num(prim.get("track_error_rms_m"))
     text = head + f", so the {aircraft} cannot fly the paper's slow loops"
-    if not _ok(e):
+    if not _finished(e):
         return text + f": the flight {e.get('status', NA)}."
     if track is not None:
         text += f": flown anyway in {mode} mode, its track error was {track:.1f} m RMS"
         if track_prim is not None:
             text += f" ({prim.get('aircraft', NA)}: {track_prim:.1f} m)"
+        if not _ok(e):
+            text += ", so it is reported as not tracked and left out of the EE ranking"
     return text + "."
 
 
@@ -385,11 +393,14 @@ def _failure_sentence(summary: Mapping[str, Any]) -> str | None:
     flights = _flights(summary)
     if not flights:
         return None
-    failed = [e for e in flights if not _ok(e)]
-    if not failed:
-        return f"All {len(flights)} flights completed."
-    names = ", ".join(f"{_flight_name(e)} ({e.get('status', NA)})" for e in failed)
-    return f"{len(failed)} of {len(flights)} flights failed: {names}."
+    failed = [e for e in flights if not _finished(e)]
+    untracked = [e for e in flights if _finished(e) and not _ok(e)]
+    said = (f"{len(failed)} of {len(flights)} flights failed: " + ", ".join(f"{_flight_name(e)} ({e.get('status', NA)})" for e in failed) + "."
+            if failed else f"All {len(flights)} flights completed.")
+    if untracked:
+        said += (f" {len(untracked)} finished far from their plan (measured, not ranked): "
+                 + ", ".join(f"{_flight_name(e)} ({e.get('status', NA)})" for e in untracked) + ".")
+    return said
 
 
 def findings(summary: Mapping[str, Any]) -> list[str]:
@@ -448,7 +459,7 @@ def flight_section(summary: Mapping[str, Any]) -> str | None:
         ("timing lag rms / max [s]", lambda e: f"{_fmt(e.get('timing_error_s'), 1.0, '.3f')} / {_fmt(_get(e, 'timing_error', 'lag_max_abs_s'), 1.0, '.3f')}"),
     ]
     return "\n".join([
-        "Energies over each flight: the paper's model on the flown velocities (with the paper's c1, c2; floored at zero "
+        "Energies over each flight: the paper's model on the flown air-relative velocities (with the paper's c1, c2; floored at zero "
         "required thrust power, i.e. no energy recovery; with the airframe's identified c1, c2) against what JSBSim "
         "measured. The error compares the model with the measured thrust-power energy; it is a finding, not a target. "
         "Track error is the distance from the scheduled point (tracking mode) or from the planned path (mission mode); "
@@ -729,7 +740,7 @@ def ranking_section(summary: Mapping[str, Any]) -> str | None:
 
 
 def failures_section(summary: Mapping[str, Any]) -> str | None:
-    """Failed flights (and failed re-plans) with their status line; None without flights."""
+    """Failed and not-tracked flights (and failed re-plans) with their status line; None without flights."""
     flights = _flights(summary)
     if not flights:
         return None
@@ -740,7 +751,10 @@ def failures_section(summary: Mapping[str, Any]) -> str | None:
                  if isinstance(rp, Mapping) and str(rp.get("status", "ok")) != "ok"]
     if not rows:
         return f"None: all {len(flights)} flights ended with status ok."
-    return "\n".join([f"{len(rows)} failure(s); the other flights of the run completed.", "",
+    untracked = sum(_finished(e) and not _ok(e) for e in flights)
+    lead = (f"{len(rows) - untracked} failure(s) and {untracked} flight(s) not tracked (finished far from their plan: "
+            "measured, not ranked)" if untracked else f"{len(rows)} failure(s)")
+    return "\n".join([f"{lead}; the other flights of the run completed.", "",
                       _table(["flight", "status"], rows, text_columns=2)])
 
 
