@@ -8,8 +8,11 @@ Algorithm 1 (MODEL.md "Subproblems", items 6 and 9): from a feasible start, alte
         and exact energy of the current iterate (planner.evaluate), in the units of P2's
         objective (bit/s/Hz summed over slots, per J),
 
-until the relative change of the exact energy efficiency is below ``tol`` or ``max_iterations``
-is reached. Every bound in P2 is tight at the current iterate and P1 is exact, so the exact EE
+until the exact energy efficiency has gained less than ``tol`` (relative) over the last
+``stop_window`` accepted iterations, or ``max_iterations`` is reached. (One iteration's change is
+not enough: SCA's gains are uneven, and on the paper preset a single change below 1e-4 was
+followed by gains that added 0.3 % more; a window of 3 waits them out at the cost of a few
+iterations. ``stop_window = 1`` is the plain rule.) Every bound in P2 is tight at the current iterate and P1 is exact, so the exact EE
 cannot fall except by solver inaccuracy (or the gap between the planner's energy bound and the
 exact energy); an iterate that lowers the exact EE (as judged by planner.evaluate) is never
 accepted: P2 is re-solved with tighter Clarabel tolerances, and if that does not help the
@@ -45,9 +48,12 @@ from .scenario import Scenario
 from .trajectory import IterationRecord, Trajectory
 from .trajectory_step import RobustForm, TrajectoryStepProblem, trajectory_step_problem
 
-__all__ = ["algorithm1", "algorithm2", "non_robust", "zeng_ee", "DEFAULT_MAX_ITERATIONS", "FEASIBILITY_TOL"]
+__all__ = ["algorithm1", "algorithm2", "non_robust", "zeng_ee", "DEFAULT_MAX_ITERATIONS", "DEFAULT_STOP_WINDOW",
+           "FEASIBILITY_TOL"]
 
 DEFAULT_MAX_ITERATIONS = 100
+#: Accepted iterations over which the relative gain must stay below ``tol`` to stop (module docstring).
+DEFAULT_STOP_WINDOW = 3
 #: An iterate whose kinematics residual or speed/acceleration violation exceeds this [m, m/s,
 #: m/s^2] is rejected (Clarabel's feasibility tolerance in 100 m units is far below it).
 FEASIBILITY_TOL = 1e-5
@@ -102,7 +108,7 @@ def _propose(problem: TrajectoryStepProblem, cur: Trajectory, lam: float, attemp
              ) -> tuple[_Judged | None, float, str]:
     """One P2 solve at ``cur`` then P1: (judged candidate or None, surrogate EE lower bound, status)."""
     end = cur.v_mps[-1] + cur.scenario.dt_s * cur.a_mps2[-1]  # used by non-periodic missions only
-    step = problem.solve(cur.q_m, cur.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts, end_mps=end)
+    step = problem.solve(cur.q_m, cur.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts, end_mps=end, a_mps2=cur.a_mps2)
     if step.status not in ("optimal", "optimal_inaccurate"):
         return None, math.nan, step.status
     s = cur.scenario
@@ -113,7 +119,7 @@ def _propose(problem: TrajectoryStepProblem, cur: Trajectory, lam: float, attemp
 
 def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objective, tol: float, max_iterations: int,
          robust_form: RobustForm, progress: Progress | None, fixed_powers: tuple[np.ndarray, np.ndarray] | None = None,
-         t_start: float | None = None) -> Trajectory:
+         t_start: float | None = None, stop_window: int = DEFAULT_STOP_WINDOW) -> Trajectory:
     """The shared SCA loop of every algorithm here (see the module docstring).
 
     ``t_start``: ``time.perf_counter()`` when the caller began (so that the plan's ``seconds``
@@ -124,6 +130,8 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
         raise ValueError(f"{name}: tol = {tol!r}, expected > 0 (a relative change of the objective)")
     if max_iterations < 1:
         raise ValueError(f"{name}: max_iterations = {max_iterations!r}, expected >= 1")
+    if stop_window < 1:
+        raise ValueError(f"{name}: stop_window = {stop_window!r}, expected >= 1")
     s = scenario
     t_start = time.perf_counter() if t_start is None else t_start
     mode = "user_rate" if objective == "user_ee" else "secrecy"
@@ -141,6 +149,7 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
 
     best = _judge(_with_powers(start.replace(algorithm=name, scenario=s), fixed_powers), objective)
     history = [record(0, best, math.nan, time.perf_counter() - t_start, "initial")]
+    accepted = [best.value]  # the objective of every accepted iterate, for the stop rule
     converged, status = False, f"max_iterations ({max_iterations}) reached"
     for k in range(1, max_iterations + 1):
         t_it = time.perf_counter()
@@ -158,10 +167,12 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
             converged = usable  # a stationary point within the solver's accuracy
             history.append(record(k, best, math.nan, time.perf_counter() - t_it, f"rejected: {why}"))
             break
-        change = abs(cand.value - best.value) / max(abs(best.value), 1e-300)
         best = cand
+        accepted.append(best.value)
         history.append(record(k, best, lower, time.perf_counter() - t_it, step_status))
-        if change < tol:
+        ref = accepted[max(len(accepted) - 1 - stop_window, 0)]
+        change = abs(best.value - ref) / max(abs(ref), 1e-300)
+        if len(accepted) > stop_window and change < tol:
             converged, status = True, "optimal"
             break
     return best.traj.replace(history=tuple(history), converged=converged, status=status,
@@ -169,31 +180,32 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
 
 
 def algorithm1(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
-               max_iterations: int = DEFAULT_MAX_ITERATIONS, robust_form: RobustForm = "cone",
+               max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, robust_form: RobustForm = "cone",
                progress: Progress | None = None) -> Trajectory:
     """Algorithm 1: maximise the exact worst-case energy efficiency ``S / E`` [bit/J].
 
-    ``initial``: a start trajectory (default planner.initial's loop); ``tol``: stop when the
-    relative change of the exact EE is below it; ``robust_form``: "cone" (default) or "lmi"
+    ``initial``: a start trajectory (default planner.initial's loop); ``tol``, ``stop_window``:
+    stop when the exact EE has gained less than ``tol`` (relative) over the last ``stop_window``
+    accepted iterations; ``robust_form``: "cone" (default) or "lmi"
     (the paper's S-procedure LMIs; same optimum, slower); ``progress``: called with each
     IterationRecord. Returns a Trajectory named "algorithm1" with its history.
     """
     t0 = time.perf_counter()
     return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm1", objective="ee", tol=tol,
-                max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
+                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0)
 
 
 def algorithm2(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
-               max_iterations: int = DEFAULT_MAX_ITERATIONS, robust_form: RobustForm = "cone",
+               max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, robust_form: RobustForm = "cone",
                progress: Progress | None = None) -> Trajectory:
     """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count)."""
     t0 = time.perf_counter()
     return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,
-                max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
+                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0)
 
 
 def non_robust(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
-               max_iterations: int = DEFAULT_MAX_ITERATIONS, robust_form: RobustForm = "cone",
+               max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, robust_form: RobustForm = "cone",
                progress: Progress | None = None) -> Trajectory:
     """Algorithm 1 planned as if every adversary sat at its disk's centre (R_a = 0).
 
@@ -204,12 +216,12 @@ def non_robust(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
     nominal = scenario.non_robust()
     start = None if initial is None else initial.replace(scenario=nominal)
     plan = _sca(nominal, initial_trajectory(nominal, start), name="non_robust", objective="ee", tol=tol,
-                max_iterations=max_iterations, robust_form=robust_form, progress=progress, t_start=t0)
+                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0)
     return plan.replace(scenario=scenario)
 
 
 def zeng_ee(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
-            max_iterations: int = DEFAULT_MAX_ITERATIONS, progress: Progress | None = None) -> Trajectory:
+            max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, progress: Progress | None = None) -> Trajectory:
     """Zeng & Zhang 2017's EE trajectory for the user's rate at fixed average powers.
 
     The planner maximises ``B dt sum R_u / E`` (no secrecy, no causality) with ``p_u = P_u,avg``
@@ -219,5 +231,5 @@ def zeng_ee(scenario: Scenario, initial: Trajectory | None = None, *, tol: float
     """
     t0 = time.perf_counter()
     start = initial_trajectory(scenario, initial, loiter_m=np.asarray(scenario.user_m, dtype=float))
-    return _sca(scenario, start, name="zeng_ee", objective="user_ee", tol=tol, max_iterations=max_iterations,
+    return _sca(scenario, start, name="zeng_ee", objective="user_ee", tol=tol, max_iterations=max_iterations, stop_window=stop_window,
                 robust_form="cone", progress=progress, fixed_powers=constant_powers(scenario), t_start=t0)

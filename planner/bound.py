@@ -189,6 +189,7 @@ def ee_upper_bound(scenario: Scenario) -> Bound:
     e_min = s.horizon_s * p_min
     if not s.periodic:
         v_end_min = max(s.v_min_mps - s.a_max_mps2 * s.dt_s, 0.0)
+        # (valid for every energy model: E_eta >= E_1, the paper's, for any eta <= 1)
         e_min += 0.5 * s.mass_kg * (v_end_min**2 - s.v_max_mps**2)
     t_fwd = (s.slots - 1) * s.dt_s if s.has_bs else s.horizon_s
     if e_min <= 0:

@@ -17,7 +17,7 @@ from .channel import (
     spectral_efficiency,
     squared_distance_m2,
 )
-from .energy import floored_energy_J, mission_energy_J, propulsion_power_W
+from .energy import propulsion_power_W
 from .scenario import Scenario
 from .trajectory import Trajectory, kinematics_residual_m
 
@@ -97,8 +97,16 @@ class PlanMetrics:
     """What a plan achieves under the true worst case, and how far it breaks each constraint.
 
     Rates are averages over the N slots in bit/s (bandwidth included). Violations are >= 0;
-    0 means the constraint holds. ``speed_violation_mps`` checks ``v_min <= |v| <= v_max`` for the
-    N slot velocities and the end velocity ``v[N] + a[N] dt`` (``= v[1]`` for a periodic mission).
+    0 means the constraint holds. ``speed_violation_mps`` checks ``v_min <= |v - wind| <= v_max``
+    (air speeds) for the N slot velocities and the end velocity ``v[N] + a[N] dt`` (``= v[1]`` for
+    a periodic mission).
+
+    Energies [J], all on the air-relative velocities: ``energy_J`` under the scenario's own
+    energy model (:attr:`planner.scenario.Scenario.energy_model`: ``ee_bit_per_J`` is secrecy over
+    it), ``energy_bound_J`` the planner's bound of it (``|a|^2`` for the centripetal part),
+    ``energy_paper_J`` the paper's model (``eta = 1``, free braking) and ``energy_floored_J`` no
+    recovery (``eta = 0``, floored per sub-slot: :func:`planner.energy.substep_energies_J`).
+    ``avg_speed_mps`` is the mean ground speed.
     """
 
     ee_bit_per_J: float
@@ -106,6 +114,7 @@ class PlanMetrics:
     energy_J: float
     energy_bound_J: float
     energy_floored_J: float
+    energy_paper_J: float
     avg_speed_mps: float
     avg_accel_mps2: float
     avg_power_W: float
@@ -123,6 +132,11 @@ class PlanMetrics:
         """The largest violation of the flight constraints: kinematics residual [m or m/s], speed
         [m/s] and acceleration [m/s^2] limits (0 when the plan can be flown as planned)."""
         return max(self.kinematics_residual, self.speed_violation_mps, self.accel_violation_mps2)
+
+    @property
+    def energy_by_model_J(self) -> dict[str, float]:
+        """The plan's energy under each reference model [J]: ``paper`` (eta = 1), ``floored`` (eta = 0)."""
+        return {"paper": self.energy_paper_J, "floored": self.energy_floored_J}
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -147,15 +161,18 @@ def evaluate(traj: Trajectory, scenario: Scenario | None = None) -> PlanMetrics:
     dt, bw = s.dt_s, s.bandwidth_Hz
     rates = slot_rates(s, traj.q_m, traj.p_b_W, traj.p_u_W)
     secrecy_bits = float(bw * dt * rates.secrecy.sum())
-    args = (s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
+    model = s.energy_model
     # The velocity after the last slot: v[N+1] = v[1] closes a loop, else v[N] + a[N] dt.
     v_end = traj.v_mps[0] if s.periodic else traj.v_mps[-1] + dt * traj.a_mps2[-1]
-    energy = mission_energy_J(traj.v_mps, traj.a_mps2, dt, *args, v_end_mps=v_end)
-    energy_bound = mission_energy_J(traj.v_mps, traj.a_mps2, dt, *args, v_end_mps=v_end, bound=True)
+    # Drag power, the kinetic term and the speed limits are air-relative (MODEL.md "Steady wind").
+    v_air, v_end_air = s.air_velocity_mps(traj.v_mps), s.air_velocity_mps(v_end)
+    energy = model.energy_J(v_air, traj.a_mps2, dt, v_end_air)
+    energy_bound = model.energy_J(v_air, traj.a_mps2, dt, v_end_air, bound=True)
     speed = np.hypot(traj.v_mps[:, 0], traj.v_mps[:, 1])
+    air_speed = np.hypot(v_air[:, 0], v_air[:, 1])
     # The speed limits hold for the end velocity too (it sets the kinetic term of E: unchecked, a
     # plan could end below v_min and count the kinetic energy it sheds as a gain).
-    limited = np.append(speed, np.hypot(v_end[0], v_end[1]))
+    limited = np.append(air_speed, np.hypot(v_end_air[0], v_end_air[1]))
     accel = np.hypot(traj.a_mps2[:, 0], traj.a_mps2[:, 1])
     if s.has_bs:
         # The plan's own forwarding schedule against what the BS has delivered by then.
@@ -168,10 +185,11 @@ def evaluate(traj: Trajectory, scenario: Scenario | None = None) -> PlanMetrics:
         secrecy_bits=secrecy_bits,
         energy_J=energy,
         energy_bound_J=energy_bound,
-        energy_floored_J=floored_energy_J(traj.v_mps, traj.a_mps2, dt, *args),
+        energy_floored_J=model.with_eta(0.0).energy_J(v_air, traj.a_mps2, dt, v_end_air),
+        energy_paper_J=energy if model.recovers_all else model.with_eta(1.0).energy_J(v_air, traj.a_mps2, dt, v_end_air),
         avg_speed_mps=float(speed.mean()),
         avg_accel_mps2=float(accel.mean()),
-        avg_power_W=float(propulsion_power_W(traj.v_mps, traj.a_mps2, *args[:3]).mean()),
+        avg_power_W=float(propulsion_power_W(v_air, traj.a_mps2, model.c1_kg_per_m, model.c2_kg_m3_per_s4, model.g_mps2).mean()),
         user_rate_bps=float(bw * rates.r_u.mean()),
         adversary_rate_bps=float(bw * rates.r_e.mean()),
         secrecy_rate_bps=float(bw * rates.secrecy.mean()),

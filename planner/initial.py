@@ -216,10 +216,12 @@ def project_onto_kinematics(scenario: Scenario, q_ref_m: np.ndarray, direction: 
     t = t / np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-12)[:, None]
     q, v, a = cp.Variable((n, 2)), cp.Variable((n, 2)), cp.Variable((n, 2))
     cons = kinematics_constraints(s, q, v, a, np.asarray(s.start_m, dtype=float) / L)
+    # The speed limits are on the air-relative velocity (MODEL.md "Steady wind").
+    v_air = v - np.asarray(s.wind_en_mps, dtype=float) / L if s.has_wind else v
     cons += [
-        cp.norm(v, 2, axis=1) <= s.v_max_mps / L * (1 - 1e-6),
+        cp.norm(v_air, 2, axis=1) <= s.v_max_mps / L * (1 - 1e-6),
         cp.norm(a, 2, axis=1) <= s.a_max_mps2 / L * (1 - 1e-6),
-        cp.sum(cp.multiply(t, v), axis=1) >= s.v_min_mps / L * (1 + 1e-6),
+        cp.sum(cp.multiply(t, v_air), axis=1) >= s.v_min_mps / L * (1 + 1e-6),
     ]
     prob = cp.Problem(cp.Minimize(cp.sum_squares(q - np.asarray(q_ref_m) / L) / n), cons)
     outcome = solve_clarabel(prob)

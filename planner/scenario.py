@@ -38,6 +38,11 @@ TOML layout (every key carries its unit; a key with another unit is rejected as 
     a_max_mps2 = 5.0
     mass_kg = 10.0
     g_mps2 = 9.81
+    recovery_efficiency = 1.0   # eta in [0, 1]: share of shed kinetic energy recovered (1: the paper)
+
+    [wind]                      # steady wind, the direction it blows towards [m/s]
+    east_mps = 0.0
+    north_mps = 0.0
 
     [mission]
     horizon_s = 120.0
@@ -60,7 +65,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .energy import EnergyModel
+
 __all__ = [
+    "AirframeLimits",
+    "airframe_scenario",
     "Disk",
     "Home",
     "Scenario",
@@ -105,7 +114,10 @@ class Scenario:
 
     Positions are (east, north) in metres of the scenario origin. ``bs_m`` is ``None`` when the
     UAV itself is the data source (Zeng & Zhang's single-user setting): then there is no BS link
-    and no information-causality constraint.
+    and no information-causality constraint. ``recovery_efficiency`` is the energy model's
+    ``eta`` (:class:`planner.energy.EnergyModel`: 1 the paper's free braking, 0 none);
+    ``wind_en_mps`` the steady wind (east, north) [m/s] the UAV flies in: speeds, drag power and
+    the kinetic term are air-relative, ``v - wind`` (MODEL.md "Steady wind").
     """
 
     name: str
@@ -132,6 +144,8 @@ class Scenario:
     periodic: bool
     start_m: tuple[float, float]
     home: Home = field(default_factory=Home)
+    recovery_efficiency: float = 1.0
+    wind_en_mps: tuple[float, float] = (0.0, 0.0)
 
     # -- derived quantities ------------------------------------------------------------------
     @property
@@ -153,6 +167,21 @@ class Scenario:
     def gamma_m2_per_W(self) -> float:
         """Reference SNR ``gamma = beta0 / sigma^2`` [m^2 / W] (MODEL.md)."""
         return self.beta0 / self.noise_W
+
+    @property
+    def energy_model(self) -> EnergyModel:
+        """The energy model this scenario plans and judges with (c1, c2, mass, g, eta)."""
+        return EnergyModel(self.c1_kg_per_m, self.c2_kg_m3_per_s4, self.mass_kg, self.g_mps2, self.recovery_efficiency)
+
+    @property
+    def has_wind(self) -> bool:
+        return self.wind_en_mps != (0.0, 0.0)
+
+    def air_velocity_mps(self, v_ground_mps: Any) -> Any:
+        """Air-relative velocity ``v - wind`` (..., 2) [m/s] of ground velocities (MODEL.md "Steady wind")."""
+        import numpy as np
+
+        return np.asarray(v_ground_mps, dtype=float) - np.asarray(self.wind_en_mps, dtype=float)
 
     @property
     def has_bs(self) -> bool:
@@ -203,7 +232,9 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "a_max_mps2": ("a_max_mps2", "float"),
         "mass_kg": ("mass_kg", "float"),
         "g_mps2": ("g_mps2", "float"),
+        "recovery_efficiency": ("recovery_efficiency", "float"),
     },
+    "wind": {"east_mps": ("east_mps", "float"), "north_mps": ("north_mps", "float")},
     "mission": {
         "horizon_s": ("horizon_s", "float"),
         "slots": ("slots", "int"),
@@ -215,6 +246,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
 _ADVERSARY_KEYS = {"center_m": "pos", "radius_m": "float"}
 # Scenario field -> "section.key" as a TOML file spells it, for error messages.
 _QUALIFIED = {fname: (f"{sec}.{key}" if sec else key) for sec, keys in _SCHEMA.items() for key, (fname, _) in keys.items()}
+_QUALIFIED["wind_en_mps"] = "wind"
 
 _PAPER: dict[str, Any] = {
     "name": "paper",
@@ -234,7 +266,9 @@ _PAPER: dict[str, Any] = {
         "a_max_mps2": 5.0,
         "mass_kg": 10.0,
         "g_mps2": 9.81,
+        "recovery_efficiency": 1.0,
     },
+    "wind": {"east_mps": 0.0, "north_mps": 0.0},
     "mission": {"horizon_s": 120.0, "slots": 200, "periodic": True, "start_m": [650.0, 170.0]},
     "home": {"lat_deg": 47.397742, "lon_deg": 8.545594, "alt_m": 488.0},
 }
@@ -247,6 +281,7 @@ _ZENG2017: dict[str, Any] = {
     "channel": {"bandwidth_Hz": 1e6, "noise_dBm": -110.0, "beta0_dB": -50.0},
     "power": {"uav_peak_W": 0.01, "uav_avg_W": 0.01, "bs_peak_W": 0.0, "bs_avg_W": 0.0},
     "uav": dict(_PAPER["uav"]),
+    "wind": dict(_PAPER["wind"]),
     "mission": {"horizon_s": 120.0, "slots": 200, "periodic": True, "start_m": [300.0, 0.0]},
     "home": dict(_PAPER["home"]),
 }
@@ -315,6 +350,7 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
 
     fields: dict[str, Any] = {}
     home: dict[str, float] = {}
+    wind: dict[str, float] = {}
     for key, value in data.items():
         if key == "adversary":
             continue
@@ -329,7 +365,7 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
             if sub not in _SCHEMA[key]:
                 raise _fail(path, subvalue, f"unknown key; [{key}] takes {sorted(_SCHEMA[key])} (units are part of the name)")
             fname, kind = _SCHEMA[key][sub]
-            target = home if key == "home" else fields
+            target = home if key == "home" else wind if key == "wind" else fields
             target[fname] = _convert(path, kind, subvalue)
 
     adversaries = []
@@ -358,8 +394,10 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
         fields["start_m"] = fields["bs_m"] if fields.get("bs_m") is not None else fields.get("user_m")
     fields["adversaries"] = tuple(adversaries)
     fields["home"] = Home(**home)
+    fields["wind_en_mps"] = (wind.get("east_mps", 0.0), wind.get("north_mps", 0.0))
 
-    missing = [f.name for f in dataclasses.fields(Scenario) if f.name not in fields and f.name != "home"]
+    optional = {"home", "recovery_efficiency"}
+    missing = [f.name for f in dataclasses.fields(Scenario) if f.name not in fields and f.name not in optional]
     if missing:
         raise _fail(missing[0], None, "is required (no preset given to take it from)")
     scenario = Scenario(**fields)
@@ -379,7 +417,7 @@ def validate(s: Scenario) -> None:
         value = getattr(s, f.name)
         if isinstance(value, float) and not math.isfinite(value):
             raise _fail(_QUALIFIED.get(f.name, f.name), value, "must be finite (no NaN or infinity)")
-    for name, point in (("user_m", s.user_m), ("bs_m", s.bs_m), ("start_m", s.start_m)):
+    for name, point in (("user_m", s.user_m), ("bs_m", s.bs_m), ("start_m", s.start_m), ("wind_en_mps", s.wind_en_mps)):
         if point is not None and not all(math.isfinite(x) for x in point):
             raise _fail(_QUALIFIED[name], point, "must be finite (no NaN or infinity)")
     for i, d in enumerate(s.adversaries):
@@ -397,6 +435,13 @@ def validate(s: Scenario) -> None:
         raise _fail("mission.slots", s.slots, "must be >= 3 (the BS sends in 1..N-1, the UAV forwards in 2..N)")
     if s.v_min_mps > s.v_max_mps:
         raise _fail("uav.v_min_mps", s.v_min_mps, f"must not exceed uav.v_max_mps = {s.v_max_mps}")
+    if not 0.0 <= s.recovery_efficiency <= 1.0:
+        raise _fail("uav.recovery_efficiency", s.recovery_efficiency,
+                    "must lie in [0, 1] (1: shed energy recovered for free, as the paper assumes; 0: none)")
+    wind_mps = math.hypot(*s.wind_en_mps)
+    if wind_mps >= s.v_max_mps:
+        raise _fail("wind", list(s.wind_en_mps), f"a wind of {wind_mps:.1f} m/s is not below uav.v_max_mps = {s.v_max_mps}: "
+                    "the UAV cannot make headway against it")
     for name in ("uav_peak_W", "uav_avg_W", "bs_peak_W", "bs_avg_W"):
         non_negative(f"power.{name}", getattr(s, name))
     if s.uav_avg_W > s.uav_peak_W:
@@ -419,10 +464,12 @@ def validate(s: Scenario) -> None:
         raise _fail("home.lat_deg", s.home.lat_deg, "must lie in [-90, 90]")
     if not (-180.0 <= s.home.lon_deg <= 180.0):
         raise _fail("home.lon_deg", s.home.lon_deg, "must lie in [-180, 180]")
-    # A loop that cannot be closed within the horizon at v_max is infeasible from the start.
+    # A loop that cannot be closed within the horizon at v_max (less the wind: the worst-case
+    # headway on one of the two legs) is infeasible from the start.
+    reach_m = (s.v_max_mps - wind_mps) * s.horizon_s / 2
     for name, point in (("nodes.user_m", s.user_m), ("nodes.bs_m", s.bs_m)):
-        if point is not None and math.dist(point, s.start_m) > s.v_max_mps * s.horizon_s / 2:
-            raise _fail(name, point, f"is farther than v_max T / 2 = {s.v_max_mps * s.horizon_s / 2:.0f} m from mission.start_m; the UAV cannot reach it and return")
+        if point is not None and math.dist(point, s.start_m) > reach_m:
+            raise _fail(name, point, f"is farther than (v_max - |wind|) T / 2 = {reach_m:.0f} m from mission.start_m; the UAV cannot reach it and return")
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -451,6 +498,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "nodes": nodes,
         "adversary": [{"center_m": list(d.center_m), "radius_m": d.radius_m} for d in s.adversaries],
         **{section: {k: getattr(s, k) for k in _SCHEMA[section]} for section in ("channel", "power", "uav")},
+        "wind": {"east_mps": s.wind_en_mps[0], "north_mps": s.wind_en_mps[1]},
         "mission": {"horizon_s": s.horizon_s, "slots": s.slots, "periodic": s.periodic, "start_m": list(s.start_m)},
         "home": dataclasses.asdict(s.home),
     }
@@ -477,6 +525,9 @@ _UNIT_COMMENTS = {
     "a_max_mps2": "maximum acceleration [m/s^2]",
     "mass_kg": "m, for the kinetic-energy term [kg]",
     "g_mps2": "gravity [m/s^2]",
+    "recovery_efficiency": "eta: share of shed kinetic energy recovered (1: the paper's free braking, 0: none)",
+    "east_mps": "steady wind towards east [m/s]",
+    "north_mps": "steady wind towards north [m/s]",
     "horizon_s": "T [s]",
     "slots": "N",
     "periodic": "closed loop: q[N+1] = q[1], v[N+1] = v[1]",
@@ -511,6 +562,65 @@ def scenario_to_toml(s: Scenario) -> str:
     table("[nodes]", d["nodes"])
     for adv in d["adversary"]:
         table("[[adversary]]", adv)
-    for section in ("channel", "power", "uav", "mission", "home"):
+    for section in ("channel", "power", "uav", "wind", "mission", "home"):
         table(f"[{section}]", d[section])
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class AirframeLimits:
+    """What an identified airframe sets in a plan (planner-side; flight_sim.identify fills it).
+
+    ``c1_kg_per_m``, ``c2_kg_m3_per_s4``: its identified power law; ``mass_kg``, ``g_mps2``;
+    ``stall_speed_mps``: the 1 g stall speed; ``max_speed_mps``: the fastest speed it is known to
+    hold level (None: no cap); ``bank_limit_rad``: the largest bank its autopilot commands.
+    """
+
+    name: str
+    c1_kg_per_m: float
+    c2_kg_m3_per_s4: float
+    mass_kg: float
+    g_mps2: float
+    stall_speed_mps: float
+    max_speed_mps: float | None = None
+    bank_limit_rad: float | None = None
+
+
+def airframe_scenario(scenario: Scenario, airframe: AirframeLimits, *, stall_margin: float = 1.3,
+                      recovery_efficiency: float | None = None, turn_margin: float = 1.1) -> Scenario:
+    """``scenario`` with an airframe's energy model and limits, in one call (MODEL.md "Planning
+    without free braking": "Airframe limits belong in the same plan").
+
+    c1, c2, mass and g become the airframe's; ``v_min = stall_margin x stall speed``;
+    ``v_max`` is capped at ``airframe.max_speed_mps``; ``a_max`` at the acceleration of the
+    steepest turn the autopilot flies at ``v_min``: the bank limit ``phi`` there is the smaller of
+    ``airframe.bank_limit_rad`` and the bank at which ``v_min`` is ``turn_margin`` above the
+    stall speed at the turn's load factor, ``n = (v_min / (turn_margin V_s))^2 = 1 / cos(phi)``,
+    and a level turn at bank ``phi`` accelerates ``g tan(phi)``. ``recovery_efficiency`` (eta)
+    when given (flight-aware plans use 0). The name becomes ``f"{scenario.name}-{airframe.name}"``.
+    Raises :class:`ScenarioError` when the stall margin leaves no speed range or the result
+    breaks another rule.
+    """
+    if not (math.isfinite(stall_margin) and stall_margin >= 1.0):
+        raise _fail("stall_margin", stall_margin, "must be a finite value >= 1")
+    a = airframe
+    v_min = stall_margin * a.stall_speed_mps
+    v_max = scenario.v_max_mps if a.max_speed_mps is None else min(scenario.v_max_mps, a.max_speed_mps)
+    if v_min >= v_max:
+        raise _fail("uav.v_min_mps", v_min, f"'{a.name}' needs {stall_margin} x stall speed {a.stall_speed_mps:.2f} m/s, "
+                    f"which is not below v_max = {v_max:.2f} m/s")
+    a_max = scenario.a_max_mps2
+    n_max = (v_min / (turn_margin * a.stall_speed_mps)) ** 2
+    bank = math.acos(1.0 / n_max) if n_max > 1.0 else 0.0
+    if a.bank_limit_rad is not None:
+        bank = min(bank, a.bank_limit_rad)
+    if bank > 0.0:
+        a_max = min(a_max, a.g_mps2 * math.tan(bank))
+    changes: dict[str, Any] = dict(
+        name=f"{scenario.name}-{a.name}", c1_kg_per_m=float(a.c1_kg_per_m), c2_kg_m3_per_s4=float(a.c2_kg_m3_per_s4),
+        v_min_mps=float(v_min), v_max_mps=float(v_max), a_max_mps2=float(a_max), mass_kg=float(a.mass_kg),
+        g_mps2=float(a.g_mps2),
+    )
+    if recovery_efficiency is not None:
+        changes["recovery_efficiency"] = float(recovery_efficiency)
+    return scenario.with_changes(**changes)

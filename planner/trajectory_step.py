@@ -203,12 +203,16 @@ class TrajectoryStepProblem:
 
         start = np.asarray(s.start_m, dtype=float) / L
         v_min, v_max, a_max = s.v_min_mps / L, s.v_max_mps / L, s.a_max_mps2 / L
+        # Speeds, drag power and the kinetic term are air-relative (MODEL.md "Steady wind"): an
+        # affine substitution, so P2 stays convex; positions and rates use the ground track.
+        self.wind = np.asarray(s.wind_en_mps, dtype=float) / L
+        v_air = v - self.wind if s.has_wind else v
         cons = kinematics_constraints(s, q, v, a, start)
         cons += [
-            cp.norm(v, 2, axis=1) <= v_max,
+            cp.norm(v_air, 2, axis=1) <= v_max,
             cp.norm(a, 2, axis=1) <= a_max,
             tau >= v_min, tau <= v_max,
-            cp.square(tau) <= 2 * cp.sum(cp.multiply(self.v_k, v), axis=1) - self.v_k2,
+            cp.square(tau) <= 2 * cp.sum(cp.multiply(self.v_k, v_air), axis=1) - self.v_k2,
             cp.SOC(acc + tau, cp.hstack([2 * a, cp.reshape(acc - tau, (n, 1), order="C")]), axis=1),
             acc >= 0, acc <= a_max**2 / v_min,
             zeta >= 0, zeta <= _RATE_CAP,
@@ -219,9 +223,13 @@ class TrajectoryStepProblem:
 
         # Energy [J]: dt sum(c1 |v|^3 + c2 / tau + c2 s / g^2) in SI from the scaled variables.
         c1, c2, g = s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2
-        power = (c1 * L**3) * cp.sum(cp.power(cp.norm(v, 2, axis=1), 3)) + (c2 / L) * cp.sum(cp.inv_pos(tau)) \
-            + (c2 * L / g**2) * cp.sum(acc)
-        energy = s.dt_s * power
+        self.model = s.energy_model
+        if self.model.recovers_all:
+            power = (c1 * L**3) * cp.sum(cp.power(cp.norm(v_air, 2, axis=1), 3)) + (c2 / L) * cp.sum(cp.inv_pos(tau)) \
+                + (c2 * L / g**2) * cp.sum(acc)
+            energy = s.dt_s * power
+        else:
+            energy = self._no_free_braking_energy(v_air, a, tau, acc, cons)
         weighted = self.lam * energy  # lambda E, kept DPP (parameter x parameter-free)
         if not s.periodic:
             # m (|v_end|^2 - |v_1|^2) / 2. Left free, the launch speed turns the kinetic term into
@@ -231,6 +239,8 @@ class TrajectoryStepProblem:
             self.v_launch2 = cp.Parameter(nonneg=True)
             cons.append(v[0] == self.v_launch)
             v_end = v[-1] + s.dt_s * a[-1]
+            if s.has_wind:
+                v_end = v_end - self.wind  # air-relative, like the slots' velocities
             # The end velocity obeys the slot speed limits (else ending below v_min turns the
             # kinetic term into a reward): |v_end| <= v_max, and Zeng's slack linearised at the
             # iterate's end velocity w_k, tau_end >= v_min, tau_end^2 <= 2 w_k.v_end - |w_k|^2,
@@ -263,6 +273,76 @@ class TrajectoryStepProblem:
         self.reuse = n <= DPP_REUSE_MAX_SLOTS
         self.build_seconds = time.perf_counter() - t0
         self.solves = 0
+
+    def _no_free_braking_energy(self, v_air: cp.Expression, a: cp.Expression, tau: cp.Expression, acc: cp.Expression,
+                                cons: list[cp.Constraint]) -> cp.Expression:
+        """A convex upper bound of ``E_eta`` (planner.energy.EnergyModel, eta < 1), tight at the iterate [J].
+
+        MODEL.md "Planning without free braking": with ``h = dt / k`` and the sub-slot velocities
+        ``V_j = v + j h a`` (affine; ``V_k`` is the next slot's velocity), sub-slot j of slot n
+        needs ``E_nj = h P_n + K_nj``, ``K_nj = m (|V_{j+1}|^2 - |V_j|^2) / 2``, and
+        ``E_eta = sum_nj E_nj + (1 - eta) sum_nj max(-E_nj, 0)``. With ``u_n >= c1 |v|^3 + c2 / tau
+        + c2 s / g^2 >= P_n`` (P's usual bound with Zeng's slacks):
+
+        - ``sum_nj (h u_n + K_nj) = dt sum u + m (|v_end|^2 - |v_1|^2) / 2``: the kinetic terms
+          telescope (0 for a loop), so the recovered part needs no approximation;
+        - ``max(-h u_n - K_nj, 0) <= r_nj`` with ``r_nj >= 0`` and
+          ``r_nj >= -h u_n + m (|V_j|^2 - |V^k_{j+1}|^2 - 2 V^k_{j+1}.(V_{j+1} - V^k_{j+1})) / 2``:
+          the one concave term, ``-|V_{j+1}|^2``, is replaced by its tangent at the iterate
+          (``V^k``), which lies above it and equals it there. (Raising ``u`` above its bound saves
+          at most ``k h = dt`` of ``r`` for the ``dt`` it costs, so the bound cannot be gamed.)
+
+        This is MODEL.md's epigraph construction, written so that the tangent enters only the
+        braking sub-slots (``r > 0``): a thrusting sub-slot is priced exactly, and the iterate is
+        not held back by a proximal term where nothing is floored. The bound
+        ``dt sum u + (1 - eta) sum r`` (plus the telescoped kinetic term) is above ``E_eta``
+        everywhere and equals its ``|a|^2``-bound at the iterate, so Algorithm 1 stays monotone in
+        the exact EE. Appends its constraints to ``cons``.
+        """
+        s, L, n = self.scenario, LENGTH_UNIT_M, self.scenario.slots
+        k, eta = self.model.substeps, self.model.eta
+        h = s.dt_s / k
+        c1, c2, g = s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2
+        u = self.drag_power_W = cp.Variable(n)
+        r = self.braking_J = cp.Variable((n, k), nonneg=True)
+        self._u_bound = (c1 * L**3) * cp.power(cp.norm(v_air, 2, axis=1), 3) + (c2 / L) * cp.inv_pos(tau) \
+            + (c2 * L / g**2) * acc
+        cons.append(u >= self._u_bound)
+        self._r_bounds = []
+        half_m = 0.5 * s.mass_kg * L**2
+        # The iterate's sub-slot end velocities V^k_{j+1}, j = 0..k-1, and their squared norms.
+        self.sub_k = [cp.Parameter((n, 2)) for _ in range(k)]
+        self.sub_k2 = [cp.Parameter(n, nonneg=True) for _ in range(k)]
+        for j in range(k):
+            v_j = v_air + (j * h) * a if j else v_air
+            v_next = v_air + ((j + 1) * h) * a
+            tangent = 2 * cp.sum(cp.multiply(self.sub_k[j], v_next), axis=1) - self.sub_k2[j]
+            self._r_bounds.append(-h * u + half_m * (cp.sum(cp.square(v_j), axis=1) - tangent))
+            cons.append(r[:, j] >= self._r_bounds[-1])
+        return s.dt_s * cp.sum(u) + (1.0 - eta) * cp.sum(r)
+
+    def energy_bound_J(self, v_mps: np.ndarray, a_mps2: np.ndarray) -> float:
+        """P2's flight-aware energy bound at the point ``(v_mps, a_mps2)`` (N, 2) [m/s, m/s^2] for
+        the iterate of the last :meth:`solve` [J], with every slack at its least feasible value
+        (``tau`` from Zeng's linearised slack, ``s = |a|^2 / tau``, ``u`` and ``r`` at their bounds).
+
+        What P2 minimises, so that tests can check the property the SCA needs: equal to the
+        energy model's ``|a|^2``-bound at the iterate, above the exact energy elsewhere. Only for an
+        energy model with ``eta < 1`` (the paper's is the plain expression).
+        """
+        if self.model.recovers_all:
+            raise ValueError("energy_bound_J: the paper's energy model (eta = 1) has no flight-aware bound")
+        s, L = self.scenario, LENGTH_UNIT_M
+        v = np.asarray(v_mps, dtype=float) / L
+        a = np.asarray(a_mps2, dtype=float) / L
+        v_air = v - self.wind if s.has_wind else v
+        lin = 2.0 * np.sum(self.v_k.value * v_air, axis=1) - self.v_k2.value
+        tau = np.sqrt(np.maximum(lin, 1e-30))
+        self.v.value, self.a.value, self.tau.value = v, a, tau
+        self.s.value = np.sum(a * a, axis=1) / tau
+        self.drag_power_W.value = self._u_bound.value
+        self.braking_J.value = np.maximum(np.column_stack([r.value for r in self._r_bounds]), 0.0)
+        return float(self.energy.value)
 
     def _adversary_constraints(self, q_f: cp.Expression) -> list[cp.Constraint]:
         """Exact leakage in z and the robust (S-procedure) constraint per adversary, vectorised over slots.
@@ -304,29 +384,44 @@ class TrajectoryStepProblem:
     # ------------------------------------------------------------------------------------------
     def solve(self, q_m: np.ndarray, v_mps: np.ndarray, p_b_W: np.ndarray, p_u_W: np.ndarray,
               lam: float, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS,
-              launch_mps: np.ndarray | None = None, end_mps: np.ndarray | None = None) -> TrajectoryStep:
+              launch_mps: np.ndarray | None = None, end_mps: np.ndarray | None = None,
+              a_mps2: np.ndarray | None = None) -> TrajectoryStep:
         """P2 at the iterate ``(q_m, v_mps)`` [m, m/s] with powers ``p_b_W``, ``p_u_W`` (N,) [W]
         and Dinkelbach ratio ``lam`` [(bit/s/Hz slot) per J] (0: secrecy or rate only);
         ``attempts``: the Clarabel settings tried in turn (planner.power_step.solve_clarabel);
         ``launch_mps`` (2,): the launch velocity of a non-periodic mission (default ``v_mps[0]``);
         ``end_mps`` (2,): the iterate's end velocity ``v[N] + a[N] dt`` of a non-periodic mission
         [m/s] (default ``v_mps[-1]``), where the end's speed slack is linearised (see
-        :func:`_end_linearisation_point`)."""
+        :func:`_end_linearisation_point`); ``a_mps2`` (N, 2): the iterate's accelerations
+        [m/s^2], needed by the flight-aware energy bound (``eta < 1``) only. Velocities are
+        ground velocities; the wind is taken off here."""
         t0 = time.perf_counter()
         s, L = self.scenario, LENGTH_UNIT_M
         q_k = np.asarray(q_m, dtype=float) / L
         v_k = np.asarray(v_mps, dtype=float) / L
+        if s.has_wind:
+            v_k = v_k - self.wind
         self.q_k.value = q_k
         self.v_k.value = v_k
         self.v_k2.value = np.sum(v_k * v_k, axis=1)
         self.lam.value = float(lam)
+        if not self.model.recovers_all:
+            if a_mps2 is None:
+                raise ValueError("trajectory step: a flight-aware energy model (eta < 1) needs the iterate's a_mps2")
+            a_k = np.asarray(a_mps2, dtype=float) / L
+            h = s.dt_s / self.model.substeps
+            for j in range(self.model.substeps):
+                sub = v_k + ((j + 1) * h) * a_k
+                self.sub_k[j].value = sub
+                self.sub_k2[j].value = np.sum(sub * sub, axis=1)
         if not s.periodic:
             v_launch = np.asarray(launch_mps if launch_mps is not None else v_mps[0], dtype=float) / L
             self.v_launch.value = v_launch
-            self.v_launch2.value = float(v_launch @ v_launch)
-            self.lam_launch2.value = float(lam) * float(v_launch @ v_launch)
-            w_k = _end_linearisation_point(np.asarray(end_mps if end_mps is not None else v_mps[-1], dtype=float) / L,
-                                           v_k[-1], s.v_min_mps / L)
+            v_launch_air = v_launch - self.wind if s.has_wind else v_launch
+            self.v_launch2.value = float(v_launch_air @ v_launch_air)
+            self.lam_launch2.value = float(lam) * float(v_launch_air @ v_launch_air)
+            end = np.asarray(end_mps if end_mps is not None else v_mps[-1], dtype=float) / L
+            w_k = _end_linearisation_point(end - self.wind if s.has_wind else end, v_k[-1], s.v_min_mps / L)
             self.w_k.value = w_k
             self.w_k2.value = float(w_k @ w_k)
         p_u = np.asarray(p_u_W, dtype=float)[self.fwd]
@@ -404,6 +499,6 @@ def trajectory_step_problem(scenario: Scenario, mode: Mode = "secrecy", robust_f
 
 def solve_trajectory_step(scenario: Scenario, q_m: np.ndarray, v_mps: np.ndarray, p_b_W: np.ndarray,
                           p_u_W: np.ndarray, lam: float, *, mode: Mode = "secrecy",
-                          robust_form: RobustForm = "cone") -> TrajectoryStep:
+                          robust_form: RobustForm = "cone", a_mps2: np.ndarray | None = None) -> TrajectoryStep:
     """P2 at an iterate (the problem is built once per (scenario, mode, form) and cached)."""
-    return trajectory_step_problem(scenario, mode, robust_form).solve(q_m, v_mps, p_b_W, p_u_W, lam)
+    return trajectory_step_problem(scenario, mode, robust_form).solve(q_m, v_mps, p_b_W, p_u_W, lam, a_mps2=a_mps2)

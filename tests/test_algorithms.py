@@ -41,14 +41,18 @@ def plans(paper):
 def test_algorithm1_converges_monotonically(plans):
     a1 = plans["algorithm1"]
     assert a1.algorithm == "algorithm1"
-    assert a1.converged and a1.status == "optimal"
+    # converged: the gain over the stop window fell below tol, or P2 found no exact improvement
+    # (a stationary point within the solver's accuracy)
+    assert a1.converged and (a1.status == "optimal" or "no exact improvement" in a1.status), a1.status
     ee = np.array([h.ee_bit_per_J for h in a1.history])
     assert len(ee) >= 3
     assert np.all(np.diff(ee) >= -1e-9 * ee[:-1])  # never accepts a worse iterate
     assert ee[-1] > ee[0]  # and it does improve on the start
     # every convex lower bound is below the exact EE it was computed for
-    lower = np.array([h.lower_bound for h in a1.history[1:]])
-    assert np.all(lower <= ee[1:] * (1 + 1e-7))
+    # (a final rejected proposal has no bound: it records the kept iterate)
+    solved = [i for i, h in enumerate(a1.history) if i > 0 and not h.status.startswith("rejected")]
+    lower = np.array([a1.history[i].lower_bound for i in solved])
+    assert np.all(lower <= ee[solved] * (1 + 1e-7))
     assert [r.iteration for r in plans["progress"]] == [h.iteration for h in a1.history]
 
 
