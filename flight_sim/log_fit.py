@@ -30,12 +30,12 @@ the specific force along the air-relative path (the airspeed's rate and the clim
 gravity); ``dv/dt`` and ``dV/dt`` by centred differences over +-:data:`DIFF_HALF_S`. In level
 flight (4) is ``1 + a_n^2/g^2`` with ``a_n`` the centripetal acceleration; it also counts the
 pull-ups and the slow build-up of lift in a turn entry. It needs no wind estimate: in a steady
-wind the ground and air accelerations are equal. Measured on a JSBSim racetrack (20 to 36 m/s,
-turns with the autopilot's bank overshooting to 51 deg), the drag power per sample against the
-drag polar's c1, c2 is within 2.1 W RMS with (4), 53 W with the bank (``a_n = g tan(roll)``, a
-steady coordinated turn that the autopilot does not fly), 33 W with the horizontal centripetal
-acceleration alone (the flight of tests/test_log_fit.py). A log without ground velocities falls
-back to the bank angle (and says so in ``model``).
+wind the ground and air accelerations are equal. On the JSBSim racetrack of tests/test_log_fit.py
+(20 to 36 m/s, the autopilot's bank overshooting to over 50 deg in the turn entries) the logged
+drag power per sample meets the drag polar's c1, c2 to about 1 W RMS with (4) and to about 55 W
+with the bank (``a_n = g tan(roll)``: a steady coordinated turn, which the autopilot does not
+fly); the test checks the ratio. A log without ground velocities falls back to the bank angle
+(and says so in ``model``).
 
 The drag polar (a simulator's log, with thrust ``T`` and angle of attack ``alpha``): ``m f``
 normal to the path is the lift plus the thrust's share ``T sin(alpha)`` (the thrust line is the
@@ -68,12 +68,14 @@ with a ``brake`` column); throttle closed (a glide: the propeller windmills, the
 out, and the motor's efficiency means nothing; a log with a throttle). Windows never span a
 dropped sample or a gap in the log (an interval over :data:`GAP_FACTOR` x the median one).
 
-Braking: a window whose required thrust power (the fitted drag power plus the kinetic and
-potential power; for the electrical fit, the fitted power less ``p0``) is negative sheds energy
-faster than the drag alone can: a brake, flaps or a windmilling propeller the log does not show
-(a tlog carries no brake), which no fit of (1) or (3) can describe (MODEL.md "Planning without
-free braking"). Such windows are dropped, iterating from the windows that gain or hold energy;
-the thrust fit decides when the log has thrust power, else the electrical one.
+Braking: a sample whose required thrust power (the fitted drag power ``c1 V^3 + c2 n^2 / V``
+plus the kinetic and potential power, by centred differences over +-:data:`BRAKING_DIFF_HALF_S`;
+for the electrical fit the same with its c1, c2 and ``k``) is negative sheds energy faster than
+the drag alone can: a brake, flaps or a windmilling propeller the log does not show (a tlog
+carries no brake), which neither (1) nor (3) describes (MODEL.md "Planning without free
+braking"). Such samples are dropped (``braking``) and the windows cut again: first with the fit
+of the windows that gain or hold energy, then with the fit between the braking samples, until
+they stop changing. The thrust fit decides when the log has thrust power, else the electrical one.
 
 Uncertainty: 95 % percentile intervals of c1, c2 from a moving-block bootstrap over the windows
 (blocks of :data:`DEFAULT_BLOCK_S` of consecutive windows, since neighbouring windows are
@@ -82,8 +84,10 @@ correlated; :data:`DEFAULT_BOOTSTRAP` replicates; seeded, so a fit is reproducib
 Curve against data (``bins``): steady, near-level samples (bank below
 :data:`STEADY_BANK_DEG`, ``|dV/dt|`` below :data:`STEADY_ACCEL_MPS2`, ``|dh/dt|`` below
 :data:`STEADY_CLIMB_MPS`, centred differences over 1 s) in 1 m/s airspeed bins: the median
-airspeed, the median measured power, the median model power ``p0 + c1 V^3 + c2 n^2 / V`` on
-the same samples, and the sample count (bins of at least :data:`BIN_MIN_SAMPLES`).
+airspeed, the median measured power less its (small) kinetic and potential share (per sample,
+centred differences over +-:data:`BRAKING_DIFF_HALF_S`, times the fitted ``1/eta`` for the
+electrical fit), the median model power ``p0 + c1 V^3 + c2 n^2 / V`` on the same samples, and
+the sample count (bins of at least :data:`BIN_MIN_SAMPLES`).
 
 Gravity: the caller's (a uavrelay run's scenario ``g_mps2``), else :data:`DEFAULT_GRAVITY_MPS2`
 = 9.81 m/s^2, the presets' value (MODEL.md: where JSBSim's gravity is 9.81); it only scales the
@@ -123,6 +127,8 @@ BRAKE_ON = 0.01
 """A speed brake (0..1) above this is deployed."""
 GAP_FACTOR = 3.0
 """A sample interval over this multiple of the median interval is a gap in the log."""
+EDGE_S = 0.5
+"""A run of usable samples loses this much at an end next to a dropped sample or a gap [s]."""
 DIFF_HALF_S = 0.1
 """Half-span of the centred differences of eq. (4) [s] (at least one sample interval is used)."""
 DEFAULT_GRAVITY_MPS2 = 9.81
@@ -139,8 +145,10 @@ STEADY_ACCEL_MPS2 = 0.3
 STEADY_CLIMB_MPS = 0.5
 BIN_MIN_SAMPLES = 5
 BRAKING_PASSES = 10
+BRAKING_DIFF_HALF_S = 0.5
+"""Half-span of the centred differences of the per-sample kinetic and potential power [s]."""
 
-_DROP_REASONS = ("nonfinite", "slow", "bank", "brake", "throttle_off", "short_run", "braking")
+_DROP_REASONS = ("nonfinite", "slow", "bank", "brake", "throttle_off", "run_edges", "braking")
 
 
 class LogFitError(ValueError):
@@ -364,7 +372,8 @@ def usable_samples(series: LogSeries) -> tuple[np.ndarray, dict[str, int]]:
     """Which samples the model can use (module docstring), and how many each reason dropped.
 
     Returns a bool array (n,) and ``{reason: count}`` (each sample under its first reason;
-    ``short_run`` is counted by :func:`fit_log`, 0 here).
+    ``run_edges``, the usable samples no window holds (run ends, runs shorter than a window), is
+    counted by :func:`fit_log`, 0 here).
     """
     s = series
     finite = np.isfinite(s.airspeed_mps) & np.isfinite(s.alt_m) & np.isfinite(s.roll_rad)
@@ -391,8 +400,10 @@ def _windows(t: np.ndarray, keep: np.ndarray, window_s: float) -> list[tuple[int
     """Windows ``(a, b)`` (sample indices, inclusive) tiling each run of usable samples.
 
     A run is a stretch of kept samples with no gap (an interval over GAP_FACTOR x the median
-    interval). A run of duration D >= window_s is cut into floor(D / window_s) windows of equal
-    duration (boundaries at the nearest samples); a shorter run is not used.
+    interval), less EDGE_S at each end that borders a dropped sample or a gap (a transient: the
+    brake retracting, the throttle opening, a slower stream's sample still from the other side).
+    A run of duration D >= window_s is cut into floor(D / window_s) windows of equal duration
+    (boundaries at the nearest samples); a shorter run is not used.
     """
     if len(t) < 2:
         return []
@@ -410,6 +421,13 @@ def _windows(t: np.ndarray, keep: np.ndarray, window_s: float) -> list[tuple[int
         while j < n and ok[j]:
             j += 1
         a, b = i, j                       # samples a..b, intervals a..b-1 usable
+        if a > 0:
+            a = int(np.searchsorted(t, t[a] + EDGE_S - 1e-9))
+        if b < n:
+            b = int(np.searchsorted(t, t[b] - EDGE_S + 1e-9, side="right")) - 1
+        i = j
+        if b <= a:
+            continue
         duration = t[b] - t[a]
         k = int(math.floor(duration / window_s + 1e-9))
         if k >= 1:
@@ -419,7 +437,6 @@ def _windows(t: np.ndarray, keep: np.ndarray, window_s: float) -> list[tuple[int
             for lo, hi in zip(idx[:-1], idx[1:]):
                 if hi > lo:
                     out.append((int(lo), int(hi)))
-        i = j
     return out
 
 
@@ -501,7 +518,8 @@ def lift_load_factor_sq(series: LogSeries, keep: np.ndarray, mass_kg: float,
 
 def _bins(series: LogSeries, keep: np.ndarray, power: np.ndarray, predicted: np.ndarray) -> tuple:
     """``(airspeed_mps, measured_median_W, predicted_W, samples)`` rows over the steady, near-level
-    samples among ``keep`` (module docstring, "Curve against data"); ``power`` and ``predicted`` (n,) [W]."""
+    samples among ``keep`` (module docstring, "Curve against data"); ``power`` (the measured power
+    less its kinetic and potential share) and ``predicted`` (n,) [W]."""
     s = series
     if len(s) < 2:
         return ()
@@ -543,16 +561,83 @@ def fit_log(series: LogSeries, mass_kg: float, gravity_mps2: float = DEFAULT_GRA
     if s.thrust_power_W is None and s.electrical_power_W is None:
         raise LogFitError(f"{s.file}: missing field: no thrust power and no battery voltage and current in the log")
 
-    keep, dropped = usable_samples(s)
-    wins = _windows(s.t_s, keep, window_s)
-    in_window = _samples_in(wins, len(s))
-    dropped["short_run"] = int((keep & ~in_window).sum())
-    _enough(s, wins, in_window, dropped, window_s)
-
-    t, v, h = s.t_s, s.airspeed_mps, s.alt_m
+    usable, dropped = usable_samples(s)
     g, m = float(gravity_mps2), float(mass_kg)
+    n2 = load_factor_sq(s, usable, g)
+    n2_lift = (lift_load_factor_sq(s, usable, m, g)
+               if s.thrust_power_W is not None and s.thrust_N is not None and s.alpha_rad is not None and s.has_velocity
+               else None)
+    # Braking (module docstring): per sample, the required thrust power from the fit of the
+    # windows that gain or hold energy, then of the windows between the braking samples, until
+    # the braking samples stop changing.
+    braking = np.zeros(len(s), dtype=bool)
+    v_ok, h_ok = np.where(usable, s.airspeed_mps, 0.0), np.where(usable, s.alt_m, 0.0)
+    rate_W = (m * v_ok * _centred_rate(s.t_s, v_ok, BRAKING_DIFF_HALF_S)
+              + m * g * _centred_rate(s.t_s, h_ok, BRAKING_DIFF_HALF_S))
+    for attempt in range(BRAKING_PASSES):
+        keep = usable & ~braking
+        wins = _windows(s.t_s, keep, window_s)
+        in_window = _samples_in(wins, len(s))
+        dropped["braking"] = int(braking.sum())
+        dropped["run_edges"] = int((keep & ~in_window).sum())
+        _enough(s, wins, in_window, dropped, window_s)
+        problems = _problems(s, keep, wins, m, g, n2, n2_lift, window_s)
+        decide = problems[0]                   # thrust when the log has it, else electrical
+        select = decide.energy_rate_W >= 0.0 if attempt == 0 else np.ones(len(wins), dtype=bool)
+        if select.sum() < MIN_WINDOWS:
+            select = np.ones(len(wins), dtype=bool)
+        x = dict(zip(decide.columns, _solve(decide.matrix[select], (decide.measured - decide.known)[select],
+                                            decide.duration_s[select])))
+        v = np.where(usable, s.airspeed_mps, 1.0)
+        required = x["c1"] * v**3 + x["c2"] * n2 / v + x.get("k", 1.0) * rate_W
+        new = usable & (required < 0.0)
+        if np.array_equal(new, braking):
+            break
+        braking = new
+
+    job = _Job(s, keep, decide.duration_s, max(1, int(round(block_s / float(np.median(decide.duration_s))))),
+               bootstrap, seed, rate_W)
+    fits = {pr.name: job.fit(pr) for pr in problems}
+    electrical = fits.get("electrical")
+    if electrical is not None:
+        k = electrical.energy_factor
+        eta = (("eta = " f"{1.0 / k:.3f} fitted from the kinetic and potential power" if k > 0 else
+                f"k = 1/eta = {k:.3g} fitted (not a physical efficiency)")
+               if "k" in next(pr for pr in problems if pr.name == "electrical").columns else
+               "eta not identifiable (no kinetic or potential power in the log)")
+        electrical = dataclasses.replace(electrical, model=electrical.model.replace("{eta}", eta))
+    return LogFit(
+        file=s.file, format=s.format, samples_used=int(in_window.sum()), samples_total=len(s), windows=len(wins),
+        window_s=float(window_s), dropped=dropped, fields=s.fields, mass_kg=m, gravity_mps2=g,
+        mass_source=str(mass_source), thrust=fits.get("thrust"), electrical=electrical, drag=fits.get("drag"),
+    )
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """One fit's least squares over the windows: ``matrix`` (w, k) of the named ``columns``
+    (``p0``, ``c1``, ``c2``, ``k``), ``measured`` window-mean power (w,) [W], ``known`` the part
+    of it not fitted (kinetic and potential for thrust), ``energy_rate_W`` (w,), durations (w,)
+    [s]; ``power`` and ``n2`` per sample (n,), for the bins; ``model`` its one line."""
+
+    name: str
+    columns: tuple[str, ...]
+    matrix: np.ndarray
+    measured: np.ndarray
+    known: np.ndarray
+    energy_rate_W: np.ndarray
+    duration_s: np.ndarray
+    power: np.ndarray
+    n2: np.ndarray
+    model: str
+
+
+def _problems(s: LogSeries, keep: np.ndarray, wins: list[tuple[int, int]], m: float, g: float, n2: np.ndarray,
+              n2_lift: np.ndarray | None, window_s: float) -> list[_Problem]:
+    """The rows of eqs. (2), (3), (5) over ``wins`` (the samples in ``keep``): thrust first when
+    the log has thrust power, then the drag polar (with ``n2_lift``), then electrical."""
+    t, v, h = s.t_s, s.airspeed_mps, s.alt_m
     safe_v = np.where(keep, v, 1.0)
-    n2 = load_factor_sq(s, keep, g)
     a_idx = np.array([a for a, _ in wins])
     b_idx = np.array([b for _, b in wins])
     duration = t[b_idx] - t[a_idx]
@@ -562,60 +647,38 @@ def fit_log(series: LogSeries, mass_kg: float, gravity_mps2: float = DEFAULT_GRA
         return (c[b_idx] - c[a_idx]) / duration
 
     v3, induced = mean_over(safe_v**3), mean_over(n2 / safe_v)
-    energy_rate = (0.5 * m * (v[b_idx] ** 2 - v[a_idx] ** 2) + m * g * (h[b_idx] - h[a_idx])) / duration
+    rate = (0.5 * m * (v[b_idx] ** 2 - v[a_idx] ** 2) + m * g * (h[b_idx] - h[a_idx])) / duration
     zero = np.zeros_like(duration)
     n_def = (("a_n the specific force normal to the path, from the ground velocity" if s.has_velocity else
               "a_n = g tan(roll) (no ground velocity in the log: coordinated level turns assumed)")
              + f", v the airspeed; fitted in energy form over {window_s:g} s windows")
 
-    # Each fit: (name, regressor columns, measured window means, known part, per-sample power and n^2, model).
-    specs: list[tuple[str, dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]] = []
+    def problem(name: str, cols: dict[str, np.ndarray], measured: np.ndarray, known: np.ndarray, power: np.ndarray,
+                n2_fit: np.ndarray, model: str) -> _Problem:
+        return _Problem(name, tuple(cols), np.column_stack(list(cols.values())), measured, known, rate, duration,
+                        power, n2_fit, model)
+
+    out = []
     if s.thrust_power_W is not None:
         p_t = mean_over(s.thrust_power_W)
-        specs.append(("thrust", {"c1": v3, "c2": induced}, p_t, energy_rate, s.thrust_power_W, n2,
-                      f"thrust power = c1 v^3 + c2/v (1 + a_n^2/g^2) + kinetic + potential, {n_def}"))
-        if s.thrust_N is not None and s.alpha_rad is not None and s.has_velocity:
-            n2_lift = lift_load_factor_sq(s, keep, m, g)
-            specs.append(("drag", {"c1": v3, "c2": mean_over(n2_lift / safe_v)}, p_t - energy_rate, zero,
-                          s.thrust_power_W, n2_lift,
-                          "drag power = thrust power - kinetic - potential = c1 v^3 + c2/v n_L^2, n_L the lift load "
-                          "factor: the normal specific force less the thrust's share T sin(alpha), over g (the drag "
-                          f"polar, comparable with the trimmed drag-power fit); fitted in energy form over {window_s:g} s windows"))
-    has_energy = True
+        out.append(problem("thrust", {"c1": v3, "c2": induced}, p_t, rate, s.thrust_power_W, n2,
+                           f"thrust power = c1 v^3 + c2/v (1 + a_n^2/g^2) + kinetic + potential, {n_def}"))
+        if n2_lift is not None:
+            out.append(problem(
+                "drag", {"c1": v3, "c2": mean_over(n2_lift / safe_v)}, p_t - rate, zero, s.thrust_power_W, n2_lift,
+                "drag power = thrust power - kinetic - potential = c1 v^3 + c2/v n_L^2, n_L the lift load factor: the "
+                "normal specific force less the thrust's share T sin(alpha), over g (the drag polar, comparable with "
+                f"the trimmed drag-power fit); fitted in energy form over {window_s:g} s windows"))
     if s.electrical_power_W is not None:
         p_e = mean_over(s.electrical_power_W)
         cols = {"p0": np.ones_like(duration), "c1": v3, "c2": induced}
-        has_energy = float(np.sqrt(np.mean(energy_rate**2))) > 1e-3 * max(float(np.mean(np.abs(p_e))), 1e-9)
-        if has_energy:
-            cols["k"] = energy_rate
-        specs.append(("electrical", cols, p_e, zero, s.electrical_power_W, n2, ""))
-
-    _, cols0, y0, known0, *_ = specs[0]            # thrust when the log has it, else electrical
-    use = _not_braking(np.column_stack(list(cols0.values())), y0, known0,
-                       list(cols0).index("p0") if "p0" in cols0 else None, energy_rate, duration)
-    used_wins = [w for w, u in zip(wins, use) if u]
-    in_used = _samples_in(used_wins, len(s))
-    dropped["braking"] = int((in_window & ~in_used).sum())
-    _enough(s, used_wins, in_used, dropped, window_s)
-    keep_used = keep & in_used
-    job = _Job(s, keep_used, duration[use], max(1, int(round(block_s / float(np.median(duration))))), bootstrap, seed)
-    fits: dict[str, PowerFit] = {}
-    for name, cols, y, known, power, n2_fit, model in specs:
-        fits[name] = job.fit({k: c[use] for k, c in cols.items()}, y[use], known[use], power, n2_fit, model)
-    electrical = fits.get("electrical")
-    if electrical is not None:
-        k = electrical.energy_factor
-        eta = (("eta = " f"{1.0 / k:.3f} fitted from the kinetic and potential power" if k > 0 else
-                f"k = 1/eta = {k:.3g} fitted (not a physical efficiency)") if has_energy else
-               "eta not identifiable (no kinetic or potential power in the log)")
-        electrical = dataclasses.replace(electrical, model=(
-            f"electrical power = p0 + (c1 v^3 + c2/v (1 + a_n^2/g^2) + kinetic + potential) / eta, the propeller and "
-            f"motor efficiency eta absorbed into c1, c2 (they are thrust-power coefficients / eta); {eta}; {n_def}"))
-    return LogFit(
-        file=s.file, format=s.format, samples_used=int(in_used.sum()), samples_total=len(s), windows=len(used_wins),
-        window_s=float(window_s), dropped=dropped, fields=s.fields, mass_kg=m, gravity_mps2=g,
-        mass_source=str(mass_source), thrust=fits.get("thrust"), electrical=electrical, drag=fits.get("drag"),
-    )
+        if float(np.sqrt(np.mean(rate**2))) > 1e-3 * max(float(np.mean(np.abs(p_e))), 1e-9):
+            cols["k"] = rate
+        out.append(problem(
+            "electrical", cols, p_e, zero, s.electrical_power_W, n2,
+            "electrical power = p0 + (c1 v^3 + c2/v (1 + a_n^2/g^2) + kinetic + potential) / eta, the propeller and "
+            "motor efficiency eta absorbed into c1, c2 (they are thrust-power coefficients / eta); {eta}; " + n_def))
+    return out
 
 
 def _samples_in(wins: list[tuple[int, int]], n: int) -> np.ndarray:
@@ -632,35 +695,11 @@ def _enough(s: LogSeries, wins: list, in_window: np.ndarray, dropped: dict[str, 
                           f"windows of {window_s:g} s, need at least {MIN_WINDOWS} windows (dropped: {reasons})")
 
 
-def _not_braking(a: np.ndarray, measured: np.ndarray, known: np.ndarray, constant: int | None,
-                 energy_rate_W: np.ndarray, duration_s: np.ndarray) -> np.ndarray:
-    """Windows to keep (bool (w,)): those whose required thrust power is positive (module docstring,
-    "Braking"). ``a`` (w, k), ``measured``, ``known`` (w,): the deciding fit's least-squares
-    problem; ``constant`` the column of ``a`` that is p0 (not thrust), if any.
-
-    Starts from the windows that gain or hold energy (``energy_rate_W >= 0``: they need thrust),
-    then repeats: fit, keep every window whose fitted power less p0 (kinetic and potential power
-    included) is positive, until the set stops changing (at most BRAKING_PASSES times).
-    """
-    use = energy_rate_W >= 0.0
-    if use.sum() < MIN_WINDOWS:
-        use = np.ones_like(use)
-    for _ in range(BRAKING_PASSES):
-        x = _solve(a[use], (measured - known)[use], duration_s[use])
-        if constant is not None:
-            x = x.copy()
-            x[constant] = 0.0
-        new = a @ x + known > 0.0
-        if new.sum() < MIN_WINDOWS or np.array_equal(new, use):
-            return new if new.sum() >= MIN_WINDOWS else use
-        use = new
-    return use
-
-
 @dataclass(frozen=True)
 class _Job:
     """What every fit of one log shares: the series, its usable samples, the window durations
-    (w,) [s], the bootstrap's block length (windows), replicate count and seed."""
+    (w,) [s], the bootstrap's block length (windows), replicate count and seed, and the kinetic
+    and potential power per sample (n,) [W] (centred differences, for the bins)."""
 
     series: LogSeries
     keep: np.ndarray
@@ -668,36 +707,34 @@ class _Job:
     block: int
     bootstrap: int
     seed: int
+    rate_W: np.ndarray
 
-    def fit(self, columns: dict[str, np.ndarray], measured: np.ndarray, known: np.ndarray, power: np.ndarray,
-            n2: np.ndarray, model: str) -> PowerFit:
-        """Least squares of ``measured - known`` (window means, W) on ``columns`` (named ``p0``,
-        ``c1``, ``c2``, ``k``; each (w,)), with its bootstrap, means, residual and bins.
-        ``known`` is the part of the measured power that is not fitted (kinetic and potential for
-        thrust); ``power`` and ``n2`` are per sample (for the bins)."""
+    def fit(self, pr: _Problem) -> PowerFit:
+        """Least squares of ``pr`` (eqs. (2), (3), (5)) with its bootstrap, means, residual and bins."""
         s, keep, w = self.series, self.keep, self.duration_s
-        names = list(columns)
-        a = np.column_stack([columns[k] for k in names])
+        a = pr.matrix
         rms_cols = np.sqrt(np.mean(a**2, axis=0))
         cond = float(np.linalg.cond(a / np.where(rms_cols > 0, rms_cols, 1.0)))
         if not math.isfinite(cond) or cond > MAX_CONDITION:
             v = s.airspeed_mps[keep]
             raise LogFitError(f"{s.file}: the usable samples cannot separate c1 from c2 (airspeeds {v.min():.1f} to "
                               f"{v.max():.1f} m/s, condition number {cond:.3g} > {MAX_CONDITION:g}); fly a wider range of speeds")
-        y = measured - known
-        x = dict(zip(names, _solve(a, y, w)))
+        y = pr.measured - pr.known
+        coef = _solve(a, y, w)
+        x = dict(zip(pr.columns, coef))
         boot = _bootstrap(a, y, w, self.block, self.bootstrap, self.seed)
-        predicted = a @ np.array([x[k] for k in names]) + known
+        predicted = a @ coef + pr.known
         total = float(w.sum())
         p0, c1, c2 = float(x.get("p0", 0.0)), float(x["c1"]), float(x["c2"])
         v = np.where(keep, s.airspeed_mps, 1.0)
         return PowerFit(
             c1=c1, c2=c2, p0_W=p0, energy_factor=float(x.get("k", 1.0)),
-            fit_rms_W=float(np.sqrt(np.sum(w * (measured - predicted) ** 2) / total)),
-            mean_measured_W=float(np.sum(w * measured) / total),
+            fit_rms_W=float(np.sqrt(np.sum(w * (pr.measured - predicted) ** 2) / total)),
+            mean_measured_W=float(np.sum(w * pr.measured) / total),
             mean_predicted_W=float(np.sum(w * predicted) / total),
-            c1_ci95=_ci(boot[:, names.index("c1")]), c2_ci95=_ci(boot[:, names.index("c2")]), model=model,
-            bins=_bins(s, keep, power, p0 + c1 * v**3 + c2 * n2 / v),
+            c1_ci95=_ci(boot[:, pr.columns.index("c1")]), c2_ci95=_ci(boot[:, pr.columns.index("c2")]),
+            model=pr.model,
+            bins=_bins(s, keep, pr.power - float(x.get("k", 1.0)) * self.rate_W, p0 + c1 * v**3 + c2 * pr.n2 / v),
         )
 
 

@@ -84,8 +84,8 @@ class TimeSeries:
 @dataclass(frozen=True)
 class TlogTelemetry:
     """What :func:`read_tlog` kept of a tlog (module docstring); a quantity is None when the log
-    has no message carrying it. ``frames``: messages parsed (all systems), ``bad_frames``: bytes
-    runs pymavlink could not parse (BAD_DATA)."""
+    has no message carrying it. ``frames``: messages parsed (all systems), ``bad_frames``: byte
+    runs pymavlink could not parse (BAD_DATA) and frames of unknown message ids (no CRC to check)."""
 
     file: str
     system_id: int | None
@@ -150,7 +150,7 @@ def read_tlog(path: str | Path) -> TlogTelemetry:
             if msg is None:
                 break
             kind = msg.get_type()
-            if kind == "BAD_DATA":
+            if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):   # an unknown id has no CRC to check
                 bad += 1
                 continue
             frames += 1
