@@ -18,6 +18,8 @@ Imports planner (Home, Trajectory, WaypointPlan, thin_trajectory) and flight_sim
   VFR_HUD, GPS_RAW_INT, SYS_STATUS, BATTERY_STATUS (measured electrical power), MISSION_CURRENT.
 - ``vehicle``: ``SimulatedVehicle`` and ``serve(run_dir, listen_url, ...)``.
 - ``tlog``: ``write_tlog(flight, path)``, simulated time stamps.
+- ``tlog_reader``: any ``.tlog`` back into typed time series (pymavlink's reader) and the log
+  fit's series (``tlog_series``, ``log_series``: Parquet or tlog), for ``identify --log``.
 - ``mission_export``: trajectory -> mission -> files (what the CLI calls).
 - ``udp_proxy``: a seeded lossy loopback UDP proxy (tests, bench/); ``synthetic``: a circle flight.
 
