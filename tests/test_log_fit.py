@@ -9,8 +9,8 @@ is 10 % off the drag polar in c1 (the installation effect), and a log fit then s
 that depends on the speeds flown.
 
 Reference values: ``identify("paper_uav")`` (trimmed flight). Tolerances: the issue's 2 % for the
-drag polar (eq. (5), measured 0.2 % on c1 and 0.01 % on c2). The thrust fit (eq. (1), what the
-planner's model sees) measured c2 0.45 % and c1 4.6 % above the drag fit: in the accelerations
+drag polar (eq. (5), measured -0.9 % on c1 and +0.2 % on c2). The thrust fit (eq. (1), what the
+planner's model sees) measured c2 -0.3 % and c1 +4.5 % off the drag fit: in the accelerations
 the thrust (18 N, 4 x the cruise thrust) at negative alpha pulls the wing down, so the lift and
 the induced drag are higher than the model's load factor says; the drag-polar fit removes it.
 """
