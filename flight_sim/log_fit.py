@@ -94,7 +94,7 @@ Gravity: the caller's (a uavrelay run's scenario ``g_mps2``), else :data:`DEFAUL
 potential term and ``a_n``.
 
 Readers: :func:`read_parquet_series` (a uavrelay flight.parquet, or any Parquet with its column
-names); a MAVLink ``.tlog`` is read by :mod:`mavlink_bridge.tlog_reader` into the same
+names), :func:`flight_log_series` (a FlightLog in memory); a MAVLink ``.tlog`` is read by :mod:`mavlink_bridge.tlog_reader` into the same
 :class:`LogSeries`. :func:`run_mass` finds the mass of a log in a uavrelay run directory. numpy,
 pyarrow for Parquet and planner.scenario: no JSBSim, no MAVLink here.
 """
@@ -114,7 +114,7 @@ __all__ = [
     "AIRSPEED_FLOOR_MPS", "BANK_LIMIT_DEG", "DEFAULT_GRAVITY_MPS2", "DEFAULT_WINDOW_S", "DEFAULT_BLOCK_S",
     "DEFAULT_BOOTSTRAP", "MIN_WINDOWS",
     "LogFitError", "LogSeries", "PowerFit", "LogFit", "RunMass",
-    "read_parquet_series", "usable_samples", "load_factor_sq", "fit_log", "run_mass",
+    "read_parquet_series", "flight_log_series", "usable_samples", "load_factor_sq", "fit_log", "run_mass",
 ]
 
 AIRSPEED_FLOOR_MPS = 5.0
@@ -335,30 +335,42 @@ def read_parquet_series(path: str | Path) -> LogSeries:
         raise LogFitError(f"flight log '{p}': not found") from None
     except (pa.ArrowException, OSError) as exc:
         raise LogFitError(f"flight log '{p}': not a readable Parquet file ({str(exc).splitlines()[0]})") from None
-    names = set(table.column_names)
-    for _, col in _PARQUET_REQUIRED:
-        if col not in names:
-            raise LogFitError(f"flight log '{p}': missing field '{col}' (the log fit needs "
-                              f"{', '.join(c for _, c in _PARQUET_REQUIRED)})")
-    if "thrust_power_W" not in names and "electrical_power_W" not in names:
-        raise LogFitError(f"flight log '{p}': missing field 'thrust_power_W' (or 'electrical_power_W'): "
-                          "the log fit needs a measured power")
-
     def col(name: str) -> np.ndarray:
         try:
             return table.column(name).to_numpy(zero_copy_only=False).astype(float)
         except (pa.ArrowException, TypeError, ValueError) as exc:
             raise LogFitError(f"flight log '{p}': column '{name}' is not numeric ({exc})") from None
 
+    return _series_from_columns(f"flight log '{p}'", str(p), "parquet", set(table.column_names), col)
+
+
+def flight_log_series(log: Any, file: str = "flight log") -> LogSeries:
+    """The fit's series of an in-memory :class:`flight_sim.flight_log.FlightLog` (a JSBSim flight
+    just flown, e.g. by the calibration loop); ``file`` names it in the output."""
+    from .flight_log import COLUMNS
+
+    return _series_from_columns(file, file, "parquet", set(COLUMNS), lambda name: np.asarray(getattr(log, name), float))
+
+
+def _series_from_columns(where: str, file: str, fmt: str, names: set[str], col) -> LogSeries:
+    """A LogSeries from the columns ``names`` (CONTRACT.md names) read by ``col(name)``; a
+    missing required column is a :class:`LogFitError` naming it."""
+    for _, c in _PARQUET_REQUIRED:
+        if c not in names:
+            raise LogFitError(f"{where}: missing field '{c}' (the log fit needs "
+                              f"{', '.join(c for _, c in _PARQUET_REQUIRED)})")
+    if "thrust_power_W" not in names and "electrical_power_W" not in names:
+        raise LogFitError(f"{where}: missing field 'thrust_power_W' (or 'electrical_power_W'): "
+                          "the log fit needs a measured power")
     if not {"vn_mps", "ve_mps", "vd_mps"} <= names:
-        names -= {"vn_mps", "ve_mps", "vd_mps"}
-    values = {col_name: col(col_name) for _, col_name in _PARQUET_REQUIRED + _PARQUET_OPTIONAL if col_name in names}
-    fields = {}
+        names = names - {"vn_mps", "ve_mps", "vd_mps"}
+    values = {c: col(c) for _, c in _PARQUET_REQUIRED + _PARQUET_OPTIONAL if c in names}
+    fields: dict[str, str] = {}
     for quantity, c in _PARQUET_REQUIRED[1:] + _PARQUET_OPTIONAL:
         if c in names:
             fields[quantity] = f"{fields[quantity]}/{c}" if quantity in fields else c
     return LogSeries(
-        file=str(p), format="parquet", t_s=values["t_s"], airspeed_mps=values["airspeed_mps"], alt_m=values["alt_m"],
+        file=file, format=fmt, t_s=values["t_s"], airspeed_mps=values["airspeed_mps"], alt_m=values["alt_m"],
         roll_rad=values["roll_rad"], vn_mps=values.get("vn_mps"), ve_mps=values.get("ve_mps"),
         vd_mps=values.get("vd_mps"), thrust_power_W=values.get("thrust_power_W"),
         electrical_power_W=values.get("electrical_power_W"), throttle=values.get("throttle"),

@@ -31,7 +31,8 @@ from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 
 from flight_sim.fly import fly, racetrack_trajectory
 from flight_sim.identify import identify
-from flight_sim.log_fit import LogFitError, fit_log, load_factor_sq, read_parquet_series, run_mass, usable_samples
+from flight_sim.log_fit import (LogFitError, fit_log, flight_log_series, load_factor_sq, read_parquet_series, run_mass,
+                                usable_samples)
 from mavlink_bridge.tlog import write_tlog
 from mavlink_bridge.tlog_reader import TlogError, tlog_series
 from planner.scenario import load_scenario, scenario_to_toml
@@ -113,9 +114,9 @@ def test_load_factor_from_the_track_beats_the_bank_angle(flight_parquet, flight,
     assert bank > 10 * track                                                # measured 56 W
 
 
-def test_log_fit_is_reproducible_and_its_json_is_the_contracts(parquet_fit, flight_parquet, trims):
-    again = fit_log(read_parquet_series(flight_parquet), trims.mass_kg, trims.gravity_mps2)
-    assert again.as_dict() == parquet_fit.as_dict()   # seeded bootstrap
+def test_log_fit_is_reproducible_and_its_json_is_the_contracts(parquet_fit, flight_parquet, flight, trims):
+    again = fit_log(flight_log_series(flight.log, file=str(flight_parquet)), trims.mass_kg, trims.gravity_mps2)
+    assert again.as_dict() == parquet_fit.as_dict()   # seeded bootstrap; the in-memory log reads as its file
     d = parquet_fit.as_dict()
     src = d["source"]
     assert src["format"] == "parquet" and src["file"] == str(flight_parquet)
