@@ -47,16 +47,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.energy import required_power_W
+from planner.energy import EnergyModel, required_power_W, substep_energies_J
 from planner.scenario import Scenario
 
 if TYPE_CHECKING:  # an annotation only: flight_sim.figures imports this module without JSBSim
+    from .flight_log import FlightLog
     from .jsbsim_boundary import AirframeParams
 
 __all__ = [
     "MeasuredEnergy",
     "EnergyPredictions",
     "air_relative_steps",
+    "model_energy_on_log_J",
     "electrical_power_W",
     "energy_balance_residual_J",
     "predict_energies",
@@ -168,3 +170,22 @@ def predict_energies(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray, sc
         c1, c2 = identified_c1_c2
         ident = float(np.sum(dt * required_power_W(v_air, a, dt, c1, c2, s.g_mps2, s.mass_kg)))
     return EnergyPredictions(float(np.sum(step_J)), float(np.sum(np.maximum(step_J, 0.0))), ident)
+
+
+def model_energy_on_log_J(log: "FlightLog", model: EnergyModel) -> float | None:
+    """An energy model (:class:`planner.energy.EnergyModel`) evaluated on a flown track [J].
+
+    The log's steps are slots (:func:`air_relative_steps`: air-relative velocities, the wind that
+    acted taken off); each step's energy is floored per sub-step as the model says, and the
+    recovered share ``eta`` counted back: ``sum_kj (1 - eta) max(E_kj, 0) + eta E_kj``. For the
+    paper's model (``eta = 1``) this is the sum of the steps' required energies, i.e. the flight's
+    ``model_energy_J`` when the model's c1, c2 are the plan's. None for a log of fewer than 3 rows.
+    """
+    if len(log.t_s) < 3:
+        return None
+    dt, v_air, a = air_relative_steps(log.t_s, log.ve_mps, log.vn_mps, log.wind_east_mps, log.wind_north_mps)
+    args = (model.c1_kg_per_m, model.c2_kg_m3_per_s4, model.g_mps2, model.mass_kg)
+    if model.recovers_all:
+        return float(np.sum(dt * required_power_W(v_air, a, dt, *args)))
+    e = substep_energies_J(v_air, a, dt, *args, substeps=model.substeps)
+    return float(np.sum((1.0 - model.eta) * np.maximum(e, 0.0) + model.eta * e))

@@ -59,12 +59,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from planner.energy import required_power_W
+from planner.energy import propulsion_power_W, required_power_W
 from planner.evaluate import evaluate, slot_rates
-from planner.scenario import Scenario
+from planner.scenario import AirframeLimits, Scenario
+from planner.scenario import airframe_scenario as planner_airframe_scenario
 from planner.trajectory import Trajectory
 
-from .energy_meter import air_relative_steps, predict_energies
+from .energy_meter import air_relative_steps, model_energy_on_log_J, predict_energies
 from .flight_log import FlightLog
 from .fly import FlightResult
 from .identify import Identification
@@ -93,6 +94,7 @@ __all__ = [
     "ee_ranking",
     "kendall_tau",
     "flight_entry",
+    "deceleration_profile",
 ]
 
 #: Segment names, in the order the breakdown lists them.
@@ -501,35 +503,42 @@ def _envelope_max_mps(identification: Identification) -> float | None:
 
 
 def airframe_scenario(scenario: Scenario, identification: Identification,
-                      margin: float = DEFAULT_STALL_MARGIN, *, never_exceed_mps: float | None = None) -> Scenario:
-    """``scenario`` re-parameterised for the identified airframe, to re-plan for it (issue 3).
+                      margin: float = DEFAULT_STALL_MARGIN, *, never_exceed_mps: float | None = None,
+                      recovery_efficiency: float | None = None) -> Scenario:
+    """``scenario`` re-parameterised for the identified airframe, to plan for it
+    (:func:`planner.scenario.airframe_scenario` with the identification's numbers).
 
-    Replaces c1, c2 by the drag-power fit (``identification.c1, .c2``: the airframe's
-    aerodynamics, eq. (1) of :mod:`flight_sim.identify`), ``mass_kg`` and ``g_mps2`` by the
-    airframe's mass and JSBSim's effective gravity there (the same g the fit used; MODEL.md),
-    ``v_min_mps`` by ``margin`` x its 1 g stall speed, and caps ``v_max_mps`` at the fastest level
-    speed the identification trimmed (:func:`_envelope_max_mps`; 39.7 m/s for paper_uav, 31.3 m/s for
-    the Aerosonde, both below their documented VNE of 40 m/s) and at ``never_exceed_mps`` when
-    given (identify does not read the airframe's ``uav/airspeed-never-exceed-mps``). The name becomes
-    ``f"{scenario.name}-{aircraft}"``. Raises :class:`ValidationError` (a ValueError) when the
-    stall margin leaves no speed range, and :class:`planner.scenario.ScenarioError` if the result
-    breaks another scenario rule (e.g. the loop cannot be closed at the capped v_max).
+    c1, c2 are the drag-power fit (``identification.c1, .c2``: the airframe's aerodynamics, eq. (1)
+    of :mod:`flight_sim.identify`), ``mass_kg`` and ``g_mps2`` the airframe's mass and JSBSim's
+    effective gravity there (the same g the fit used; MODEL.md), ``v_min_mps`` = ``margin`` x its
+    1 g stall speed; ``v_max_mps`` is capped at the fastest level speed the identification trimmed
+    (:func:`_envelope_max_mps`; 39.7 m/s for paper_uav, 31.3 m/s for the Aerosonde, both below their
+    documented VNE of 40 m/s) and at ``never_exceed_mps`` when given; ``a_max_mps2`` at the steepest
+    turn the guidance flies at ``v_min`` (its bank limit :data:`flight_sim.guidance.BANK_HARD_LIMIT_RAD`
+    and stall margin :data:`flight_sim.guidance.STALL_SPEED_MARGIN`). ``recovery_efficiency``: the
+    plan's eta when given (0 for a flight-aware plan). The name becomes ``f"{scenario.name}-{aircraft}"``.
+    Raises :class:`ValidationError` (a ValueError) when the stall margin leaves no speed range, and
+    :class:`planner.scenario.ScenarioError` if the result breaks another scenario rule (e.g. the
+    loop cannot be closed at the capped v_max).
     """
+    from .guidance import BANK_HARD_LIMIT_RAD, STALL_SPEED_MARGIN
+
     if not (math.isfinite(margin) and margin >= 1.0):
         raise ValidationError(f"airframe_scenario: margin = {margin!r}, expected a finite value >= 1")
     ident = identification
-    v_min = margin * ident.stall_speed_mps
     v_cap = _envelope_max_mps(ident)
-    v_max = scenario.v_max_mps if v_cap is None else min(scenario.v_max_mps, v_cap)
     if never_exceed_mps is not None:
-        v_max = min(v_max, float(never_exceed_mps))
+        v_cap = float(never_exceed_mps) if v_cap is None else min(v_cap, float(never_exceed_mps))
+    v_min, v_max = margin * ident.stall_speed_mps, scenario.v_max_mps if v_cap is None else min(scenario.v_max_mps, v_cap)
     if v_min >= v_max:
         raise ValidationError(f"airframe_scenario: '{ident.aircraft}' needs v_min = {margin} x stall speed "
                               f"{ident.stall_speed_mps:.2f} = {v_min:.2f} m/s, but v_max is {v_max:.2f} m/s")
-    return scenario.with_changes(
-        name=f"{scenario.name}-{ident.aircraft}", c1_kg_per_m=float(ident.c1), c2_kg_m3_per_s4=float(ident.c2),
-        v_min_mps=float(v_min), v_max_mps=float(v_max), mass_kg=float(ident.mass_kg), g_mps2=float(ident.gravity_mps2),
-    )
+    limits = AirframeLimits(name=ident.aircraft, c1_kg_per_m=float(ident.c1), c2_kg_m3_per_s4=float(ident.c2),
+                            mass_kg=float(ident.mass_kg), g_mps2=float(ident.gravity_mps2),
+                            stall_speed_mps=float(ident.stall_speed_mps), max_speed_mps=v_cap,
+                            bank_limit_rad=BANK_HARD_LIMIT_RAD)
+    return planner_airframe_scenario(scenario, limits, stall_margin=margin, recovery_efficiency=recovery_efficiency,
+                                     turn_margin=STALL_SPEED_MARGIN)
 
 
 # --------------------------------------------------------------------------------------------
@@ -704,4 +713,49 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
     entry.update(energy_balance_residual_J=result.energy_balance_residual_J, balance_start_s=result.balance_start_s,
                  regenerated_J=result.regenerated_J,
                  braking=result.braking, laps=result.laps, stall_speed_mps=result.stall_speed_mps)
+    # The energy model the plan was made with, on the flown air-relative track, against the
+    # measured thrust work (CONTRACT.md "Flight-aware plans"); for a paper-model plan it is
+    # model_energy_J.
+    own = None if scenario is None or not result.finished else model_energy_on_log_J(result.log, scenario.energy_model)
+    thrust = result.measured_energy_J.get("thrust_power", 0.0)
+    entry["own_model_energy_J"] = own
+    entry["own_model_error_pct"] = 100.0 * (own - thrust) / thrust if own is not None and thrust > 0 else None
+    entry["own_model_eta"] = None if scenario is None else scenario.recovery_efficiency
     return entry
+
+
+# --------------------------------------------------------------------------------------------
+# Deceleration profile: how much of a plan's braking drag alone can do
+def deceleration_profile(plan: Trajectory, c1_kg_per_m: float, c2_kg_m3_per_s4: float, mass_kg: float) -> dict[str, float]:
+    """A plan's decelerations against what the airframe's drag alone can shed (MODEL.md
+    "What the energy model leaves out").
+
+    Per slot, the along-track acceleration ``a_t = a.v_air / |v_air|`` [m/s^2] and the deceleration
+    drag gives with the thrust at zero, ``P(v, a) / (m |v_air|)`` (``P`` the exact propulsion power
+    with the airframe's c1, c2: the drag power, turns included). A slot decelerating harder needs
+    a brake (or a regenerating propeller). Returns ``max_decel_mps2`` (the hardest planned),
+    ``drag_decel_at_mean_speed_mps2`` (the straight-flight drag deceleration at the mean airspeed),
+    ``fraction_beyond_drag`` (the share of slots decelerating more than 10 % harder than drag
+    alone: they need braking; the margin keeps out coasting slots, which the planner's |a|^2
+    bound of the induced power puts slightly beyond the exact drag limit), ``braking_J`` (the
+    energy the brakes must take: the required energy's negative part on the airframe's
+    coefficients) and ``coasting_fraction`` (slots within 10 % of the drag limit: the plan glides
+    with the thrust off).
+    """
+    s = plan.scenario
+    v_air = s.air_velocity_mps(plan.v_mps)
+    a = plan.a_mps2
+    speed = np.hypot(v_air[:, 0], v_air[:, 1])
+    along = np.sum(a * v_air, axis=1) / speed
+    drag_W = propulsion_power_W(v_air, a, c1_kg_per_m, c2_kg_m3_per_s4, s.g_mps2)
+    drag_decel = drag_W / (mass_kg * speed)
+    required = s.dt_s * required_power_W(v_air, a, s.dt_s, c1_kg_per_m, c2_kg_m3_per_s4, s.g_mps2, mass_kg)
+    mean_v = float(speed.mean())
+    straight = (c1_kg_per_m * mean_v**3 + c2_kg_m3_per_s4 / mean_v) / (mass_kg * mean_v)
+    return {
+        "max_decel_mps2": float(max(0.0, -along.min())),
+        "drag_decel_at_mean_speed_mps2": float(straight),
+        "fraction_beyond_drag": float(np.mean(-along > drag_decel * 1.1)),
+        "coasting_fraction": float(np.mean(np.abs(-along - drag_decel) <= 0.1 * drag_decel)),
+        "braking_J": float(np.sum(np.maximum(-required, 0.0))),
+    }

@@ -45,11 +45,12 @@ def test_validate_writes_the_whole_run_directory(small_run) -> None:
                  "mission.waypoints", "flight.tlog", "recording.rrd", "report.md"):
         assert (out / name).is_file(), name
     assert {p.stem for p in (out / "plans").glob("*.json")} == {"algorithm1", "algorithm2", "non_robust", "zeng_ee",
-                                                              "circular", "out_and_back", "algorithm1_aerosonde"}
+                                                              "circular", "out_and_back", "flight_aware_paper_uav",
+                                                              "flight_aware_aerosonde"}
     assert list((out / "figures").glob("*.png"))
-    # (6 plans x 2 airframes + the aerosonde's own re-plan) x 2 modes; the primary flight is
-    # flight.parquet, the others under flights/
-    assert len(list((out / "flights").glob("*.parquet"))) == 25
+    # (6 plans + the airframe's own flight-aware plan) x 2 airframes x 2 modes; the primary flight
+    # is flight.parquet, the others under flights/
+    assert len(list((out / "flights").glob("*.parquet"))) == 27
     assert "Traceback" not in proc.stderr
 
 
@@ -70,13 +71,24 @@ def test_validate_summary_holds_the_contract_keys(small_run) -> None:
     # The finding MODEL.md predicts: the model, crediting the energy shed in decelerations, under-predicts.
     assert flight["model_energy_J"] < flight["measured_energy_J"]["thrust_power"]
     assert abs(flight["energy_error_floored_pct"]) < abs(flight["energy_error_pct"])
-    assert len(summary["flights"]) == 26
-    # The realistic airframe is re-planned with its own identified coefficients and stall margin.
-    replan = summary["replanned"]["aerosonde"]
-    identified = summary["airframes"]["aerosonde"]["identified"]
-    assert replan["plan"] == "algorithm1_aerosonde"
-    assert replan["c1_kg_per_m"] == pytest.approx(identified["c1"])
-    assert replan["v_min_mps"] == pytest.approx(1.3 * identified["stall_speed_mps"])
+    assert len(summary["flights"]) == 28
+    # Each airframe gets a flight-aware plan: its own identified coefficients, stall margin, no free braking.
+    for ac in ("paper_uav", "aerosonde"):
+        replan = summary["replanned"][ac]
+        identified = summary["airframes"][ac]["identified"]
+        assert replan["plan"] == f"flight_aware_{ac}" and replan["eta"] == 0.0
+        assert replan["c1_kg_per_m"] == pytest.approx(identified["c1"])
+        assert replan["v_min_mps"] == pytest.approx(1.3 * identified["stall_speed_mps"])
+        model = summary["plans"][f"flight_aware_{ac}"]["energy_model"]
+        assert model["eta"] == 0.0 and model["c1_kg_per_m"] == pytest.approx(identified["c1"])
+        # flown on its airframe in tracking mode, its own model meets the measured thrust work
+        own = next(f for f in summary["flights"] if f["name"] == f"flight_aware_{ac}-{ac}-tracking")
+        assert own["status"] == "ok" and abs(own["own_model_error_pct"]) < 5.0, own["own_model_error_pct"]
+        # and it flies a higher EE than the paper-model plan (which the aerosonde cannot even track)
+        ranking = summary["rankings"][f"{ac}-tracking"]["plans"]
+        assert ranking[f"flight_aware_{ac}"]["flown_ee_bit_per_J"] > (ranking["algorithm1"]["flown_ee_bit_per_J"] or 0.0)
+    for entry in summary["plans"].values():
+        assert set(entry["energy_by_model_J"]) == {"paper", "floored"}
     assert set(summary["rankings"]) == {"paper_uav-tracking", "paper_uav-mission", "aerosonde-tracking", "aerosonde-mission"}
     assert all(CONTRACT_FLIGHT_KEYS <= set(f) for f in summary["flights"])
     table = pq.read_table(out / "flight.parquet")

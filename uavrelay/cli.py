@@ -251,6 +251,32 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from .pipeline import run_calibrate
+
+    scenario = _scenario(args.scenario)
+    aircraft = _aircraft(args.aircraft)
+    if args.iterations < 1:
+        raise UsageError(f"--iterations {args.iterations}: must be >= 1")
+    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-calibrate-{aircraft}"
+    with RichReporter() as reporter:
+        run = run_calibrate(scenario, out, aircraft=aircraft, iterations=args.iterations, mode=args.mode,
+                            options=_flight_options(args), reporter=reporter)
+    for r in run.iterations:
+        flown = "n/a" if r["flown_ee_bit_per_J"] is None else f"{r['flown_ee_bit_per_J']:.1f}"
+        err = "n/a" if r["own_model_error_pct"] is None else f"{r['own_model_error_pct']:+.1f} %"
+        print(f"iteration {r['iteration']}: c1 = {r['c1_kg_per_m']:.4g}, c2 = {r['c2_kg_m3_per_s4']:.4g}; plan EE "
+              f"{r['plan_ee_bit_per_J']:.1f} bit/J, flown EE {flown} bit/J, own model {err} ({r['status']})")
+    print(f"wrote {out}/: summary.json, report.md; "
+          + ("the flown EE settled" if run.converged else "the flown EE did not settle"))
+    last = run.iterations[-1] if run.iterations else None
+    if last is None or not last["status"] == "ok":
+        print(f"uavrelay calibrate: iteration {len(run.iterations) - 1} ended '{last['status'] if last else 'none'}'",
+              file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
 def _cmd_fly(args: argparse.Namespace) -> int:
     from .pipeline import run_fly
 
@@ -363,6 +389,15 @@ def _parser() -> argparse.ArgumentParser:
     jobs_arg(sp)
     cache_arg(sp)
     sp.set_defaults(func=_cmd_validate)
+
+    sp = sub.add_parser("calibrate", help="plan, fly, identify c1, c2 from the flight log, re-plan, until the flown EE settles")
+    scenario_arg(sp)
+    sp.add_argument("--aircraft", default="aerosonde", help="airframe under aircraft/ (default: aerosonde)")
+    sp.add_argument("--iterations", type=int, default=4, metavar="K", help="at most K plan-fly-fit rounds (default: 4)")
+    sp.add_argument("--mode", choices=("tracking", "mission"), default="tracking", help="how each plan is flown (default: tracking)")
+    sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO-calibrate-AIRCRAFT)")
+    wind_args(sp)
+    sp.set_defaults(func=_cmd_calibrate)
 
     sp = sub.add_parser("fly", help="fly a saved trajectory or mission file in JSBSim")
     sp.add_argument("source", metavar="TRAJECTORY_OR_MISSION",

@@ -161,6 +161,12 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
 # uavrelay validate: plan, identify the airframes, fly every plan on each in both modes, compare.
 
 PRIMARY_PLAN = "algorithm1"
+
+
+def flight_aware_plan_name(aircraft: str) -> str:
+    """The flight-aware plan of an airframe, ``flight_aware_<airframe>`` (CONTRACT.md)."""
+    return f"flight_aware_{aircraft}"
+
 PRIMARY_AIRCRAFT = "paper_uav"
 PRIMARY_MODE = "tracking"
 DEFAULT_AIRCRAFT = ("paper_uav", "aerosonde")
@@ -195,8 +201,9 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
        unless ``cache`` is False);
     3. fly every plan on every airframe in tracking and mission mode, with the energy breakdown,
        the stall check of the plan against the airframe and the timing error;
-    4. for every airframe but the paper's, re-plan Algorithm 1 with its identified c1, c2 and
-       ``v_min`` = 1.3 x its stall speed, and fly that too (``plans/algorithm1_AIRCRAFT.json``);
+    4. for every airframe, plan Algorithm 1 flight-aware: no free braking (``eta = 0``), its
+       identified c1, c2 and mass, ``v_min`` = 1.3 x its stall speed, ``a_max`` from its bank
+       limit, the scenario's wind (``plans/flight_aware_AIRCRAFT.json``), and fly that on it too;
     5. rank the plans by EE as modelled and as flown, per airframe and mode;
     6. export the mission and telemetry log, the Rerun recording, the figures and the report.
 
@@ -222,16 +229,14 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
         rep.note(f"identified {name}: c1 = {i.c1:.4g} kg/m, c2 = {i.c2:.4g} kg m^3/s^4, stall {i.stall_speed_mps:.1f} m/s "
                  f"({time.perf_counter() - t0:.1f} s)")
 
-    # Every airframe but the paper's also flies Algorithm 1 re-planned with its own c1, c2 and stall speed.
+    # Every airframe also flies its own flight-aware Algorithm 1 plan (CONTRACT.md "Flight-aware plans").
     replans: dict[str, tuple[str, Scenario]] = {}
     replan_notes: dict[str, dict[str, Any]] = {}
     for name in aircraft:
-        if name == PRIMARY_AIRCRAFT:
-            continue
         try:
-            replans[name] = (f"{PRIMARY_PLAN}_{name}", airframe_scenario(scenario, idents[name]))
+            replans[name] = (flight_aware_plan_name(name), airframe_scenario(scenario, idents[name], recovery_efficiency=0.0))
         except ValueError as exc:
-            rep.note(f"no re-plan for {name}: {exc}")
+            rep.note(f"no flight-aware plan for {name}: {exc}")
             replan_notes[name] = {"status": f"failed: {exc}"}
     plan_run = run_plan(scenario, out, algorithms, rep, jobs=jobs, cache=cache,
                         extra={plan_name: (algorithm1, own) for plan_name, own in replans.values()})
@@ -241,7 +246,17 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
     for name, (plan_name, own) in replans.items():
         summary["replanned"][name] = {"plan": plan_name, "scenario": own.name, "c1_kg_per_m": own.c1_kg_per_m,
                                       "c2_kg_m3_per_s4": own.c2_kg_m3_per_s4, "v_min_mps": own.v_min_mps,
-                                      "v_max_mps": own.v_max_mps}
+                                      "v_max_mps": own.v_max_mps, "a_max_mps2": own.a_max_mps2,
+                                      "mass_kg": own.mass_kg, "eta": own.recovery_efficiency,
+                                      "wind_en_mps": list(own.wind_en_mps)}
+
+    # How hard each airframe's plans brake against what its drag alone can shed.
+    from flight_sim.validation import deceleration_profile
+
+    for name, (plan_name, _) in replans.items():
+        i = idents[name]
+        summary["replanned"][name]["deceleration"] = {
+            p: deceleration_profile(plan_run.plans[p], i.c1, i.c2, i.mass_kg) for p in (PRIMARY_PLAN, plan_name)}
 
     # Which plans fly on which airframe: every plan of the scenario, plus the airframe's own re-plan.
     base_plans = {name: plan_run.plans[name] for name in algorithms}
@@ -254,6 +269,10 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
     summary["rankings"] = {}
     total = sum(len(p) for p in plans_for.values()) * len(MODES)
     done = 0
+    # The flights fly in the wind the plans were made for, unless the options ask for another.
+    wind_ned = options.wind_ned_mps
+    if scenario.has_wind and not any(wind_ned):
+        wind_ned = (scenario.wind_en_mps[1], scenario.wind_en_mps[0], 0.0)
     for name in aircraft:
         ident = idents[name]
         for mode in MODES:
@@ -261,7 +280,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
             for plan_name, traj in plans_for[name].items():
                 done += 1
                 rep.start(f"flight {done}/{total}: {plan_name} on {name}, {mode} mode")
-                res = fly(traj, aircraft=name, mode=mode, wind_ned_mps=options.wind_ned_mps,
+                res = fly(traj, aircraft=name, mode=mode, wind_ned_mps=wind_ned,
                           turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2))
                 results[plan_name] = res
                 entry = _flight_summary(res, traj, plan_name, ident)
@@ -314,7 +333,9 @@ def _flight_line(entry: dict[str, Any]) -> str:
     measured = entry["measured_energy_J"]["thrust_power"]
     return (f"track {entry['track_error_rms_m']:.1f} m RMS, thrust work {measured / 1e3:.1f} kJ, "
             f"model {entry['model_energy_J'] / 1e3:.1f} kJ ({entry['energy_error_pct']:+.1f} %), "
-            f"floored {entry['model_energy_floored_J'] / 1e3:.1f} kJ ({entry['energy_error_floored_pct']:+.1f} %)")
+            f"floored {entry['model_energy_floored_J'] / 1e3:.1f} kJ ({entry['energy_error_floored_pct']:+.1f} %)"
+            + (f", own model (eta {entry['own_model_eta']:g}) {entry['own_model_error_pct']:+.1f} %"
+               if entry.get("own_model_error_pct") is not None and entry.get("own_model_eta") != 1.0 else ""))
 
 
 # --------------------------------------------------------------------------------------------
@@ -369,3 +390,111 @@ def run_fly(source: str | Path, out_dir: str | Path, *, aircraft: str = PRIMARY_
     atomic_write_text(out / "flight.json", json.dumps(json_clean(entry), indent=1))
     rep.done(entry["name"], _flight_line(entry))
     return entry
+
+
+# --------------------------------------------------------------------------------------------
+# uavrelay calibrate: plan -> fly -> identify from the flight log -> re-plan, until the flown EE settles.
+
+DEFAULT_CALIBRATION_ITERATIONS = 4
+#: The loop has settled when the flown EE changes by less than this (relative) between iterations.
+CALIBRATION_TOL = 0.01
+
+
+@dataclass
+class CalibrateRun:
+    """What ``uavrelay calibrate`` produced: the iterations (CONTRACT.md ``summary.calibration``)."""
+
+    iterations: list[dict[str, Any]]
+    converged: bool
+    summary: dict[str, Any]
+    out_dir: Path
+
+
+def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "aerosonde",
+                  iterations: int = DEFAULT_CALIBRATION_ITERATIONS, mode: str = PRIMARY_MODE,
+                  options: FlightOptions = FlightOptions(), reporter: Reporter | None = None) -> CalibrateRun:
+    """The calibration loop of the flight-aware planning issue, writing a run directory.
+
+    Iteration k plans Algorithm 1 flight-aware for ``aircraft`` (``eta = 0``, its stall speed,
+    speed and bank limits and mass from :func:`flight_sim.identify.identify`) with the energy
+    coefficients ``c1_k, c2_k`` (k = 0: the scenario's, e.g. the paper's), warm-started from the
+    previous iteration's plan; flies it (``mode``); fits c1, c2 to the flight's own log
+    (:func:`flight_sim.log_fit.fit_log`, the thrust-power fit: the kinetic and potential power
+    removed exactly), which become ``c1_{k+1}, c2_{k+1}``. It stops when the flown EE changes by
+    less than :data:`CALIBRATION_TOL` between iterations, or after ``iterations``. Each
+    iteration's coefficients, plan EE (under its own model), flown EE (worst-case secrecy on the
+    flown path over the measured thrust work), the own model's error against the measured thrust
+    work and the fitted coefficients go to ``summary.json`` ``calibration`` and ``report.md``.
+    A flight that fails or a log the fit cannot use ends the loop with that iteration's status.
+    """
+    from flight_sim.fly import fly
+    from flight_sim.identify import identify
+    from flight_sim.log_fit import LogFitError, fit_log, read_parquet_series
+    from flight_sim.validation import airframe_scenario, flight_entry, flown_secrecy_bits
+
+    if iterations < 1:
+        raise ValueError(f"calibrate: iterations = {iterations!r}, expected >= 1")
+    rep = reporter or Reporter()
+    out = Path(out_dir)
+    t_run = time.perf_counter()
+    ident = identify(aircraft)
+    atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
+    c1, c2 = scenario.c1_kg_per_m, scenario.c2_kg_m3_per_s4
+    summary: dict[str, Any] = {"scenario": scenario.name, "aircraft": aircraft, "mode": mode, "plans": {},
+                               "flights": [], "calibration": []}
+    records: list[dict[str, Any]] = summary["calibration"]
+    previous: Trajectory | None = None
+    converged = False
+    for k in range(iterations):
+        own = airframe_scenario(scenario, ident, recovery_efficiency=0.0).with_changes(
+            name=f"{scenario.name}-{aircraft}-calibration{k}", c1_kg_per_m=float(c1), c2_kg_m3_per_s4=float(c2))
+        name = f"calibration_{k}"
+        rep.start(f"calibration {k + 1}/{iterations}: planning with c1 = {c1:.4g}, c2 = {c2:.4g}")
+        plan = algorithm1(own, initial=previous).replace(algorithm=name)
+        plan.save(out / "plans" / f"{name}.json")
+        summary["plans"][name] = plan_entry(plan)
+        rep.start(f"calibration {k + 1}/{iterations}: flying {name} on {aircraft}, {mode} mode")
+        res = fly(plan, aircraft=aircraft, mode=mode, wind_ned_mps=options.wind_ned_mps,
+                  turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2))
+        entry = flight_entry(res, name, aircraft, mode, identification=ident, scenario=own)
+        log_path = out / "flights" / f"{entry['name']}.parquet"
+        res.log.save(log_path)
+        summary["flights"].append(entry)
+        record: dict[str, Any] = {
+            "iteration": k, "c1_kg_per_m": float(c1), "c2_kg_m3_per_s4": float(c2),
+            "plan_ee_bit_per_J": summary["plans"][name]["ee_bit_per_J"], "plan_iterations": plan.iterations,
+            "plan_seconds": plan.seconds, "status": res.status, "track_error_rms_m": res.track_error_rms_m,
+            "flown_ee_bit_per_J": None, "own_model_error_pct": entry["own_model_error_pct"], "fitted": None,
+        }
+        records.append(record)
+        if res.ok and res.measured_energy_J["thrust_power"] > 0:
+            record["flown_ee_bit_per_J"] = flown_secrecy_bits(plan, res) / res.measured_energy_J["thrust_power"]
+        try:
+            fit = fit_log(read_parquet_series(log_path), mass_kg=ident.mass_kg, gravity_mps2=ident.gravity_mps2,
+                          mass_source="airframe") if res.ok else None
+        except LogFitError as exc:
+            record["status"] = f"failed: log fit: {exc}"
+            fit = None
+        write_summary(out / "summary.json", summary)
+        if fit is None or fit.thrust is None or record["flown_ee_bit_per_J"] is None:
+            rep.note(f"calibration stopped at iteration {k}: {record['status']}")
+            break
+        record["fitted"] = {"c1_kg_per_m": fit.thrust.c1, "c2_kg_m3_per_s4": fit.thrust.c2,
+                            "c1_ci95": list(fit.thrust.c1_ci95), "c2_ci95": list(fit.thrust.c2_ci95),
+                            "fit_rms_W": fit.thrust.fit_rms_W, "samples_used": fit.samples_used}
+        rep.done(name, f"plan EE {record['plan_ee_bit_per_J']:.1f} bit/J, flown EE {record['flown_ee_bit_per_J']:.1f} bit/J, "
+                       f"own model {record['own_model_error_pct']:+.1f} %; fitted c1 = {fit.thrust.c1:.4g}, c2 = {fit.thrust.c2:.4g}")
+        write_summary(out / "summary.json", summary)
+        if k > 0:
+            before = records[k - 1]["flown_ee_bit_per_J"]
+            if abs(record["flown_ee_bit_per_J"] - before) < CALIBRATION_TOL * abs(before):
+                converged = True
+                break
+        c1, c2, previous = fit.thrust.c1, fit.thrust.c2, plan
+    summary["calibration_converged"] = converged
+    summary["wall_seconds"] = time.perf_counter() - t_run
+    write_summary(out / "summary.json", summary)
+    from .report import calibration_report
+
+    atomic_write_text(out / "report.md", calibration_report(summary))
+    return CalibrateRun(records, converged, summary, out)

@@ -32,7 +32,8 @@ from planner.files import atomic_write_text
 
 __all__ = ["NA", "PaperRow", "PAPER_TABLE_I", "PLAN_COLUMNS", "BREAKDOWN_COLUMNS", "FIGURE_CAPTIONS", "plans_table",
            "paper_table", "bound_section", "findings", "findings_section", "flight_section", "airframes_section",
-           "breakdown_table", "breakdown_section", "stall_section", "replanned_section", "ranking_section",
+           "breakdown_table", "breakdown_section", "stall_section", "replanned_section", "flight_aware_section",
+           "calibration_section", "calibration_report", "ranking_section",
            "failures_section", "render_report", "write_report", "RunOutputs", "write_run_outputs"]
 
 
@@ -696,12 +697,105 @@ def replanned_section(summary: Mapping[str, Any]) -> str | None:
                          f"{_fmt(_get(sc, 'limit_mps'), 1.0, '.2f')} m/s; {100 * below:.1f} % of its slots below it, "
                          f"{100 * turning:.1f} % below it with the load factor of the planned turns.")
     return "\n".join([
-        "Algorithm 1 planned again for each airframe other than the paper's, with its identified c1, c2 (drag-power fit), "
-        "its mass, and v_min = margin x its stall speed.",
+        "Algorithm 1 planned for each airframe, flight-aware (no free braking), with its identified c1, c2 (drag-power fit), "
+        "its mass, v_min = margin x its stall speed and a_max from its bank limit.",
         "",
         _table(headers, rows, text_columns=3),
         *([""] + notes if notes else []),
     ])
+
+
+def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
+    """Each airframe's flight-aware plan (eta = 0, its own coefficients and limits) against the
+    paper-model plan on the same airframe: flown EE, each plan's own model against the measured
+    thrust work, brake energy, and the decelerations each plan asks for against what drag alone
+    sheds. None without flight-aware plans."""
+    rp_all = summary.get("replanned")
+    if not isinstance(rp_all, Mapping):
+        return None
+    paper_plan = "algorithm1"
+    headers = ["airframe", "mode", f"flown EE {paper_plan} [bit/J]", "flown EE flight-aware [bit/J]", "gain",
+               f"{paper_plan}: paper model vs thrust work", "flight-aware: own model vs thrust work",
+               f"brake {paper_plan} [kJ]", "brake flight-aware [kJ]"]
+    rows, decel = [], []
+    for ac, rp in rp_all.items():
+        plan = _get(rp, "plan")
+        if not isinstance(plan, str) or not plan.startswith("flight_aware_"):
+            continue
+        for mode in ("tracking", "mission"):
+            paper_e, aware_e = _find_flight(summary, f"{paper_plan}-{ac}-{mode}"), _find_flight(summary, f"{plan}-{ac}-{mode}")
+            if aware_e is None:
+                continue
+            f_paper = _ranking_plan(summary, str(ac), mode, paper_plan, "flown_ee_bit_per_J")
+            f_aware = _ranking_plan(summary, str(ac), mode, plan, "flown_ee_bit_per_J")
+            gain = f"{100 * (f_aware / f_paper - 1):+.1f} %" if f_paper and f_aware else NA
+            paper_err = _num(_get(paper_e, "own_model_error_pct")) if paper_e is not None else None
+            if paper_e is not None and not _finished(paper_e):
+                paper_err = None
+            aware_err = _num(aware_e.get("own_model_error_pct")) if _finished(aware_e) else None
+            rows.append([str(ac), mode, _fmt(f_paper, 1.0, ".0f") if f_paper else str(_get(paper_e, "status") or NA),
+                         _fmt(f_aware, 1.0, ".0f") if f_aware else str(aware_e.get("status", NA)), gain,
+                         f"{paper_err:+.1f} %" if paper_err is not None else NA,
+                         f"{aware_err:+.1f} %" if aware_err is not None else NA,
+                         _fmt(_get(paper_e, "measured_energy_J", "brake"), 1e-3, ".2f"),
+                         _fmt(_get(aware_e, "measured_energy_J", "brake"), 1e-3, ".2f")])
+        d = _get(rp, "deceleration")
+        if isinstance(d, Mapping):
+            for p, prof in d.items():
+                if not isinstance(prof, Mapping):
+                    continue
+                decel.append(
+                    f"- {p} on the {ac}: hardest deceleration {_fmt(prof.get('max_decel_mps2'), 1.0, '.2f')} m/s^2 against "
+                    f"{_fmt(prof.get('drag_decel_at_mean_speed_mps2'), 1.0, '.2f')} m/s^2 that drag alone sheds at its mean "
+                    f"airspeed; {_pct(prof.get('fraction_beyond_drag'))} of its slots brake harder than drag, "
+                    f"{_pct(prof.get('coasting_fraction'))} coast at the drag limit; the brakes must take "
+                    f"{_fmt(prof.get('braking_J'), 1e-3, '.2f')} kJ per lap.")
+    if not rows:
+        return None
+    return "\n".join([
+        "Algorithm 1 planned for each airframe with the energy it will really spend: no free braking (eta = 0, the "
+        "required energy floored per quarter slot), the airframe's identified c1, c2 (drag-power fit) and mass, "
+        "v_min = 1.3 x its stall speed and a_max from its bank limit. Flown EE is the worst-case secrecy on the flown "
+        "path over the measured thrust work; each plan's own model (the paper's for algorithm1, eta = 0 for the "
+        "flight-aware plan) is evaluated on the flown air-relative track.",
+        "",
+        _table(headers, rows, text_columns=2),
+        *([""] + decel if decel else []),
+    ])
+
+
+def calibration_section(summary: Mapping[str, Any]) -> str | None:
+    """``summary["calibration"]`` (``uavrelay calibrate``): each iteration's coefficients, plan EE,
+    flown EE, own-model error and the coefficients fitted to its flight log. None without it."""
+    cal = summary.get("calibration")
+    if not isinstance(cal, list) or not cal:
+        return None
+    headers = ["iteration", "c1 planned [kg/m]", "c2 planned [kg m^3/s^4]", "plan EE [bit/J]", "flown EE [bit/J]",
+               "own model vs thrust work", "track RMS [m]", "c1 fitted (95 %)", "c2 fitted (95 %)", "status"]
+    rows = []
+    for r in cal:
+        fit = r.get("fitted") or {}
+        ci1, ci2 = fit.get("c1_ci95") or [None, None], fit.get("c2_ci95") or [None, None]
+        err = _num(r.get("own_model_error_pct"))
+        rows.append([str(r.get("iteration")), _fmt(r.get("c1_kg_per_m"), 1.0, ".4e"), _fmt(r.get("c2_kg_m3_per_s4"), 1.0, ".1f"),
+                     _fmt(r.get("plan_ee_bit_per_J"), 1.0, ".1f"), _fmt(r.get("flown_ee_bit_per_J"), 1.0, ".1f"),
+                     f"{err:+.1f} %" if err is not None else NA, _fmt(r.get("track_error_rms_m"), 1.0, ".1f"),
+                     f"{_fmt(fit.get('c1_kg_per_m'), 1.0, '.4e')} [{_fmt(ci1[0], 1.0, '.4e')}, {_fmt(ci1[1], 1.0, '.4e')}]" if fit else NA,
+                     f"{_fmt(fit.get('c2_kg_m3_per_s4'), 1.0, '.1f')} [{_fmt(ci2[0], 1.0, '.1f')}, {_fmt(ci2[1], 1.0, '.1f')}]" if fit else NA,
+                     str(r.get("status", NA))])
+    verdict = ("The flown EE settled (changed by less than 1 %)." if summary.get("calibration_converged")
+               else "The flown EE did not settle within the iterations allowed.")
+    return "\n".join([
+        "Plan (flight-aware, eta = 0) -> fly -> fit c1, c2 to the flight's own log (thrust power, the kinetic and "
+        "potential power removed exactly) -> re-plan with them, warm-started from the previous plan.",
+        "", _table(headers, rows, text_columns=1), "", verdict])
+
+
+def calibration_report(summary: Mapping[str, Any]) -> str:
+    """``report.md`` of a ``uavrelay calibrate`` run."""
+    section = calibration_section(summary) or "No iteration finished."
+    return (f"# uavrelay calibration: {summary.get('aircraft', NA)} on {summary.get('scenario', NA)}\n\n"
+            f"## The calibration loop\n\n{section}\n")
 
 
 def ranking_section(summary: Mapping[str, Any]) -> str | None:
@@ -811,6 +905,7 @@ def render_report(summary: Mapping[str, Any], figures: Sequence[str | Path] = ()
     for heading, section in (("Airframes: identified c1, c2", airframes_section),
                              ("Energy by flight segment", breakdown_section),
                              ("Stall check", stall_section),
+                             ("Flight-aware plans against the paper-model plan", flight_aware_section),
                              ("Re-planned for the airframe", replanned_section),
                              ("EE ranking: model against flight", ranking_section),
                              ("Failed flights", failures_section)):

@@ -17,7 +17,10 @@ FORMAT = "uavrelay.summary/1"
 
 
 def plan_entry(traj: Trajectory, metrics: PlanMetrics | None = None, ee_max_bit_per_J: float | None = None) -> dict[str, Any]:
-    """One ``plans`` entry: CONTRACT.md's keys plus the floored energy and the ratio to the bound."""
+    """One ``plans`` entry: CONTRACT.md's keys plus the floored energy and the ratio to the bound,
+    ``energy_by_model_J`` (the plan under the paper's and the no-recovery model) and, for a plan
+    priced without free braking, its ``energy_model``. ``ee_bit_per_J`` and ``energy_J`` are under
+    the plan's own model."""
     m = evaluate(traj) if metrics is None else metrics
     entry: dict[str, Any] = {
         "ee_bit_per_J": m.ee_bit_per_J,
@@ -41,6 +44,12 @@ def plan_entry(traj: Trajectory, metrics: PlanMetrics | None = None, ee_max_bit_
         "iterations": traj.iterations,
         "seconds": traj.seconds,
     }
+    entry["energy_by_model_J"] = m.energy_by_model_J
+    model = traj.scenario.energy_model
+    if not model.recovers_all:  # a flight-aware plan says what it was priced with (CONTRACT.md)
+        entry["energy_model"] = {"eta": model.eta, "c1_kg_per_m": model.c1_kg_per_m,
+                                 "c2_kg_m3_per_s4": model.c2_kg_m3_per_s4, "mass_kg": model.mass_kg,
+                                 "substeps": model.substeps}
     if ee_max_bit_per_J:
         entry["ratio_to_bound"] = m.ee_bit_per_J / ee_max_bit_per_J
     return entry
