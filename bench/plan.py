@@ -9,8 +9,11 @@ planner.power_step.clarabel_seconds); (2) one trajectory step (P2) for N = 100 .
 a fresh process so that its peak memory (ru_maxrss) is its own: time of the first solve (build +
 compile + solve), of a second solve at the same iterate, Clarabel's share, and the fitted growth
 exponent of the per-step time against N (and its ratio to the N = 100 step, the baseline measured
-in the same run); (3) the DPP decision: the same step with cvxpy's parameter re-use at small N.
-Goals (issue 2): paper converged < 10 s, >= 70 % inside Clarabel, growth <= N^1.5, N = 1600 < 4 GB.
+in the same run); (3) the DPP decision: the same step with cvxpy's parameter re-use at small N;
+(4) the flight-aware P2 step (eta = 0: no free braking, MODEL.md) against the paper-model step at
+the same iterate, alternating in one process, and Algorithm 1 under both models.
+Goals (issue 2): paper converged < 10 s, >= 70 % inside Clarabel, growth <= N^1.5, N = 1600 < 4 GB;
+(issue 8) the flight-aware step <= 1.3 x the paper-model step.
 """
 
 from __future__ import annotations
@@ -113,11 +116,51 @@ def bench_dpp(ns: list[int]) -> None:
               f"{max(r['first_s'] - f['first_s'], 0) / max(f['second_s'] - r['second_s'], 1e-9):.0f} steps")
 
 
+def bench_flight_aware(repeats: int = 5) -> None:
+    """P2 with eta = 0 against P2 with eta = 1 on `paper` (N = 200) at the same iterates (the start
+    with P1's powers, and Algorithm 1's plan), solved alternately so that load on the machine hits
+    both alike; then Algorithm 1 under both models."""
+    from planner import power_step as ps
+    from planner.algorithms import algorithm1
+    from planner.evaluate import evaluate
+    from planner.initial import initial_trajectory
+    from planner.scenario import load_scenario
+    from planner.trajectory_step import TrajectoryStepProblem
+
+    paper = load_scenario("paper")
+    aware = paper.with_changes(recovery_efficiency=0.0)
+    start = initial_trajectory(paper)
+    sol = ps.solve_power_step(paper, start.q_m)
+    start = start.replace(p_b_W=sol.p_b_W, p_u_W=sol.p_u_W, zeta=sol.zeta)
+    plans = {}
+    for name, s in (("paper (eta = 1)", paper), ("flight-aware (eta = 0)", aware)):
+        t0 = time.perf_counter()
+        plans[name] = algorithm1(s)
+        print(f"Algorithm 1, {name}: {time.perf_counter() - t0:.1f} s, {plans[name].iterations - 1} iterations, "
+              f"EE {evaluate(plans[name]).ee_bit_per_J:.1f} bit/J under its own model ({plans[name].status})")
+    problems = {"paper (eta = 1)": TrajectoryStepProblem(paper), "flight-aware (eta = 0)": TrajectoryStepProblem(aware)}
+    for where, traj in (("the start", start), ("Algorithm 1's plan", plans["paper (eta = 1)"])):
+        m = evaluate(traj)
+        lam = m.secrecy_bits / (paper.bandwidth_Hz * paper.dt_s) / m.energy_J
+        times: dict[str, list[float]] = {k: [] for k in problems}
+        inside: dict[str, list[float]] = {k: [] for k in problems}
+        for _ in range(repeats):
+            for name, prob in problems.items():
+                step = prob.solve(traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam, a_mps2=traj.a_mps2)
+                times[name].append(step.wall_seconds)
+                inside[name].append(step.solve_seconds)
+        med = {k: float(np.median(v)) for k, v in times.items()}
+        print(f"== P2 step at {where} (N = {paper.slots}, median of {repeats}, alternating): "
+              + ", ".join(f"{k} {med[k]:.3f} s (Clarabel {float(np.median(inside[k])):.3f} s)" for k in problems)
+              + f"; flight-aware / paper: {med['flight-aware (eta = 0)'] / med['paper (eta = 1)']:.2f} x (goal <= 1.3 x)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--step", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--reuse", type=int, choices=(0, 1), help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="N up to 400 only")
+    ap.add_argument("--flight-aware", action="store_true", help="only the flight-aware step against the paper-model step")
     args = ap.parse_args()
     if args.step:
         print(json.dumps(one_step(args.step, None if args.reuse is None else bool(args.reuse))))
@@ -125,9 +168,13 @@ def main() -> None:
     import warnings
 
     warnings.simplefilter("ignore")
+    if args.flight_aware:
+        bench_flight_aware()
+        return
     bench_algorithm1()
     bench_growth([100, 200, 400] if args.quick else [100, 200, 400, 800, 1600])
     bench_dpp([100, 200])
+    bench_flight_aware()
 
 
 if __name__ == "__main__":

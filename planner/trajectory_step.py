@@ -313,11 +313,16 @@ class TrajectoryStepProblem:
         # The iterate's sub-slot end velocities V^k_{j+1}, j = 0..k-1, and their squared norms.
         self.sub_k = [cp.Parameter((n, 2)) for _ in range(k)]
         self.sub_k2 = [cp.Parameter(n, nonneg=True) for _ in range(k)]
+        # |V_j|^2 <= w_j as one rotated cone per slot, ||(2 V_j, w_j - 1)|| <= w_j + 1: cp.square
+        # makes one cone per component, twice as many; measured (paper, N = 200, alternating
+        # solves) 1.50 -> 1.38 x the paper-model step at the start, 1.32 -> 1.21 x at its plan.
+        w = self._sub_speed2 = cp.Variable((n, k))
         for j in range(k):
             v_j = v_air + (j * h) * a if j else v_air
             v_next = v_air + ((j + 1) * h) * a
+            cons.append(cp.SOC(w[:, j] + 1, cp.hstack([2 * v_j, cp.reshape(w[:, j] - 1, (n, 1), order="C")]), axis=1))
             tangent = 2 * cp.sum(cp.multiply(self.sub_k[j], v_next), axis=1) - self.sub_k2[j]
-            self._r_bounds.append(-h * u + half_m * (cp.sum(cp.square(v_j), axis=1) - tangent))
+            self._r_bounds.append(-h * u + half_m * (w[:, j] - tangent))
             cons.append(r[:, j] >= self._r_bounds[-1])
         return s.dt_s * cp.sum(u) + (1.0 - eta) * cp.sum(r)
 
@@ -341,6 +346,8 @@ class TrajectoryStepProblem:
         self.v.value, self.a.value, self.tau.value = v, a, tau
         self.s.value = np.sum(a * a, axis=1) / tau
         self.drag_power_W.value = self._u_bound.value
+        h = s.dt_s / self.model.substeps
+        self._sub_speed2.value = np.column_stack([np.sum((v_air + (j * h) * a) ** 2, axis=1) for j in range(self.model.substeps)])
         self.braking_J.value = np.maximum(np.column_stack([r.value for r in self._r_bounds]), 0.0)
         return float(self.energy.value)
 
