@@ -46,7 +46,8 @@
      (positive rolls right, fcs/left-aileron-pos-rad) follow [BM] directly.
   6. Propeller inertia 3.5e-2 kg m^2 instead of a realistic 2.2e-3 so that JSBSim's trim
      converges with this stiff motor (see Engines/aerosonde_prop.xml); the excess gyroscopic
-     moment is removed by the *_prop_gyro_compensation terms below.
+     moment is removed by the *_prop_gyro_compensation terms below, and the excess reaction
+     torque of spinning the propeller up or down by aero/moment/l_prop_inertia_compensation.
 
   Structural and operating limits (documented here; the flight harness checks them)
   - Load factor: +3.8 g / -1.5 g (FAR 23 "normal category" limits, adopted as a conservative
@@ -336,6 +337,30 @@
                       <property> velocities/r-aero-rad_sec </property> </product>
             <product> <value> 0.17 </value> <property> fcs/left-aileron-pos-rad </property> </product>
             <product> <value> -0.0024 </value> <property> fcs/rudder-pos-rad </property> </product>
+          </sum>
+        </product>
+      </function>
+      <function name="aero/moment/l_prop_inertia_compensation">
+        <description> Removes uav/prop-gyro-removed-fraction of the part of the propeller's rolling
+          moment that spins the propeller up or down, deviation 6. The motor's reaction torque
+          moments/l-prop-lbsft is the aerodynamic torque (-propeller-power / omega, what the air
+          takes) plus I_model domega/dt; with the 16 times too large I_model a throttle step moves
+          16 times the real angular momentum into the airframe (measured: 44 N m for a step from
+          trim to closed throttle at 20 m/s, and roll upsets past 100 deg once the autopilot closes
+          the throttle before braking), so this removes the fraction 1 - I_real / I_model of that
+          part; it is zero in steady flight (identification and trims are unchanged). </description>
+        <product>
+          <value> -1.0 </value>
+          <property> uav/prop-gyro-removed-fraction </property>
+          <sum>
+            <property> moments/l-prop-lbsft </property>
+            <quotient>
+              <property> propulsion/engine[0]/propeller-power-ftlbps </property>
+              <max>
+                <product> <property> propulsion/engine[0]/propeller-rpm </property> <value> 0.10471976 </value> </product>
+                <value> 1.0 </value>
+              </max>
+            </quotient>
           </sum>
         </product>
       </function>
