@@ -74,7 +74,7 @@ class InnerLoops:
         self._engaged.set_double_value(1.0)
 
     def set_airspeed_floor(self, airspeed_mps: float) -> None:
-        """The lowest airspeed guidance allows; the speed brake fades out above it (0: no floor)."""
+        """The lowest airspeed guidance allows; deceleration (idle propeller, speed brake) fades out above it (0: no floor)."""
         self.model.set("ap/vt-floor-fps", airspeed_mps * M_TO_FT)
 
     def disable_alpha_limiter(self) -> None:

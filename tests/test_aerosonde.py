@@ -217,9 +217,9 @@ def test_a_turn_too_tight_for_the_aerosonde_is_flown_degraded_not_stalled():
     (aircraft/systems/uav_autopilot.xml) this flight departed in an accelerated stall (alpha
     33 deg at 18 m/s, like the paper's non_robust plan at alpha 42 deg, 21.5 m/s); now it flies
     wide turns at a safe angle of attack, so far from the plan that it is reported as not
-    tracked (measured: 319 m RMS from the schedule). Bounds: alpha below the stall angle (23.6
-    deg, the peak of the published lift model) and a bounded height loss (measured: alpha 21.2
-    deg, at most 20 m below the commanded 100 m)."""
+    tracked (measured: 321 m RMS from the schedule). Bounds: alpha below the stall angle (23.6
+    deg, the peak of the published lift model) and a bounded height loss (measured: alpha 19.3
+    deg, at most 17 m below the commanded 100 m)."""
     from flight_sim.fly import fly, racetrack_trajectory
     from planner.scenario import load_scenario
 

@@ -54,6 +54,23 @@ def test_tracking_uses_the_brake_to_decelerate(tracked):
     assert np.all(log.brake_power_W <= log.drag_power_W + 1e-6)
 
 
+def test_throttle_and_brake_never_act_at_once(tracked):
+    """The airspeed loop's one signed thrust command goes to the throttle down to the idle
+    propeller's thrust, and only then to the speed brake (aircraft/systems/uav_autopilot.xml;
+    MODEL.md "Planning without free braking", effect 2). The autopilot before held the throttle
+    near 0.28 to cancel the windmilling drag while the brake opened: 782 of the 2401 samples of
+    the Algorithm 1 flight had both (measured). Tolerance: the brake counts as closed below 0.002
+    of its travel (the autopilot's own threshold), the throttle as idle at 0.001."""
+    log = tracked.log
+    assert not np.any((log.throttle > 1e-3) & (log.brake > 2e-3))
+    braking = log.brake > 0.05
+    assert braking.sum() > 20                      # it does brake: the racetrack's 1 m/s^2 needs it
+    assert np.all(log.throttle[braking] <= 1e-3)
+    # While the brake is open the idle propeller windmills: no thrust work is done against the
+    # brake (measured: thrust power at most 0 W, down to -46 W of windmilling drag power).
+    assert float(np.max(log.thrust_power_W[braking])) < 1.0
+
+
 def test_energy_meter_balances(tracked):
     """Thrust work = drag work + change of kinetic and potential energy (work-energy theorem).
 

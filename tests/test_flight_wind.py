@@ -67,9 +67,9 @@ def test_mission_mode_tailwind_raises_ground_speed_and_saves_energy(straight, le
     assert tail.flight_seconds < head.flight_seconds
     assert tail.measured_energy_J["thrust_power"] < head.measured_energy_J["thrust_power"]
     assert tail.measured_energy_J["electrical"] < head.measured_energy_J["electrical"]
-    # At a fixed airspeed the air-relative model meets the thrust work (measured: +0.5 % with the
-    # tailwind, -1.4 % with the headwind, +0.5 % in calm air); on the ground velocities it would
-    # miss by -11 % and +46 %, since the ground speed is not what the drag depends on.
+    # At a fixed airspeed the air-relative model meets the thrust work (measured: +0.7 % with the
+    # tailwind, -0.8 % with the headwind, +0.7 % in calm air); on the ground velocities it would
+    # miss by -11 % and +47 %, since the ground speed is not what the drag depends on.
     for r in (tail, head):
         log = r.log
         thrust = r.measured_energy_J["thrust_power"]
@@ -118,23 +118,23 @@ def test_turbulence_is_seeded(straight):
 @pytest.fixture(scope="module")
 def windy_racetrack():
     """A gentle racetrack (20 to 22 m/s, 80 m turns, 0.2 m/s^2: no braking in calm air) flown in
-    tracking mode in a 5 m/s wind blowing east (about 0.3 s of wall time)."""
+    tracking mode in a 5 m/s wind blowing west (about 0.3 s of wall time)."""
     plan = racetrack_trajectory(load_scenario("paper"), slow_mps=20.0, fast_mps=22.0, radius_m=80.0, accel_mps2=0.2)
-    return plan, fly(plan, mode="tracking", wind_ned_mps=TAIL)
+    return plan, fly(plan, mode="tracking", wind_ned_mps=HEAD)
 
 
 def test_model_energy_in_wind_uses_the_air_relative_velocities(windy_racetrack):
     """At a constant ground speed in wind the airspeed swings by +-5 m/s around each turn, so the
     airframe brakes with the wind and the paper's model (free braking) misses; its floored form
-    on the air-relative velocities meets the thrust work (measured -0.7 %; -0.5 % in calm air),
-    on the ground velocities it misses by -8.5 % (the drag follows the airspeed)."""
+    on the air-relative velocities meets the thrust work (measured +1.3 %; -0.3 % in calm air),
+    on the ground velocities it misses by -12.9 % (the drag follows the airspeed)."""
     plan, r = windy_racetrack
     assert r.ok, r.status
     log = r.log
     # The log's wind is the wind that acted: ramped in over 5 s, then steady (no turbulence), and
     # the logged airspeed is |v_ground - wind| (vertical speed included).
     ramp_end = log.t_s > 5.0 + 1e-6  # the row at 5 s still shows the wind of the step before it
-    np.testing.assert_allclose(log.wind_east_mps[ramp_end], 5.0, atol=1e-9)
+    np.testing.assert_allclose(log.wind_east_mps[ramp_end], -5.0, atol=1e-9)
     np.testing.assert_allclose(log.wind_north_mps, 0.0, atol=1e-9)
     assert log.wind_east_mps[0] == pytest.approx(0.0, abs=1e-9)
     air = np.sqrt((log.ve_mps - log.wind_east_mps) ** 2 + (log.vn_mps - log.wind_north_mps) ** 2 + log.vd_mps**2)
@@ -142,7 +142,7 @@ def test_model_energy_in_wind_uses_the_air_relative_velocities(windy_racetrack):
     thrust = r.measured_energy_J["thrust_power"]
     assert r.model_energy_floored_J == pytest.approx(thrust, rel=0.03)
     ground = predict_energies(log.t_s, log.ve_mps, log.vn_mps, plan.scenario)
-    assert abs(ground.floored_J - thrust) > 0.05 * thrust
+    assert abs(ground.floored_J - thrust) > 0.08 * thrust
     assert r.model_energy_J != pytest.approx(ground.model_J, rel=0.01)
 
 
@@ -151,7 +151,7 @@ def test_the_model_counts_the_work_of_an_accelerating_air_mass(windy_racetrack):
     with ``a`` the ground velocity's acceleration (flight_sim.energy_meter's docstring), not the
     change of the air-relative kinetic energy. Step by step over the ramp (the logged thrust and
     drag power, trapezoids): the first closes within a few joules, the second misses by the
-    kinetic energy the wind itself gave (measured: 4 J against 1100 J on a similar racetrack)."""
+    kinetic energy the wind itself gave (measured: 4 J against 1190 J)."""
     _, r = windy_racetrack
     log = r.log
     dt = float(log.t_s[1] - log.t_s[0])
@@ -172,7 +172,7 @@ def test_the_model_counts_the_work_of_an_accelerating_air_mass(windy_racetrack):
 def test_energy_balance_in_wind_starts_after_the_ramp(windy_racetrack):
     """The work-energy balance (thrust - drag - dK - dU, air-mass frame) holds only while the air
     mass is inertial: from the end of the wind's 5 s ramp-in. Measured on this racetrack: 0.0001 %
-    of the thrust work from there, against 11.5 % over the whole flight (the ramp's air-relative
+    of the thrust work from there, against -15.5 % over the whole flight (the ramp's air-relative
     kinetic energy, which the thrust never supplied); the measured energies stay the whole flight's."""
     _, r = windy_racetrack
     log = r.log

@@ -17,19 +17,27 @@
       ap/hdot-ff-fps          feed-forward climb rate
       ap/alpha-ff-rad         angle of attack the lift model needs at this speed and bank
       ap/roll-cmd-rad         bank command (the guidance already limits it for stall margin)
-      ap/vt-floor-fps         lowest airspeed the guidance allows (stall speed plus margin): the
-                              speed brake fades out as the airspeed approaches it
-    airframe constant read: uav/cd-brake-max (aircraft file), metrics/Sw-sqft, inertia/mass-slugs
+      ap/vt-floor-fps         lowest airspeed the guidance allows (stall speed plus margin): any
+                              deceleration (idle propeller, speed brake) fades out as the
+                              airspeed approaches it
+    airframe constant read: uav/cd-brake-max (aircraft file), metrics/Sw-sqft, inertia/mass-slugs;
+    state read: propulsion/engine[0]/thrust-lbs, fcs/speedbrake-pos-norm (uav_actuators.xml)
     overridable gains (ap/gain/*, defaults below), all of them with their units
-    outputs: ap/throttle-out-norm [0, 1], ap/brake-out-norm [0, 1], ap/elevator-out-norm,
+    outputs: ap/throttle-out-norm [0, 1] (0 while the speed brake is open), ap/brake-out-norm
+             [0, 1] (0 while the throttle is above idle), ap/elevator-out-norm,
              ap/aileron-out-norm, ap/rudder-out-norm [-1, 1] (positive elevator is nose down,
              positive aileron rolls right, positive rudder yaws right)
 
   Channels
-    airspeed:  thrust_cmd = thrust_ff + m (kv e_v + ki_v integral(e_v)), then throttle tracks
-               thrust_cmd (PI on measured thrust, from the trimmed throttle), and the part of a
-               negative thrust_cmd the idling propeller cannot give goes to the speed brake:
-               brake = -thrust_cmd / (qbar S CD_brake_max).
+    airspeed:  one signed command thrust_cmd = thrust_ff + m (kv e_v + ki_v integral(e_v)),
+               its negative part faded out over the 5 ft/s above the airspeed floor
+               (thrust_alloc), allocated so that the propeller never thrusts against the open
+               brake (MODEL.md "Planning without free braking", effect 2): the throttle tracks
+               thrust_alloc (PI on measured thrust T, from the trimmed throttle), down to its
+               idle thrust (negative when the propeller windmills); only once the throttle is at
+               idle does the brake take what is left, brake = max(T - thrust_alloc, 0) /
+               (qbar S CD_brake_max); and while the brake is open the throttle stays at idle with
+               its integrator held, until the brake has closed.
     altitude:  gamma_cmd = (hdot_ff + kh e_h + ki_h integral(e_h) - k_prot max(V_floor - V, 0)) / V
                (below the airspeed floor the aircraft trades height for speed), pitch_cmd =
                gamma_cmd + alpha_ff cos(phi); elevator = kth (theta - pitch_cmd) + ki_th
@@ -42,7 +50,9 @@
                = 0 switches it off (flight_sim.fly's stall_protection=False: a plain autopilot).
     bank:      aileron = kphi e_phi + ki_phi integral(e_phi) - kp p; rudder = kbeta beta - kr (r - r_turn).
   Anti-windup: every integrator holds (pid trigger > 0) while its output is saturated in the
-  direction its input pushes.
+  direction its input pushes; the throttle's also while the brake is open. Until ap/engaged is 1
+  the thrust command is the measured thrust, so engaging starts from the trimmed throttle with the
+  brake closed (bumpless).
 -->
 <system name="uav_autopilot">
   <property value="0"> ap/vt-cmd-fps </property>
@@ -94,25 +104,62 @@
       <clipto> <min> -3 </min> <max> 3 </max> </clipto>
     </pid>
     <fcs_function name="ap/thrust-cmd-lbs">
+      <description> The signed thrust command; until the loops are engaged, the measured thrust,
+        so that the first step after engaging starts from the trimmed throttle with the brake
+        closed (the outputs of a step are computed before the guidance's first command reaches them) </description>
       <function>
-        <sum>
-          <property> ap/thrust-ff-lbs </property>
-          <product>
-            <property> inertia/mass-slugs </property>
-            <sum>
-              <product> <property> ap/gain/speed-kp-per-s </property> <property> ap/vt-error-fps </property> </product>
-              <property> ap/speed-integral-fps </property>
-            </sum>
-          </product>
-        </sum>
+        <ifthen>
+          <eq> <property> ap/engaged </property> <value> 0 </value> </eq>
+          <property> propulsion/engine[0]/thrust-lbs </property>
+          <sum>
+            <property> ap/thrust-ff-lbs </property>
+            <product>
+              <property> inertia/mass-slugs </property>
+              <sum>
+                <product> <property> ap/gain/speed-kp-per-s </property> <property> ap/vt-error-fps </property> </product>
+                <property> ap/speed-integral-fps </property>
+              </sum>
+            </product>
+          </sum>
+        </ifthen>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/decel-fade-norm">
+      <description> 1 above the airspeed floor ap/vt-floor-fps plus 5 ft/s, fading to 0 at the
+        floor: deceleration (a negative thrust command) never takes the aircraft below it </description>
+      <function>
+        <quotient>
+          <difference> <property> velocities/vt-fps </property> <property> ap/vt-floor-fps </property> </difference>
+          <value> 5 </value>
+        </quotient>
+      </function>
+      <clipto> <min> 0 </min> <max> 1 </max> </clipto>
+    </fcs_function>
+    <fcs_function name="ap/thrust-alloc-lbs">
+      <description> The thrust the propeller and brake are to give together: thrust_cmd, its
+        negative part faded out towards the airspeed floor (ap/decel-fade-norm) </description>
+      <function>
+        <ifthen>
+          <lt> <property> ap/thrust-cmd-lbs </property> <value> 0 </value> </lt>
+          <product> <property> ap/thrust-cmd-lbs </property> <property> ap/decel-fade-norm </property> </product>
+          <property> ap/thrust-cmd-lbs </property>
+        </ifthen>
       </function>
     </fcs_function>
     <fcs_function name="ap/thrust-error-lbs">
+      <description> The allocated thrust against the measured thrust: a command below the idle
+        propeller's thrust drives the throttle to idle (and the brake takes the rest) </description>
       <function>
         <difference>
-          <max> <property> ap/thrust-cmd-lbs </property> <value> 0 </value> </max>
+          <property> ap/thrust-alloc-lbs </property>
           <property> propulsion/engine[0]/thrust-lbs </property>
         </difference>
+      </function>
+    </fcs_function>
+    <fcs_function name="ap/brake-open">
+      <description> 1 while the speed brake is not closed (its position, one step old): the throttle must stay at idle </description>
+      <function>
+        <gt> <property> fcs/speedbrake-pos-norm </property> <value> 0.002 </value> </gt>
       </function>
     </fcs_function>
     <fcs_function name="ap/throttle-windup">
@@ -120,6 +167,7 @@
         <or>
           <and> <ge> <property> ap/throttle-out-norm </property> <value> 0.999 </value> </ge> <gt> <property> ap/thrust-error-lbs </property> <value> 0 </value> </gt> </and>
           <and> <le> <property> ap/throttle-out-norm </property> <value> 0.001 </value> </le> <lt> <property> ap/thrust-error-lbs </property> <value> 0 </value> </lt> </and>
+          <eq> <property> ap/brake-open </property> <value> 1 </value> </eq>
           <eq> <property> ap/engaged </property> <value> 0 </value> </eq>
         </or>
       </function>
@@ -131,38 +179,37 @@
       <clipto> <min> -1 </min> <max> 1 </max> </clipto>
     </pid>
     <fcs_function name="ap/throttle-out-norm">
+      <description> PI on thrust from the trimmed throttle; idle while the brake is open </description>
       <function>
-        <sum>
-          <property> fcs/throttle-cmd-norm[0] </property>
-          <property> ap/throttle-integral-norm </property>
-          <product> <property> ap/gain/thrust-kp-per-lbf </property> <property> ap/thrust-error-lbs </property> </product>
-        </sum>
+        <ifthen>
+          <eq> <property> ap/brake-open </property> <value> 1 </value> </eq>
+          <value> 0 </value>
+          <sum>
+            <property> fcs/throttle-cmd-norm[0] </property>
+            <property> ap/throttle-integral-norm </property>
+            <product> <property> ap/gain/thrust-kp-per-lbf </property> <property> ap/thrust-error-lbs </property> </product>
+          </sum>
+        </ifthen>
       </function>
       <clipto> <min> 0 </min> <max> 1 </max> </clipto>
     </fcs_function>
     <fcs_function name="ap/brake-out-norm">
-      <description> brake = -thrust_cmd / (qbar S CD_brake_max), faded out over 5 ft/s above the
-        airspeed floor ap/vt-floor-fps so that braking never takes the aircraft below it </description>
+      <description> brake = max(T - thrust_alloc, 0) / (qbar S CD_brake_max) once the throttle is
+        at idle (T: the idle propeller's measured thrust, negative while it windmills), else 0;
+        thrust_alloc is faded out towards the airspeed floor (ap/thrust-alloc-lbs), so braking
+        never takes the aircraft below it </description>
       <function>
-        <product>
-        <min>
-          <max>
-            <quotient>
-              <difference> <property> velocities/vt-fps </property> <property> ap/vt-floor-fps </property> </difference>
-              <value> 5 </value>
-            </quotient>
-            <value> 0 </value>
-          </max>
-          <value> 1 </value>
-        </min>
         <quotient>
-          <max> <product> <value> -1 </value> <property> ap/thrust-cmd-lbs </property> </product> <value> 0 </value> </max>
+          <ifthen>
+            <le> <property> ap/throttle-out-norm </property> <value> 0.001 </value> </le>
+            <max> <product> <value> -1 </value> <property> ap/thrust-error-lbs </property> </product> <value> 0 </value> </max>
+            <value> 0 </value>
+          </ifthen>
           <max>
             <product> <property> aero/qbar-psf </property> <property> metrics/Sw-sqft </property> <property> uav/cd-brake-max </property> </product>
             <value> 0.01 </value>
           </max>
         </quotient>
-        </product>
       </function>
       <clipto> <min> 0 </min> <max> 1 </max> </clipto>
     </fcs_function>
