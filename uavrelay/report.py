@@ -32,8 +32,9 @@ from planner.files import atomic_write_text
 
 __all__ = ["NA", "PaperRow", "PAPER_TABLE_I", "PLAN_COLUMNS", "BREAKDOWN_COLUMNS", "FIGURE_CAPTIONS", "plans_table",
            "paper_table", "bound_section", "findings", "findings_section", "flight_section", "airframes_section",
-           "breakdown_table", "breakdown_section", "stall_section", "replanned_section", "flight_aware_section",
-           "calibration_section", "calibration_report", "ranking_section",
+           "breakdown_table", "breakdown_section", "stall_section", "replanned_section", "FlightAwareComparison",
+           "flight_aware_comparisons", "flight_aware_table", "flight_aware_section", "calibration_table", "calibration_section",
+           "calibration_report", "ranking_section",
            "failures_section", "render_report", "write_report", "RunOutputs", "write_run_outputs"]
 
 
@@ -705,19 +706,49 @@ def replanned_section(summary: Mapping[str, Any]) -> str | None:
     ])
 
 
-def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
-    """Each airframe's flight-aware plan (eta = 0, its own coefficients and limits) against the
-    paper-model plan on the same airframe: flown EE, each plan's own model against the measured
-    thrust work, brake energy, and the decelerations each plan asks for against what drag alone
-    sheds. None without flight-aware plans."""
+@dataclass(frozen=True)
+class FlightAwareComparison:
+    """One airframe and mode: the paper-model plan and the airframe's flight-aware plan, as flown.
+
+    Flown EE [bit/J] is the ranking's (worst-case secrecy on the flown path over the measured
+    thrust work), None for a flight that is not ranked (failed or not tracked) or missing; each
+    error [%] is the flight's own model (the paper's for the paper-model plan, eta = 0 for the
+    flight-aware plan) against its measured thrust work, None unless the flight finished; brake
+    energies [J] are measured.
+    """
+
+    aircraft: str
+    mode: str
+    paper_plan: str
+    plan: str
+    paper_flight: Mapping[str, Any] | None
+    aware_flight: Mapping[str, Any]
+    paper_flown_ee_bit_per_J: float | None
+    aware_flown_ee_bit_per_J: float | None
+    paper_error_pct: float | None
+    aware_error_pct: float | None
+    paper_brake_J: float | None
+    aware_brake_J: float | None
+
+    @property
+    def ranked(self) -> bool:
+        """Both flights flew their plans (status ok), so their flown EE compare."""
+        return self.paper_flight is not None and _ok(self.paper_flight) and _ok(self.aware_flight)
+
+    @property
+    def gain_pct(self) -> float | None:
+        """``100 (EE_aware / EE_paper - 1)`` of the flown EE [%]; None unless both are ranked."""
+        a, p = self.aware_flown_ee_bit_per_J, self.paper_flown_ee_bit_per_J
+        return 100.0 * (a / p - 1.0) if a and p and self.ranked else None
+
+
+def flight_aware_comparisons(summary: Mapping[str, Any], paper_plan: str = "algorithm1") -> list[FlightAwareComparison]:
+    """Every airframe with a flight-aware plan (``summary["replanned"][AIRFRAME]["plan"]`` =
+    ``flight_aware_AIRFRAME``), in each mode it was flown, against ``paper_plan`` on the same airframe."""
     rp_all = summary.get("replanned")
     if not isinstance(rp_all, Mapping):
-        return None
-    paper_plan = "algorithm1"
-    headers = ["airframe", "mode", f"flown EE {paper_plan} [bit/J]", "flown EE flight-aware [bit/J]", "gain",
-               f"{paper_plan}: paper model vs thrust work", "flight-aware: own model vs thrust work",
-               f"brake {paper_plan} [kJ]", "brake flight-aware [kJ]"]
-    rows, decel = [], []
+        return []
+    out = []
     for ac, rp in rp_all.items():
         plan = _get(rp, "plan")
         if not isinstance(plan, str) or not plan.startswith("flight_aware_"):
@@ -726,19 +757,50 @@ def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
             paper_e, aware_e = _find_flight(summary, f"{paper_plan}-{ac}-{mode}"), _find_flight(summary, f"{plan}-{ac}-{mode}")
             if aware_e is None:
                 continue
-            f_paper = _ranking_plan(summary, str(ac), mode, paper_plan, "flown_ee_bit_per_J")
-            f_aware = _ranking_plan(summary, str(ac), mode, plan, "flown_ee_bit_per_J")
-            gain = f"{100 * (f_aware / f_paper - 1):+.1f} %" if f_paper and f_aware else NA
-            paper_err = _num(_get(paper_e, "own_model_error_pct")) if paper_e is not None else None
-            if paper_e is not None and not _finished(paper_e):
-                paper_err = None
-            aware_err = _num(aware_e.get("own_model_error_pct")) if _finished(aware_e) else None
-            rows.append([str(ac), mode, _fmt(f_paper, 1.0, ".0f") if f_paper else str(_get(paper_e, "status") or NA),
-                         _fmt(f_aware, 1.0, ".0f") if f_aware else str(aware_e.get("status", NA)), gain,
-                         f"{paper_err:+.1f} %" if paper_err is not None else NA,
-                         f"{aware_err:+.1f} %" if aware_err is not None else NA,
-                         _fmt(_get(paper_e, "measured_energy_J", "brake"), 1e-3, ".2f"),
-                         _fmt(_get(aware_e, "measured_energy_J", "brake"), 1e-3, ".2f")])
+            paper_err = _num(paper_e.get("own_model_error_pct")) if paper_e is not None and _finished(paper_e) else None
+            out.append(FlightAwareComparison(
+                str(ac), mode, paper_plan, plan, paper_e, aware_e,
+                _ranking_plan(summary, str(ac), mode, paper_plan, "flown_ee_bit_per_J"),
+                _ranking_plan(summary, str(ac), mode, plan, "flown_ee_bit_per_J"),
+                paper_err, _num(aware_e.get("own_model_error_pct")) if _finished(aware_e) else None,
+                _num(_get(paper_e, "measured_energy_J", "brake")), _num(_get(aware_e, "measured_energy_J", "brake"))))
+    return out
+
+
+def flight_aware_table(summary: Mapping[str, Any]) -> str | None:
+    """:func:`flight_aware_comparisons` as a table (a flight that is not ranked shows its status, the
+    gain "not ranked"); None without flight-aware flights."""
+    rows = []
+    for c in flight_aware_comparisons(summary):
+        def flown(ee: float | None, e: Mapping[str, Any] | None) -> str:
+            return _fmt(ee, 1.0, ".0f") if ee and (e is None or _ok(e)) else str(_get(e, "status") or NA)
+
+        gain = c.gain_pct
+        rows.append([c.aircraft, c.mode, flown(c.paper_flown_ee_bit_per_J, c.paper_flight),
+                     flown(c.aware_flown_ee_bit_per_J, c.aware_flight),
+                     f"{gain:+.1f} %" if gain is not None else ("not ranked" if not c.ranked else NA),
+                     f"{c.paper_error_pct:+.1f} %" if c.paper_error_pct is not None else NA,
+                     f"{c.aware_error_pct:+.1f} %" if c.aware_error_pct is not None else NA,
+                     _fmt(c.paper_brake_J, 1e-3, ".2f"), _fmt(c.aware_brake_J, 1e-3, ".2f")])
+    if not rows:
+        return None
+    paper_plan = "algorithm1"
+    headers = ["airframe", "mode", f"flown EE {paper_plan} [bit/J]", "flown EE flight-aware [bit/J]", "gain",
+               f"{paper_plan}: paper model vs thrust work", "flight-aware: own model vs thrust work",
+               f"brake {paper_plan} [kJ]", "brake flight-aware [kJ]"]
+    return _table(headers, rows, text_columns=2)
+
+
+def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
+    """Each airframe's flight-aware plan (eta = 0, its own coefficients and limits) against the
+    paper-model plan on the same airframe (:func:`flight_aware_table`: flown EE, each plan's own
+    model against the measured thrust work, brake energy), and the decelerations each plan asks
+    for against what drag alone sheds. None without flight-aware plans."""
+    table = flight_aware_table(summary)
+    if table is None:
+        return None
+    decel = []
+    for ac, rp in (summary.get("replanned") or {}).items():
         d = _get(rp, "deceleration")
         if isinstance(d, Mapping):
             for p, prof in d.items():
@@ -747,11 +809,9 @@ def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
                 decel.append(
                     f"- {p} on the {ac}: hardest deceleration {_fmt(prof.get('max_decel_mps2'), 1.0, '.2f')} m/s^2 against "
                     f"{_fmt(prof.get('drag_decel_at_mean_speed_mps2'), 1.0, '.2f')} m/s^2 that drag alone sheds at its mean "
-                    f"airspeed; {_pct(prof.get('fraction_beyond_drag'))} of its slots brake harder than drag, "
-                    f"{_pct(prof.get('coasting_fraction'))} coast at the drag limit; the brakes must take "
+                    f"airspeed; {_pct(prof.get('fraction_beyond_drag'))} % of its slots brake harder than drag, "
+                    f"{_pct(prof.get('coasting_fraction'))} % coast at the drag limit; the brakes must take "
                     f"{_fmt(prof.get('braking_J'), 1e-3, '.2f')} kJ per lap.")
-    if not rows:
-        return None
     return "\n".join([
         "Algorithm 1 planned for each airframe with the energy it will really spend: no free braking (eta = 0, the "
         "required energy floored per quarter slot), the airframe's identified c1, c2 (drag-power fit) and mass, "
@@ -759,14 +819,15 @@ def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
         "path over the measured thrust work; each plan's own model (the paper's for algorithm1, eta = 0 for the "
         "flight-aware plan) is evaluated on the flown air-relative track.",
         "",
-        _table(headers, rows, text_columns=2),
+        table,
         *([""] + decel if decel else []),
     ])
 
 
-def calibration_section(summary: Mapping[str, Any]) -> str | None:
-    """``summary["calibration"]`` (``uavrelay calibrate``): each iteration's coefficients, plan EE,
-    flown EE, own-model error and the coefficients fitted to its flight log. None without it."""
+def calibration_table(summary: Mapping[str, Any]) -> str | None:
+    """``summary["calibration"]`` (``uavrelay calibrate``) as a table: each iteration's coefficients,
+    plan EE, flown EE, own-model error, track error, the coefficients fitted to its flight log with
+    their 95 % intervals, and its status. None without it."""
     cal = summary.get("calibration")
     if not isinstance(cal, list) or not cal:
         return None
@@ -783,12 +844,21 @@ def calibration_section(summary: Mapping[str, Any]) -> str | None:
                      f"{_fmt(fit.get('c1_kg_per_m'), 1.0, '.4e')} [{_fmt(ci1[0], 1.0, '.4e')}, {_fmt(ci1[1], 1.0, '.4e')}]" if fit else NA,
                      f"{_fmt(fit.get('c2_kg_m3_per_s4'), 1.0, '.1f')} [{_fmt(ci2[0], 1.0, '.1f')}, {_fmt(ci2[1], 1.0, '.1f')}]" if fit else NA,
                      str(r.get("status", NA))])
+    return _table(headers, rows, text_columns=1)
+
+
+def calibration_section(summary: Mapping[str, Any]) -> str | None:
+    """The calibration loop (:func:`calibration_table`) with what it does and whether it settled.
+    None without ``summary["calibration"]``."""
+    table = calibration_table(summary)
+    if table is None:
+        return None
     verdict = ("The flown EE settled (changed by less than 1 %)." if summary.get("calibration_converged")
                else "The flown EE did not settle within the iterations allowed.")
     return "\n".join([
         "Plan (flight-aware, eta = 0) -> fly -> fit c1, c2 to the flight's own log (thrust power, the kinetic and "
         "potential power removed exactly) -> re-plan with them, warm-started from the previous plan.",
-        "", _table(headers, rows, text_columns=1), "", verdict])
+        "", table, "", verdict])
 
 
 def calibration_report(summary: Mapping[str, Any]) -> str:
