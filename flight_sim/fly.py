@@ -44,7 +44,7 @@ from planner.waypoints import WaypointPlan
 from .autopilot import STATE_PROPERTIES, InnerLoops
 from .energy_meter import MeasuredEnergy, electrical_power_W, predict_energies, trapezoid_J
 from .flight_log import FlightLog
-from .guidance import AIRSPEED_FLOOR_MARGIN, GuidanceCommand, MissionGuidance, ReferencePath, TrackingGuidance
+from .guidance import AIRSPEED_FLOOR_MARGIN, AircraftState, GuidanceCommand, MissionGuidance, ReferencePath, TrackingGuidance
 from .jsbsim_boundary import (
     DEFAULT_DT_S,
     FT_TO_M,
@@ -296,23 +296,31 @@ def _start_state(spec: _Spec) -> tuple[float, float, float, float]:
     return a.east_m, a.north_m, speed * math.cos(heading), speed * math.sin(heading)
 
 
-def _fly_worker(spec: _Spec) -> FlightResult:
-    scen: Scenario = spec.trajectory.scenario
-    home = scen.home
-    model = JSBSimModel(spec.aircraft, spec.root, spec.dt_s)
-    if spec.braking == "propeller":
+# -- the parts of a flight that fly() and flight_sim.live share ------------------------------------
+class TrimFailure(RuntimeError):
+    """JSBSim could not trim the airframe at the start state (the message says at what airspeed)."""
+
+
+def trimmed_model(aircraft: str, root: str | Path, dt_s: float, braking: str, home: Any, up_m: float,
+                  east_m: float, north_m: float, ve_mps: float, vn_mps: float) -> tuple[JSBSimModel, Any, float]:
+    """A loaded airframe trimmed straight and level at (east, north, ``up_m`` above ``home``) [m]
+    with ground velocity (ve, vn) [m/s], in still air, engines running: ``(model, params, airspeed_mps)``.
+
+    A start below ``AIRSPEED_FLOOR_MARGIN`` times the stall speed starts at that speed instead,
+    as a launch would. ``braking`` "propeller" disables the speed brake (``uav/cd-brake-max`` = 0).
+    Raises :class:`TrimFailure` when JSBSim's trim fails.
+    """
+    model = JSBSimModel(aircraft, root, dt_s)
+    if braking == "propeller":
         model.set("uav/cd-brake-max", 0.0)
     params = model.airframe_params()
-    wn, we, wd = spec.wind_ned_mps
-
-    e0, n0, ve0, vn0 = _start_state(spec)
-    lat0, lon0, _ = pymap3d.enu2geodetic(e0, n0, scen.altitude_m, home.lat_deg, home.lon_deg, home.alt_m)
+    lat0, lon0, _ = pymap3d.enu2geodetic(east_m, north_m, up_m, home.lat_deg, home.lon_deg, home.alt_m)
     # Trimmed in still air at the plan's ground velocity; the wind is ramped in after trim (see
-    # _ramp_wind), so the ground velocity stays the plan's and the airspeed moves to |v - w|.
-    airspeed0 = max(math.hypot(ve0, vn0), 1.0)
-    heading0 = math.atan2(ve0, vn0)  # from north, clockwise
+    # FlightLoop), so the ground velocity stays the plan's and the airspeed moves to |v - w|.
+    airspeed0 = max(math.hypot(ve_mps, vn_mps), 1.0)
+    heading0 = math.atan2(ve_mps, vn_mps)  # from north, clockwise
     for attempt in range(2):
-        model.set_initial_conditions(float(lat0), float(lon0), home.alt_m + scen.altitude_m, airspeed0, heading0,
+        model.set_initial_conditions(float(lat0), float(lon0), home.alt_m + up_m, airspeed0, heading0,
                                      terrain_alt_m=home.alt_m)
         model.run_ic()
         # A plan that starts below the stall speed (plus margin) starts at that speed instead,
@@ -325,7 +333,147 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     try:
         model.trim(1)
     except Exception as exc:  # jsbsim.TrimFailureError and friends
-        return _failed_result(spec, f"failed: trim at {airspeed0:.1f} m/s: {exc}")
+        raise TrimFailure(f"trim at {airspeed0:.1f} m/s: {exc}") from None
+    return model, params, airspeed0
+
+
+def inner_loops(model: JSBSimModel, home_alt_m: float, v_stall_mps: float, stall_protection: bool) -> InnerLoops:
+    """The XML inner loops of ``model`` (not engaged yet), with the airspeed floor at
+    ``AIRSPEED_FLOOR_MARGIN`` times the 1 g stall speed, or no floor and no alpha limiter without
+    ``stall_protection``."""
+    loops = InnerLoops(model, home_alt_m)
+    loops.set_airspeed_floor(AIRSPEED_FLOOR_MARGIN * v_stall_mps if stall_protection else 0.0)
+    if not stall_protection:
+        loops.disable_alpha_limiter()
+    return loops
+
+
+class FlightLoop:
+    """One flight's guidance-rate loop, shared by :func:`fly` (to the end of a plan) and
+    :class:`flight_sim.live.LiveFlight` (in pace with a wall clock).
+
+    Each tick :meth:`observe` ramps the steady wind in (``ramp_ticks`` ticks after trim, linearly;
+    module docstring), reads the state (:data:`flight_sim.autopilot.STATE_PROPERTIES`), runs
+    ``guidance.update`` on it (east/north from a local linearisation of pymap3d's geodesy about
+    home; the log recomputes positions exactly), records the row and the command, and checks for
+    a NaN state, ground contact, and a stall or spin (alpha above the stall angle plus
+    ``STALL_ALPHA_MARGIN_RAD`` for ``STALL_PERSIST_S``); :meth:`act` hands the command to the
+    inner loops and runs ``steps`` simulation steps. A failure sets :attr:`status` to
+    ``"failed: REASON"``. ``guidance`` may be replaced between ticks (the live vehicle's modes).
+    ``start_en_m`` (east, north) [m] is the position the first command is computed at (the trim
+    position; default: the linearised position of the first state).
+    """
+
+    def __init__(self, model: JSBSimModel, params: Any, loops: InnerLoops, guidance: Any, home: Any, up_m: float,
+                 steps: int, v_stall_mps: float, wind_ned_mps: tuple[float, float, float], ramp_ticks: int,
+                 start_en_m: tuple[float, float] | None = None) -> None:
+        self.model, self.params, self.loops, self.guidance = model, params, loops, guidance
+        self.steps = steps
+        self.v_stall = v_stall_mps
+        self.wind_ned_mps = wind_ned_mps
+        self.wind_on = any(w != 0.0 for w in wind_ned_mps)
+        self.ramp_ticks = ramp_ticks if self.wind_on else 0
+        # Local linearisation of geodetic -> east/north for guidance (the log uses pymap3d exactly).
+        d = 1e-4
+        e_lat, n_lat, _ = pymap3d.geodetic2enu(home.lat_deg + d, home.lon_deg, home.alt_m + up_m, home.lat_deg, home.lon_deg, home.alt_m)
+        e_lon, n_lon, _ = pymap3d.geodetic2enu(home.lat_deg, home.lon_deg + d, home.alt_m + up_m, home.lat_deg, home.lon_deg, home.alt_m)
+        self._k = (float(e_lon) / d, float(n_lon) / d, float(e_lat) / d, float(n_lat) / d)
+        self._hlat, self._hlon = home.lat_deg, home.lon_deg
+        self.energy_nodes = [model.node(p) for p in _ENERGY_PROPS]
+        self._contact_nodes = [model.node(f"contact/unit[{i}]/WOW") for i in range(int(model.get("gear/num-units")))]
+        self._run = model.fdm.run
+        self._stall_limit = params.alpha_stall_rad + STALL_ALPHA_MARGIN_RAD
+        self._stall_ticks_limit = max(1, int(round(STALL_PERSIST_S / (model.dt_s * steps))))
+        self._stall_ticks = 0
+        self.rows: list[list[float]] = []
+        self.cmds: list[tuple] = []
+        self.status = "ok"
+        self.sim_steps = 0
+        self.tick = 0
+        raw = loops.read_raw()
+        # engaged on the first state, at the start position it was trimmed at (if given)
+        loops.engage(guidance.update(loops.state(raw, *start_en_m) if start_en_m is not None else self.state(raw)))
+        self.e_start = self.energies()
+        self.v_air_start, self.h_start = raw[7] * FT_TO_M, raw[3] * FT_TO_M
+        self.t_start = raw[0]
+        # moved to the end of the wind ramp by observe()
+        self.balance = _BalanceStart(0.0, self.e_start, self.v_air_start, self.h_start)
+        # The energy balance starts at the first logged step whose preceding simulation steps all ran
+        # in the full wind (the wind is set at the start of a tick, so one tick after the ramp's last).
+        self._balance_tick = self.ramp_ticks + 1 if self.wind_on else 0
+
+    def energies(self) -> list[float]:
+        """The energy integrators (``_ENERGY_PROPS``) now, JSBSim's ft lbf."""
+        return [nd.get_double_value() for nd in self.energy_nodes]
+
+    def state(self, raw: list[float]) -> AircraftState:
+        """The guidance state of a :meth:`InnerLoops.read_raw` row."""
+        k_ee, k_ne, k_en, k_nn = self._k
+        dlat, dlon = raw[1] - self._hlat, raw[2] - self._hlon
+        return self.loops.state(raw, k_ee * dlon + k_en * dlat, k_ne * dlon + k_nn * dlat)
+
+    def observe(self) -> GuidanceCommand | None:
+        """Read, guide, record, check this tick; the command, or None when the flight failed."""
+        tick = self.tick
+        if self.wind_on and tick <= self.ramp_ticks:
+            f = tick / self.ramp_ticks if self.ramp_ticks else 1.0
+            wn, we, wd = self.wind_ned_mps
+            self.model.set_wind_ned_mps((wn * f, we * f, wd * f))
+        raw = self.loops.read_raw()
+        t_start = self.t_start
+        if tick == self._balance_tick and tick > 0:
+            self.balance = _BalanceStart(raw[0] - t_start, self.energies(), raw[7] * FT_TO_M, raw[3] * FT_TO_M)
+        cmd = self.guidance.update(self.state(raw))
+        self.rows.append(raw)
+        self.cmds.append(cmd)
+        self.last_raw = raw
+        if raw[7] != raw[7] or raw[1] != raw[1] or raw[8] != raw[8]:
+            self.status = f"failed: NaN state at t = {raw[0] - t_start:.2f} s"
+            return None
+        if raw[21] < CONTACT_CHECK_AGL_FT and (raw[21] * FT_TO_M < GROUND_CLEARANCE_M
+                                               or any(c.get_double_value() > 0.5 for c in self._contact_nodes)):
+            self.status = f"failed: ground contact at t = {raw[0] - t_start:.2f} s"
+            return None
+        if raw[11] > self._stall_limit:
+            self._stall_ticks += 1
+            if self._stall_ticks >= self._stall_ticks_limit:
+                kind = "spin" if abs(raw[22]) > SPIN_YAW_RATE_RAD_S else "stall"
+                self.status = (f"failed: {kind} at t = {raw[0] - t_start:.2f} s (alpha {math.degrees(raw[11]):.1f} deg, "
+                               f"airspeed {raw[7] * FT_TO_M:.1f} m/s, stall speed {self.v_stall:.1f} m/s)")
+                return None
+        else:
+            self._stall_ticks = 0
+        return cmd
+
+    def act(self, cmd: GuidanceCommand) -> bool:
+        """Command the inner loops and run one tick of simulation steps; False when JSBSim stopped
+        (:attr:`status` says so) or raised (the caller catches and reports it)."""
+        self.loops.command(cmd)
+        run = self._run
+        for k in range(self.steps):
+            if not run():
+                self.sim_steps += k
+                self.status = f"failed: JSBSim stopped at t = {self.model.fdm.get_sim_time() - self.t_start:.2f} s"
+                return False
+        self.sim_steps += self.steps
+        self.tick += 1
+        return True
+
+    def error_status(self, exc: Exception) -> str:
+        """The status of a run-time error inside the model (e.g. a bad XML function)."""
+        return f"failed: JSBSim error at t = {self.model.fdm.get_sim_time() - self.t_start:.2f} s: {exc}"
+
+
+def _fly_worker(spec: _Spec) -> FlightResult:
+    scen: Scenario = spec.trajectory.scenario
+    home = scen.home
+    e0, n0, ve0, vn0 = _start_state(spec)
+    try:
+        model, params, _airspeed0 = trimmed_model(spec.aircraft, spec.root, spec.dt_s, spec.braking, home,
+                                                  scen.altitude_m, e0, n0, ve0, vn0)
+    except TrimFailure as exc:
+        return _failed_result(spec, f"failed: {exc}")
+    wn, we, wd = spec.wind_ned_mps
     wind_on = any(w != 0.0 for w in spec.wind_ned_mps)
     if spec.turbulence_seed is not None:
         model.set_turbulence(spec.turbulence_seed, spec.turbulence_wind_20ft_mps, spec.turbulence_severity)
@@ -347,98 +495,32 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     if spec.max_seconds is not None:
         duration = min(duration, spec.max_seconds)
 
-    # Local linearisation of geodetic -> east/north for guidance (the log uses pymap3d exactly).
-    d = 1e-4
-    e_lat, n_lat, _ = pymap3d.geodetic2enu(home.lat_deg + d, home.lon_deg, home.alt_m + scen.altitude_m, home.lat_deg, home.lon_deg, home.alt_m)
-    e_lon, n_lon, _ = pymap3d.geodetic2enu(home.lat_deg, home.lon_deg + d, home.alt_m + scen.altitude_m, home.lat_deg, home.lon_deg, home.alt_m)
-    k_ee, k_ne = float(e_lon) / d, float(n_lon) / d
-    k_en, k_nn = float(e_lat) / d, float(n_lat) / d
-    hlat, hlon = home.lat_deg, home.lon_deg
-
-    loops = InnerLoops(model, home.alt_m)
-    loops.set_airspeed_floor(AIRSPEED_FLOOR_MARGIN * v_stall if spec.stall_protection else 0.0)
-    if not spec.stall_protection:
-        loops.disable_alpha_limiter()
-    energy_nodes = [model.node(p) for p in _ENERGY_PROPS]
-    contact_nodes = [model.node(f"contact/unit[{i}]/WOW") for i in range(int(model.get("gear/num-units")))]
-    fdm = model.fdm
-    run = fdm.run
-
-    raw = loops.read_raw()
-    st = loops.state(raw, e0, n0)
-    loops.engage(guidance.update(st))
-    e_start = [nd.get_double_value() for nd in energy_nodes]
-    v_air_start, h_start = raw[7] * FT_TO_M, raw[3] * FT_TO_M
-    t_start = raw[0]
-    balance = _BalanceStart(0.0, e_start, v_air_start, h_start)  # moved to the end of the wind ramp below
-
-    rows: list[list[float]] = []
-    cmds: list[tuple] = []
-    steps = spec.steps_per_guidance
+    loops = inner_loops(model, home.alt_m, v_stall, spec.stall_protection)
     ramp_ticks = int(round(WIND_RAMP_S / spec.tick_s)) if wind_on else 0
-    # The energy balance starts at the first logged step whose preceding simulation steps all ran
-    # in the full wind (the wind is set at the start of a tick, so one tick after the ramp's last).
-    balance_tick = ramp_ticks + 1 if wind_on else 0
+    flight = FlightLoop(model, params, loops, guidance, home, scen.altitude_m, spec.steps_per_guidance, v_stall,
+                        spec.wind_ned_mps, ramp_ticks, start_en_m=(e0, n0))
     n_ticks = int(math.ceil(duration / spec.tick_s - 1e-9))
-    stall_limit = params.alpha_stall_rad + STALL_ALPHA_MARGIN_RAD
-    stall_ticks_limit = max(1, int(round(STALL_PERSIST_S / spec.tick_s)))
-    stall_ticks = 0
-    status = "ok"
-    sim_steps = 0
     is_mission = isinstance(guidance, MissionGuidance)
     wall0 = time.perf_counter()
     try:
         for tick in range(n_ticks + 1):
-            if tick <= ramp_ticks and wind_on:
-                f = tick / ramp_ticks if ramp_ticks else 1.0
-                model.set_wind_ned_mps((wn * f, we * f, wd * f))
-            raw = loops.read_raw()
-            if tick == balance_tick and tick > 0:
-                balance = _BalanceStart(raw[0] - t_start, [nd.get_double_value() for nd in energy_nodes],
-                                        raw[7] * FT_TO_M, raw[3] * FT_TO_M)
-            dlat, dlon = raw[1] - hlat, raw[2] - hlon
-            st = loops.state(raw, k_ee * dlon + k_en * dlat, k_ne * dlon + k_nn * dlat)
-            cmd = guidance.update(st)
-            rows.append(raw)
-            cmds.append(cmd)
-            if raw[7] != raw[7] or raw[1] != raw[1] or raw[8] != raw[8]:
-                status = f"failed: NaN state at t = {raw[0] - t_start:.2f} s"
+            cmd = flight.observe()
+            if cmd is None:
                 break
-            if raw[21] < CONTACT_CHECK_AGL_FT and (raw[21] * FT_TO_M < GROUND_CLEARANCE_M
-                                                   or any(c.get_double_value() > 0.5 for c in contact_nodes)):
-                status = f"failed: ground contact at t = {raw[0] - t_start:.2f} s"
-                break
-            if raw[11] > stall_limit:
-                stall_ticks += 1
-                if stall_ticks >= stall_ticks_limit:
-                    kind = "spin" if abs(raw[22]) > SPIN_YAW_RATE_RAD_S else "stall"
-                    status = (f"failed: {kind} at t = {raw[0] - t_start:.2f} s (alpha {math.degrees(raw[11]):.1f} deg, "
-                              f"airspeed {raw[7] * FT_TO_M:.1f} m/s, stall speed {v_stall:.1f} m/s)")
-                    break
-            else:
-                stall_ticks = 0
             if is_mission and guidance.done:
                 break
             if tick == n_ticks:
                 if is_mission:
-                    status = f"failed: mission not completed within {duration:.0f} s ({guidance.reached} waypoints reached)"
+                    flight.status = f"failed: mission not completed within {duration:.0f} s ({guidance.reached} waypoints reached)"
                 break
-            loops.command(cmd)
-            for k in range(steps):
-                if not run():
-                    sim_steps += k
-                    status = f"failed: JSBSim stopped at t = {fdm.get_sim_time() - t_start:.2f} s"
-                    break
-            else:
-                sim_steps += steps
-                continue
-            break
+            if not flight.act(cmd):
+                break
     except Exception as exc:  # a run-time error inside the model (e.g. a bad XML function)
-        status = f"failed: JSBSim error at t = {fdm.get_sim_time() - t_start:.2f} s: {exc}"
+        flight.status = flight.error_status(exc)
     wall = time.perf_counter() - wall0
-    e_end = [nd.get_double_value() for nd in energy_nodes]
-    return _assemble(spec, params, rows, cmds, ref, status, wall, sim_steps, g, v_stall,
-                     e_start, e_end, v_air_start, h_start, t_start, balance,
+    e_end = flight.energies()
+    return _assemble(spec, params, flight.rows, flight.cmds, ref, flight.status, wall, flight.sim_steps, g, v_stall,
+                     flight.e_start, e_end, flight.v_air_start, flight.h_start, flight.t_start, flight.balance,
                      guidance.reached if is_mission else 0, 0.0 if is_mission else guidance.max_slip_s)
 
 
@@ -452,6 +534,51 @@ class _BalanceStart(NamedTuple):
     alt_m: float
 
 
+def rows_enu_m(r: np.ndarray, home: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """East, north, up [m] of home (pymap3d, exact) of state rows (:data:`STATE_PROPERTIES` order)."""
+    east, north, up = pymap3d.geodetic2enu(r[:, 1], r[:, 2], r[:, 3] * FT_TO_M, home.lat_deg, home.lon_deg, home.alt_m)
+    return np.asarray(east, float), np.asarray(north, float), np.asarray(up, float)
+
+
+def log_from_rows(r: np.ndarray, t_start: float, home: Any, params: Any, ref_east_m: np.ndarray,
+                  ref_north_m: np.ndarray) -> FlightLog:
+    """The flight log (CONTRACT.md's columns, SI) of state rows (M, len(STATE_PROPERTIES)) in
+    JSBSim's units, times from ``t_start`` [s], with the given reference points [m]; the track
+    error is the horizontal distance to them, the electrical power the motor model's
+    (:func:`flight_sim.energy_meter.electrical_power_W`)."""
+    east, north, up = rows_enu_m(r, home)
+    vn, ve, vd = r[:, 4] * FT_TO_M, r[:, 5] * FT_TO_M, r[:, 6] * FT_TO_M
+    shaft_W = r[:, 16] * FTLBF_PER_S_TO_W
+    return FlightLog(
+        t_s=r[:, 0] - t_start, east_m=east, north_m=north, up_m=up, lat_deg=r[:, 1], lon_deg=r[:, 2], alt_m=r[:, 3] * FT_TO_M,
+        airspeed_mps=r[:, 7] * FT_TO_M, groundspeed_mps=np.hypot(vn, ve), vn_mps=vn, ve_mps=ve, vd_mps=vd,
+        roll_rad=r[:, 8], pitch_rad=r[:, 9], yaw_rad=r[:, 10], alpha_rad=r[:, 11],
+        thrust_N=r[:, 13] * LBF_TO_N, thrust_power_W=r[:, 14] * FTLBF_PER_S_TO_W,
+        drag_power_W=r[:, 15] * FTLBF_PER_S_TO_W, shaft_power_W=shaft_W,
+        electrical_power_W=electrical_power_W(shaft_W, r[:, 20], params),
+        brake_power_W=r[:, 17] * FTLBF_PER_S_TO_W, throttle=r[:, 18], brake=r[:, 19],
+        ref_east_m=ref_east_m, ref_north_m=ref_north_m, track_error_m=np.hypot(east - ref_east_m, north - ref_north_m),
+        wind_east_mps=r[:, 24] * FT_TO_M, wind_north_mps=r[:, 23] * FT_TO_M,  # the total wind the aerodynamics used
+    )
+
+
+def measured_energy(e_start: list, e_end: list, log: FlightLog, window: np.ndarray, mass_kg: float, g_mps2: float,
+                    airspeed_start_mps: float, alt_start_m: float) -> MeasuredEnergy:
+    """The energies measured between two readings of the integrators (``_ENERGY_PROPS``, ft lbf)
+    [J], the electrical energy the trapezoid of the logged power over ``window`` (a boolean mask
+    of the log's rows), and the kinetic ``m (V_end^2 - V_start^2) / 2`` and potential
+    ``m g (h_end - h_start)`` changes to the log's last row (its start values without rows)."""
+    de = [(b - a) * FTLBF_TO_J for a, b in zip(e_start, e_end)]
+    v_end = log.airspeed_mps[-1] if len(log) else airspeed_start_mps
+    h_end = log.alt_m[-1] if len(log) else alt_start_m
+    return MeasuredEnergy(
+        thrust_power_J=de[0], drag_power_J=de[1], shaft_J=de[2], brake_J=de[3],
+        electrical_J=trapezoid_J(log.t_s[window], log.electrical_power_W[window]),
+        kinetic_change_J=0.5 * mass_kg * (v_end**2 - airspeed_start_mps**2),
+        potential_change_J=mass_kg * g_mps2 * (h_end - alt_start_m),
+    )
+
+
 def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePath, status: str, wall: float,
               sim_steps: int, g: float, v_stall: float, e_start: list, e_end: list, v_air_start: float,
               h_start: float, t_start: float, balance: _BalanceStart, reached: int, max_slip_s: float) -> FlightResult:
@@ -459,56 +586,26 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
     home = scen.home
     r = np.array(rows, dtype=float).reshape(-1, len(STATE_PROPERTIES))
     c = np.array(cmds, dtype=float).reshape(-1, len(GuidanceCommand._fields))
-    t = r[:, 0] - t_start
-    lat, lon, alt = r[:, 1], r[:, 2], r[:, 3] * FT_TO_M
-    east, north, up = pymap3d.geodetic2enu(lat, lon, alt, home.lat_deg, home.lon_deg, home.alt_m)
-    east, north, up = np.asarray(east, float), np.asarray(north, float), np.asarray(up, float)
-    vn, ve, vd = r[:, 4] * FT_TO_M, r[:, 5] * FT_TO_M, r[:, 6] * FT_TO_M
-    airspeed = r[:, 7] * FT_TO_M
-    wind_n, wind_e = r[:, 23] * FT_TO_M, r[:, 24] * FT_TO_M  # the total wind the aerodynamics used
-    shaft_W = r[:, 16] * FTLBF_PER_S_TO_W
-    elec_W = electrical_power_W(shaft_W, r[:, 20], params)
+    east, north, _up = rows_enu_m(r, home)
     near_e, near_n = _nearest_on_path(ref.dense(0.05), east, north)
     path_err = np.hypot(east - near_e, north - near_n)
     if spec.mode == "tracking":
         ref_e, ref_n = c[:, GuidanceCommand._fields.index("ref_east_m")], c[:, GuidanceCommand._fields.index("ref_north_m")]
     else:
         ref_e, ref_n = near_e, near_n
-    err = np.hypot(east - ref_e, north - ref_n)
+    log = log_from_rows(r, t_start, home, params, ref_e, ref_n)
+    t, err, elec_W = log.t_s, log.track_error_m, log.electrical_power_W
     track_rms = float(np.sqrt(np.mean(err**2))) if len(err) else None
     path_rms = float(np.sqrt(np.mean(path_err**2))) if len(path_err) else None
     if status == "ok":
         status = _tracking_status(spec.mode, track_rms, path_rms)
-    log = FlightLog(
-        t_s=t, east_m=east, north_m=north, up_m=up, lat_deg=lat, lon_deg=lon, alt_m=alt,
-        airspeed_mps=airspeed, groundspeed_mps=np.hypot(vn, ve), vn_mps=vn, ve_mps=ve, vd_mps=vd,
-        roll_rad=r[:, 8], pitch_rad=r[:, 9], yaw_rad=r[:, 10], alpha_rad=r[:, 11],
-        thrust_N=r[:, 13] * LBF_TO_N, thrust_power_W=r[:, 14] * FTLBF_PER_S_TO_W,
-        drag_power_W=r[:, 15] * FTLBF_PER_S_TO_W, shaft_power_W=shaft_W, electrical_power_W=elec_W,
-        brake_power_W=r[:, 17] * FTLBF_PER_S_TO_W, throttle=r[:, 18], brake=r[:, 19],
-        ref_east_m=ref_e, ref_north_m=ref_n, track_error_m=err,
-        wind_east_mps=wind_e, wind_north_mps=wind_n,
-    )
-    de = [(b - a) * FTLBF_TO_J for a, b in zip(e_start, e_end)]
     mass = params.mass_kg
-    v_end = airspeed[-1] if len(airspeed) else v_air_start
-    h_end = alt[-1] if len(alt) else h_start
-    measured = MeasuredEnergy(
-        thrust_power_J=de[0], drag_power_J=de[1], shaft_J=de[2], brake_J=de[3],
-        electrical_J=trapezoid_J(t, elec_W),
-        kinetic_change_J=0.5 * mass * (v_end**2 - v_air_start**2),
-        potential_change_J=mass * g * (h_end - h_start),
-    )
+    measured = measured_energy(e_start, e_end, log, np.ones(len(t), bool), mass, g, v_air_start, h_start)
     # The work-energy balance over [balance.t_s, end]: in a steady (or no) wind the air mass is an
     # inertial frame there; while the wind ramps in it accelerates and the balance cannot close.
     window = t >= balance.t_s - 1e-9
-    e_bal = [(b - a) * FTLBF_TO_J for a, b in zip(balance.energies, e_end)]
-    balanced = MeasuredEnergy(
-        thrust_power_J=e_bal[0], drag_power_J=e_bal[1], shaft_J=e_bal[2], brake_J=e_bal[3],
-        electrical_J=trapezoid_J(t[window], elec_W[window]),
-        kinetic_change_J=0.5 * mass * (v_end**2 - balance.airspeed_mps**2),
-        potential_change_J=mass * g * (h_end - balance.alt_m),
-    )
+    balanced = measured_energy(balance.energies, e_end, log, window, mass, g, balance.airspeed_mps, balance.alt_m)
+    ve, vn, wind_e, wind_n = log.ve_mps, log.vn_mps, log.wind_east_mps, log.wind_north_mps
     pred = predict_energies(t, ve, vn, scen, spec.identified_c1_c2, wind_east_mps=wind_e, wind_north_mps=wind_n)
 
     def pct(model_J: float) -> float | None:
