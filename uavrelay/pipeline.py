@@ -269,10 +269,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
     summary["rankings"] = {}
     total = sum(len(p) for p in plans_for.values()) * len(MODES)
     done = 0
-    # The flights fly in the wind the plans were made for, unless the options ask for another.
-    wind_ned = options.wind_ned_mps
-    if scenario.has_wind and not any(wind_ned):
-        wind_ned = (scenario.wind_en_mps[1], scenario.wind_en_mps[0], 0.0)
+    wind_ned = flight_wind_ned_mps(scenario, options)
     for name in aircraft:
         ident = idents[name]
         for mode in MODES:
@@ -283,7 +280,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
                 res = fly(traj, aircraft=name, mode=mode, wind_ned_mps=wind_ned,
                           turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2))
                 results[plan_name] = res
-                entry = _flight_summary(res, traj, plan_name, ident)
+                entry = flight_summary(res, traj, plan_name, ident)
                 primary = (plan_name, name, mode) == (PRIMARY_PLAN, PRIMARY_AIRCRAFT, PRIMARY_MODE)
                 res.log.save(out / "flight.parquet" if primary else out / "flights" / f"{entry['name']}.parquet")
                 if primary:
@@ -313,7 +310,17 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
     return ValidateRun(plan_run, summary, failed, out)
 
 
-def _flight_summary(res: Any, traj: Trajectory, plan_name: str, ident: Any) -> dict[str, Any]:
+def flight_wind_ned_mps(scenario: Scenario, options: FlightOptions = FlightOptions()) -> tuple[float, float, float]:
+    """The steady wind [north, east, down] [m/s] the flights of ``scenario`` fly in: the wind its
+    plans were made for (``scenario.wind_en_mps``), unless ``options`` asks for another (any
+    non-zero ``options.wind_ned_mps`` wins)."""
+    wind_ned = options.wind_ned_mps
+    if scenario.has_wind and not any(wind_ned):
+        wind_ned = (scenario.wind_en_mps[1], scenario.wind_en_mps[0], 0.0)
+    return wind_ned
+
+
+def flight_summary(res: Any, traj: Trajectory, plan_name: str, ident: Any) -> dict[str, Any]:
     """A finished flight's summary entry (CONTRACT.md ``flight`` keys), with its energy breakdown
     (none for a flight that failed or logged too little) and the plan's stall check against the
     airframe's identified stall speed."""
@@ -382,7 +389,7 @@ def run_fly(source: str | Path, out_dir: str | Path, *, aircraft: str = PRIMARY_
     rep.start(f"flying {Path(source).name} on {aircraft}, {mode} mode")
     res = fly(traj, aircraft=aircraft, mode=mode, waypoints=waypoints, laps=laps, wind_ned_mps=options.wind_ned_mps,
               turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2), braking=braking)
-    entry = _flight_summary(res, traj, traj.algorithm, ident)
+    entry = flight_summary(res, traj, traj.algorithm, ident)
     out = Path(out_dir)
     res.log.save(out / "flight.parquet")
     import json
