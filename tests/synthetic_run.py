@@ -136,16 +136,18 @@ def _sum_segments(name: str, segs: list[dict], total_s: float) -> dict:
     return out
 
 
-def breakdown_entry(scale: float = 1.0, credited_scale: float = 1.0, total_s: float = 120.0) -> dict:
-    """A breakdown dict as :meth:`flight_sim.validation.EnergyBreakdown.as_dict` writes it."""
-    k, c = scale, credited_scale
+def breakdown_entry(scale: float = 1.0, credited_scale: float = 1.0, total_s: float = 120.0, brake_scale: float = 1.0) -> dict:
+    """A breakdown dict as :meth:`flight_sim.validation.EnergyBreakdown.as_dict` writes it
+    (``brake_scale``: the brake's energy relative to a paper-model plan's, e.g. 0.003 for a
+    flight-aware plan that hardly brakes)."""
+    k, c, kb = scale, credited_scale, scale * brake_scale
     detail = [segment_entry("turn_accelerating", 56.55, total_s, 24662.4 * k, 0.0, 23385.6 * k, 0.0, 23380.8 * k),
-              segment_entry("turn_decelerating", 48.05, total_s, 2185.8 * k, 7812.0 * k, -3743.9 * k, 5886.6 * c * k, -3749.1 * k),
+              segment_entry("turn_decelerating", 48.05, total_s, 2185.8 * k, 7812.0 * kb, -3743.9 * k, 5886.6 * c * k, -3749.1 * k),
               segment_entry("turn_steady", 10.25, total_s, 2023.6 * k, 0.0, 1670.8 * k, 0.0, 1669.8 * k)]
     segs = [segment_entry("straight", 0.5, total_s, 61.25 * k, 0.0, 60.5 * k, 0.0, 60.4 * k),
             _sum_segments("turn", detail, total_s),
             segment_entry("accelerating", 0.25, total_s, 124.7 * k, 0.0, 125.2 * k, 0.0, 125.1 * k),
-            segment_entry("decelerating", 4.4, total_s, 43.3 * k, 3026.3 * k, -2934.6 * k, 2934.6 * c * k, -2934.8 * k)]
+            segment_entry("decelerating", 4.4, total_s, 43.3 * k, 3026.3 * kb, -2934.6 * k, 2934.6 * c * k, -2934.8 * k)]
     total = _sum_segments("total", segs, total_s)
     gap, credited, brake = total["gap_J"], total["credited_J"], total["measured_J"]["brake"]
     return {"dt_s": 0.05, "thresholds": {"turn_mps2": 0.5, "accel_mps2": 0.2, "smooth_s": 0.5},
@@ -178,11 +180,11 @@ IDENTIFIED = {
 
 def validation_flight(plan: str, aircraft: str, mode: str = "tracking", *, scale: float = 1.0, track_rms_m: float = 0.92,
                       min_speed_mps: float = 12.47, fraction_below: float = 0.0, timing_s: float | None = 0.0255,
-                      model_scale: float = 1.0) -> dict:
+                      model_scale: float = 1.0, brake_scale: float = 1.0) -> dict:
     """One flight entry with every key :func:`flight_sim.validation.flight_entry` writes."""
     ident, ident_thrust, _ = IDENTIFIED[aircraft]
     e = flight_entry(plan=plan, aircraft=aircraft, mode=mode, scale=scale)
-    b = breakdown_entry(scale)
+    b = breakdown_entry(scale, brake_scale=brake_scale)
     thrust = b["total"]["measured_J"]["thrust_power"]
     e["measured_energy_J"] = {k: b["meter_J"][k] for k in _MEASURED}
     e["model_energy_J"] = b["total"]["model_J"] * model_scale
@@ -238,8 +240,13 @@ def _ranking(plans: dict, flights: list[dict], aircraft: str, mode: str) -> dict
 
 def validation_summary(plans: dict, ee_max=9876.5) -> dict:
     """A summary as ``uavrelay validate`` writes it (two airframes, a re-plan for the realistic one,
-    rankings, one failed flight). ``plans`` needs "algorithm1", "circular", "zeng_ee" and
-    "algorithm1_aerosonde"."""
+    rankings, one failed flight). ``plans`` needs "algorithm1", "circular", "zeng_ee" and either
+    "algorithm1_aerosonde" (the re-plan of before the flight-aware planning issue) or
+    "flight_aware_paper_uav" and "flight_aware_aerosonde": then the summary is this version's
+    (:func:`add_flight_aware`): each airframe's flight-aware plan flown in both modes, the paper
+    plan on the Aerosonde "not tracked", own-model keys on every flight, deceleration profiles."""
+    aware = "flight_aware_aerosonde" in plans
+    replan = "flight_aware_aerosonde" if aware else "algorithm1_aerosonde"
     s = summary_dict(plans, ee_max=ee_max, with_flights=False)
     flights = [
         validation_flight("algorithm1", "paper_uav"),
@@ -250,15 +257,91 @@ def validation_summary(plans: dict, ee_max=9876.5) -> dict:
                           model_scale=0.5),
         validation_flight("circular", "aerosonde", scale=1.2, track_rms_m=0.34, min_speed_mps=25.9),
         failed_flight("zeng_ee", "aerosonde"),
-        validation_flight("algorithm1_aerosonde", "aerosonde", scale=0.8, track_rms_m=0.59, min_speed_mps=20.75,
-                          fraction_below=0.0, timing_s=0.0128),
+        validation_flight(replan, "aerosonde", scale=0.8, track_rms_m=0.59, min_speed_mps=20.75,
+                          fraction_below=0.0, timing_s=0.0128, brake_scale=0.0 if aware else 1.0),
     ]
-    flights[-1]["stall_check"] = stall_check_entry("algorithm1_aerosonde", 15.965, 20.75, 0.0, 0.995)
+    flights[-1]["stall_check"] = stall_check_entry(replan, 15.965, 20.75, 0.0, 0.995)
     s["flight"], s["flights"] = flights[0], flights
     s["airframes"] = {name: {"identified": dict(i), "identified_thrust": dict(t), "mass_kg": m} for name, (i, t, m) in IDENTIFIED.items()}
-    s["replanned"] = {"aerosonde": {"plan": "algorithm1_aerosonde", "scenario": "paper-aerosonde", "c1_kg_per_m": 1.39084e-2,
+    s["replanned"] = {"aerosonde": {"plan": replan, "scenario": "paper-aerosonde", "c1_kg_per_m": 1.39084e-2,
                                     "c2_kg_m3_per_s4": 1277.63, "v_min_mps": 1.3 * 15.965, "v_max_mps": 31.26}}
-    paper_plans = {k: v for k, v in s["plans"].items() if k != "algorithm1_aerosonde"}
-    s["rankings"] = {"paper_uav-tracking": _ranking(paper_plans, flights, "paper_uav", "tracking"),
-                     "aerosonde-tracking": _ranking(s["plans"], flights, "aerosonde", "tracking")}
+    if aware:
+        add_flight_aware(s)
+    paper_plans = {k: v for k, v in s["plans"].items() if k not in (replan, "flight_aware_paper_uav")}
+    s["rankings"] = {"paper_uav-tracking": _ranking(paper_plans, s["flights"], "paper_uav", "tracking"),
+                     "aerosonde-tracking": _ranking({k: v for k, v in s["plans"].items() if k != "flight_aware_paper_uav"},
+                                                    s["flights"], "aerosonde", "tracking")}
+    if aware:
+        for ac in IDENTIFIED:
+            own = {k: v for k, v in s["plans"].items() if not k.startswith("flight_aware_") or k == f"flight_aware_{ac}"}
+            for mode in ("tracking", "mission"):
+                s["rankings"][f"{ac}-{mode}"] = _ranking(own, s["flights"], ac, mode)
     return s
+
+
+#: Deceleration profiles (flight_sim.validation.deceleration_profile's keys): the paper-model plan
+#: brakes far beyond drag, the flight-aware plan coasts at the drag limit.
+DECELERATION = {
+    "algorithm1": {"max_decel_mps2": 4.93, "drag_decel_at_mean_speed_mps2": 0.62, "fraction_beyond_drag": 0.315,
+                   "coasting_fraction": 0.12, "braking_J": 9120.5},
+    "flight_aware": {"max_decel_mps2": 0.71, "drag_decel_at_mean_speed_mps2": 0.55, "fraction_beyond_drag": 0.0,
+                     "coasting_fraction": 0.485, "braking_J": 12.25},
+}
+
+
+def add_flight_aware(s: dict) -> None:
+    """This version's validate keys on a :func:`validation_summary` (in place): ``replanned`` for both
+    airframes with eta 0, a_max, mass, wind and ``deceleration``; each airframe's flight-aware plan
+    flown in both modes (the paper plan too, on the Aerosonde "not tracked"); own-model energy,
+    error and eta, wind and turbulence seed on every flight."""
+    flights = s["flights"]
+    on_aero = next(e for e in flights if e["name"] == "algorithm1-aerosonde-tracking")
+    on_aero["status"] = f"not tracked: track error {on_aero['track_error_rms_m']:.1f} m RMS > 15 m"
+    aero_mission = validation_flight("algorithm1", "aerosonde", "mission", scale=1.3, track_rms_m=31.1, fraction_below=0.585,
+                                     timing_s=None, model_scale=0.5)
+    aero_mission["status"] = "not tracked: path error 31.1 m RMS > 30 m"
+    flights += [
+        validation_flight("flight_aware_paper_uav", "paper_uav", scale=0.62, track_rms_m=0.69, min_speed_mps=12.49,
+                          brake_scale=0.003),
+        validation_flight("flight_aware_paper_uav", "paper_uav", "mission", scale=0.7, track_rms_m=9.12, timing_s=None,
+                          brake_scale=0.22),
+        aero_mission,
+        validation_flight("flight_aware_aerosonde", "aerosonde", "mission", scale=0.8, track_rms_m=5.52, timing_s=None,
+                          min_speed_mps=20.75, brake_scale=0.0),
+    ]
+    own_error = {"flight_aware_paper_uav-paper_uav-tracking": 1.69, "flight_aware_paper_uav-paper_uav-mission": 1.78,
+                 "flight_aware_aerosonde-aerosonde-tracking": 0.81, "flight_aware_aerosonde-aerosonde-mission": 2.81}
+    for e in flights:
+        e["wind_ned_mps"], e["turbulence_seed"] = [0.0, 0.0, 0.0], None
+        thrust = e["measured_energy_J"]["thrust_power"]
+        if e["name"] in own_error:
+            e["own_model_eta"], e["own_model_error_pct"] = 0.0, own_error[e["name"]]
+            e["own_model_energy_J"] = thrust * (1 + own_error[e["name"]] / 100)
+        else:
+            e["own_model_eta"], e["own_model_error_pct"], e["own_model_energy_J"] = 1.0, e["energy_error_pct"], e["model_energy_J"]
+    s["replanned"] = {}  # in the airframes' order, as validate writes it
+    for ac, (ident, _, mass_kg) in IDENTIFIED.items():
+        stall = ident["stall_speed_mps"]
+        s["replanned"][ac] = {"plan": f"flight_aware_{ac}", "scenario": f"paper-{ac}", "c1_kg_per_m": ident["c1"],
+                              "c2_kg_m3_per_s4": ident["c2"], "v_min_mps": 1.3 * stall, "v_max_mps": 31.26 if ac == "aerosonde" else 39.7,
+                              "a_max_mps2": 5.0, "mass_kg": mass_kg, "eta": 0.0, "wind_en_mps": [0.0, 0.0],
+                              "deceleration": {"algorithm1": dict(DECELERATION["algorithm1"]),
+                                               f"flight_aware_{ac}": dict(DECELERATION["flight_aware"])}}
+
+
+def calibration_summary(iterations: int = 3, converged: bool = True) -> dict:
+    """A ``uavrelay calibrate`` summary (uavrelay.pipeline.run_calibrate's keys): the Aerosonde from the
+    paper's coefficients; the first round's own model is the paper's (far off), the later ones within 0.2 %."""
+    c = [(9.26e-4, 2250.0), (1.39548e-2, 1236.05), (1.41128e-2, 1211.13), (1.41196e-2, 1210.0), (1.41201e-2, 1209.9)]
+    plan_ee, flown_ee, err = [2475.0, 1552.35, 1552.24, 1552.2], [1141.17, 1532.91, 1531.83, 1531.8], [-53.13, -0.137, -0.118, -0.11]
+    records = []
+    for k in range(iterations):
+        c1, c2 = c[k]
+        f1, f2 = c[k + 1]
+        records.append({"iteration": k, "c1_kg_per_m": c1, "c2_kg_m3_per_s4": c2, "plan_ee_bit_per_J": plan_ee[k],
+                        "plan_iterations": 40 - 10 * k, "plan_seconds": 60.0 - 20 * k, "status": "ok",
+                        "track_error_rms_m": 0.6 + 0.05 * k, "flown_ee_bit_per_J": flown_ee[k], "own_model_error_pct": err[k],
+                        "fitted": {"c1_kg_per_m": f1, "c2_kg_m3_per_s4": f2, "c1_ci95": [0.995 * f1, 1.004 * f1],
+                                   "c2_ci95": [0.99 * f2, 1.013 * f2], "fit_rms_W": 0.25, "samples_used": 2401}})
+    return {"format": "uavrelay.summary/1", "scenario": "paper", "aircraft": "aerosonde", "mode": "tracking", "plans": {},
+            "flights": [], "calibration": records, "calibration_converged": converged, "wall_seconds": 282.8}

@@ -1,6 +1,6 @@
 """Rewrite README.md's results from a ``uavrelay validate`` run, so that its numbers are a run's.
 
-    python -m uavrelay.readme_results RUN_DIR [--readme README.md] [--check]
+    python -m uavrelay.readme_results RUN_DIR [--calibration CAL_DIR] [--readme README.md] [--check]
 
 README.md marks every generated part with a pair of HTML comments (invisible when rendered)::
 
@@ -13,12 +13,16 @@ the pairs is kept. A README marker no block knows, a block without its markers i
 a prose number the summary does not hold is a :class:`ReadmeResultsError` naming it (tables show
 "n/a" for a missing number, like the report). Running it twice gives the same file.
 
-The numbers come from ``RUN_DIR/summary.json`` (and, for the primary plan's deceleration,
-``RUN_DIR/plans/NAME.json``); the paper's Table I rows from :data:`uavrelay.report.PAPER_TABLE_I`;
+The numbers come from ``RUN_DIR/summary.json`` (and, for the paper's coefficients, the primary
+plan's ``RUN_DIR/plans/NAME.json``); the calibration block from ``CAL_DIR/summary.json`` of a
+``uavrelay calibrate`` run; the paper's Table I rows from :data:`uavrelay.report.PAPER_TABLE_I`;
 Zeng & Zhang's circle from :func:`planner.circular.circular_optimum` on the ``zeng2017`` preset.
+Without ``--calibration`` the calibration block is left as it is (a calibrate run takes minutes
+and does not change with a validate run); every other block is rewritten.
 
-To add a block: write a function ``(Results) -> str`` returning the markdown, add it to
-:data:`BLOCKS`, and put the marker pair around today's text in README.md.
+To add a block: write a function ``(Results) -> str`` returning the markdown (or None: "this run
+says nothing here, keep the README's text"), add it to :data:`BLOCKS`, and put the marker pair
+around today's text in README.md.
 """
 
 from __future__ import annotations
@@ -33,12 +37,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-import numpy as np
-
 from planner.files import atomic_write_text
 
-from .report import (NA, PAPER_TABLE_I, _error_pct, _find_flight, _flight_name, _flights, _fmt, _get, _num, _ok,
-                     _other_airframes, _primary, _ratio, _replan, _table)
+from .report import (NA, PAPER_TABLE_I, _error_pct, _find_flight, _finished, _flight_name, _flights, _fmt, _get, _num, _ok,
+                     _other_airframes, _primary, _ratio, _replan, _table, calibration_table, flight_aware_comparisons,
+                     flight_aware_table)
 from .summary import read_summary
 
 __all__ = ["BLOCKS", "ReadmeResultsError", "Results", "load_results", "render_blocks", "rewrite", "rewrite_readme",
@@ -59,10 +62,13 @@ class ReadmeResultsError(ValueError):
 
 @dataclass(frozen=True)
 class Results:
-    """A validate run as the generator reads it: its directory and ``summary.json``."""
+    """A validate run as the generator reads it: its directory and ``summary.json``; optionally a
+    ``uavrelay calibrate`` run's directory and ``summary.json`` (None: not given)."""
 
     run_dir: Path
     summary: Mapping[str, Any]
+    calibration_dir: Path | None = None
+    calibration: Mapping[str, Any] | None = None
 
     def need(self, *keys: str) -> float:
         """The number at ``summary[k1][k2]...``; a :class:`ReadmeResultsError` naming the path if absent."""
@@ -85,16 +91,29 @@ def _need(value: Any, what: str) -> float:
     return v
 
 
-def load_results(run_dir: str | Path) -> Results:
-    d = Path(run_dir)
+def _read(d: Path, command: str) -> Mapping[str, Any]:
     path = d / "summary.json"
     try:
-        summary = read_summary(path)
+        return read_summary(path)
     except FileNotFoundError:
-        raise ReadmeResultsError(f"run directory '{d}': no summary.json (run `uavrelay validate --out {d}` first)") from None
+        raise ReadmeResultsError(f"run directory '{d}': no summary.json (run `uavrelay {command} --out {d}` first)") from None
     except json.JSONDecodeError as exc:
         raise ReadmeResultsError(f"summary file '{path}': not valid JSON: {exc}") from None
-    return Results(d, summary)
+
+
+def load_results(run_dir: str | Path, calibration_dir: str | Path | None = None) -> Results:
+    """A validate run directory and, if given, a calibrate run directory (its summary must hold
+    ``calibration``)."""
+    d = Path(run_dir)
+    summary = _read(d, "validate")
+    if calibration_dir is None:
+        return Results(d, summary)
+    c = Path(calibration_dir)
+    cal = _read(c, "calibrate")
+    if not isinstance(cal.get("calibration"), list):
+        raise ReadmeResultsError(f"calibration directory '{c}': its summary.json has no 'calibration' list "
+                                 "(is it a `uavrelay calibrate` run?)")
+    return Results(d, summary, c, cal)
 
 
 def _wrap(text: str) -> str:
@@ -120,20 +139,25 @@ def _primary_flight(r: Results) -> Mapping[str, Any]:
 
 def run_paragraph(r: Results) -> str:
     """Where the numbers come from: the run's wall time, its planning share, whether the plans
-    came from the cache, and the flights that completed."""
+    came from the cache, the flights that completed, and how many of those were not tracked."""
     wall, planning = r.need("wall_seconds"), r.need("planning_wall_seconds")
     plans = r.summary.get("plans") or {}
     cached = sum(bool(e.get("cached")) for e in plans.values())
     source = "" if not cached else (", every plan from the plan cache" if cached == len(plans) else f", {cached} of {len(plans)} plans from the plan cache")
     flights = _flights(r.summary)
-    failed = [e for e in flights if not _ok(e)]
+    failed = [e for e in flights if not _finished(e)]
+    untracked = sum(_finished(e) and not _ok(e) for e in flights)
     done = (f"all {len(flights)} flights completed" if not failed else
             f"{len(flights) - len(failed)} of {len(flights)} flights completed; "
             + ", ".join(f"{_flight_name(e)} {e.get('status', NA)}" for e in failed))
-    return _wrap(f"The numbers in this section come from one `uavrelay validate` run on this machine ({wall:.0f} s, "
-                 f"{planning:.0f} s of it planning{source}; {done}); every one of them is recomputed by each run into "
-                 "`summary.json` and `report.md`, which also holds the energy split by flight segment, the stall checks, the "
-                 "re-plans and the EE rankings (model against flight).")
+    text = (f"The numbers in this section come from one `uavrelay validate` run on this machine ({wall:.0f} s, "
+            f"{planning:.0f} s of it planning{source}; {done}); every one of them is recomputed by each run into "
+            "`summary.json` and `report.md`, which also holds the energy split by flight segment, the stall checks, the "
+            "flight-aware plans and the EE rankings (model against flight).")
+    if untracked:
+        text += (f" {untracked} of the flights finished too far from their plan to count as tracking it (status "
+                 "`not tracked`): they are measured and listed, but not ranked.")
+    return _wrap(text)
 
 
 def bound_paragraph(r: Results) -> str:
@@ -153,14 +177,20 @@ def bound_paragraph(r: Results) -> str:
 
 
 def plans_table(r: Results) -> str:
-    """Every plan of the run (the Table I analogue, condensed), then the paper's Table I rows in italics."""
+    """Every plan of the run (the Table I analogue, condensed), then the paper's Table I rows in
+    italics, then a note on the plans priced with their own energy model (no ratio to the bound,
+    which is the paper model's)."""
     s = r.summary
-    rows = []
+    rows, own = [], []
     for name, e in (s.get("plans") or {}).items():
+        model = e.get("energy_model")
+        if isinstance(model, Mapping):
+            own.append(name)
+        ratio = "-" if isinstance(model, Mapping) else _fmt(_ratio(e, s), 1.0, ".3f")
         rows.append([name, _fmt(e.get("avg_speed_mps"), 1.0, ".2f"), _fmt(e.get("avg_accel_mps2"), 1.0, ".2f"),
                      f"{_fmt(e.get('user_rate_bps'), 1e-6, '.2f')} / {_fmt(e.get('adversary_rate_bps'), 1e-6, '.2f')}",
                      _fmt(e.get("avg_power_W"), 1.0, ".1f"), _fmt(e.get("ee_bit_per_J"), 1e-3, ".3f"),
-                     _fmt(_ratio(e, s), 1.0, ".3f"), f"{e.get('iterations', NA)}, {_fmt(e.get('seconds'), 1.0, '.1f')}"])
+                     ratio, f"{e.get('iterations', NA)}, {_fmt(e.get('seconds'), 1.0, '.1f')}"])
     cap = _num(_get(s, "bound", "ee_max_bit_per_J"))
     for p in PAPER_TABLE_I.values():
         # Zeng's designs are not secure: the paper gives no adversary rate and no secrecy EE to bound.
@@ -171,7 +201,20 @@ def plans_table(r: Results) -> str:
                      f"*{p.user_rate_Mbps:.2f} / {adversary}*", f"*{p.avg_power_W:.2f}*", f"*{p.ee_kbit_per_J:.2f}*", ratio, ""])
     headers = ["plan", "avg speed [m/s]", "avg accel [m/s^2]", "user / adversary rate [Mbit/s]", "avg power [W]",
                "EE [kbit/J]", "EE / bound", "iterations, s"]
-    return _table(headers, rows)
+    table = _table(headers, rows)
+    if not own:
+        return table
+    etas = sorted({_fmt(_get(s, "plans", n, "energy_model", "eta"), 1.0, "g") for n in own})
+    their = "their" if len(own) > 1 else "its"
+    note = (f"{', '.join(f'`{n}`' for n in own)}: priced with {their} own energy model "
+            f"(eta = {' / '.join(etas)}: no free braking; the airframe's identified c1, c2 and mass), so "
+            f"{their} power and EE are not the paper model's and the bound (the paper model's) gives no ratio.")
+    ref = (s.get("plans") or {}).get("algorithm1")
+    if isinstance(ref, Mapping) and _num(ref.get("seconds")) is not None:
+        note += (" Pricing braking costs planning time: they took " + " and ".join(
+            f"{_get(s, 'plans', n, 'iterations')} iterations ({_fmt(_get(s, 'plans', n, 'seconds'), 1.0, '.0f')} s)" for n in own)
+            + f" against algorithm1's {ref.get('iterations', NA)} ({_fmt(ref.get('seconds'), 1.0, '.0f')} s).")
+    return table + "\n\n" + _wrap(note)
 
 
 def baselines_paragraph(r: Results) -> str:
@@ -197,12 +240,14 @@ def _plan(r: Results, plan: str):
     return Trajectory.load(r.run_dir / "plans" / f"{plan}.json")
 
 
-def _max_deceleration_mps2(r: Results, plan: str) -> float:
-    """The plan's largest along-track deceleration ``-(a . v) / |v|`` over its slots [m/s^2]."""
-    traj = _plan(r, plan)
-    speed = np.linalg.norm(traj.v_mps, axis=1)
-    along = np.einsum("ij,ij->i", traj.a_mps2, traj.v_mps) / np.maximum(speed, 1e-9)
-    return float(max(-along.min(), 0.0))
+def _deceleration(r: Results, aircraft: str, plan: str) -> Mapping[str, Any]:
+    """``summary.replanned[aircraft].deceleration[plan]`` (flight_sim.validation.deceleration_profile
+    of the plan on the airframe's identified c1, c2 and mass)."""
+    d = _get(r.summary, "replanned", aircraft, "deceleration", plan)
+    if not isinstance(d, Mapping):
+        raise ReadmeResultsError(f"summary.replanned.{aircraft}.deceleration.{plan}: missing; regenerate from a "
+                                 "`uavrelay validate` run of this version")
+    return d
 
 
 def paper_model_paragraph(r: Results) -> str:
@@ -223,38 +268,45 @@ def paper_model_paragraph(r: Results) -> str:
     smooth = [x for x in smooth if x is not None]
     if len(smooth) < 2:
         raise ReadmeResultsError(f"summary: the circular and out_and_back flights on {ac} ({e['mode']} mode) are needed")
+    decel = _deceleration(r, ac, plan)
+    hardest = _need(decel.get("max_decel_mps2"), f"summary.replanned.{ac}.deceleration.{plan}.max_decel_mps2")
+    drag = _need(decel.get("drag_decel_at_mean_speed_mps2"), f"summary.replanned.{ac}.deceleration.{plan}.drag_decel_at_mean_speed_mps2")
     direction = "under-predicts" if err < 0 else "over-predicts"
     return _wrap(f"**The paper's model {direction} the energy of its own optimised plans by {abs(err):.0f} %.** Flown in "
                  f"JSBSim on `{ac}`, an airframe whose drag polar reproduces the paper's c1, c2 exactly "
                  f"(`uavrelay identify` recovers them within {_within(ident_pct)} %), the Algorithm 1 plan is tracked to "
                  f"{rms:.1f} m RMS and needs {thrust / 1e3:.1f} kJ of thrust work where the model says {model / 1e3:.1f} kJ "
                  f"({err:+.0f} %). The model credits back the kinetic energy the plan sheds in its hard decelerations (it asks "
-                 f"for up to {_max_deceleration_mps2(r, plan):.1f} m/s^2; the airframe's drag cannot shed speed that fast), "
-                 f"so the airframe has to burn {brake / 1e3:.1f} kJ in its speed brake. The floored prediction (no energy "
+                 f"for up to {hardest:.1f} m/s^2, where the airframe's drag alone sheds {drag:.1f} m/s^2 at the plan's mean "
+                 f"airspeed), so the airframe has to burn {brake / 1e3:.1f} kJ in its speed brake. The floored prediction (no energy "
                  f"recovery, MODEL.md) misses by only {ferr:+.0f} %. Smooth plans (circular, out-and-back) fly within "
                  f"{_within(max(abs(x) for x in smooth))} % of the model.")
 
 
 def readme_flights(summary: Mapping[str, Any]) -> list[str]:
-    """The flights the README's table shows, by name: on the primary airframe the primary plan and
-    the circle in the primary mode and the primary plan in every other mode; on every other
-    airframe the primary plan, the circle and that airframe's re-plan in the primary mode."""
+    """The flights the README's table shows, by name: on the primary airframe the primary plan, the
+    circle and the airframe's flight-aware plan in the primary mode and the primary plan in every
+    other mode; on every other airframe the primary plan, the circle and that airframe's
+    flight-aware plan (``summary.replanned``) in the primary mode."""
     prim = _primary(summary)
     if prim is None:
         return []
     plan, ac, mode = str(prim.get("plan")), str(prim.get("aircraft")), str(prim.get("mode"))
-    names = [f"{plan}-{ac}-{mode}", f"circular-{ac}-{mode}"]
+
+    def own(aircraft: str) -> list[str]:
+        rp = _replan(summary, aircraft)
+        return [f"{rp['plan']}-{aircraft}-{mode}"] if rp is not None and "plan" in rp else []
+
+    names = [f"{plan}-{ac}-{mode}", f"circular-{ac}-{mode}", *own(ac)]
     names += sorted({f"{plan}-{ac}-{e.get('mode')}" for e in _flights(summary) if e.get("aircraft") == ac and e.get("mode") != mode})
     for other in _other_airframes(summary):
-        names += [f"{plan}-{other}-{mode}", f"circular-{other}-{mode}"]
-        rp = _replan(summary, other)
-        if rp is not None and "plan" in rp:
-            names.append(f"{rp['plan']}-{other}-{mode}")
+        names += [f"{plan}-{other}-{mode}", f"circular-{other}-{mode}", *own(other)]
     return [n for n in names if _find_flight(summary, n) is not None]
 
 
 def flights_table(r: Results) -> str:
-    """Measured against modelled energy of the flights :func:`readme_flights` picks [kJ]."""
+    """Measured against modelled energy of the flights :func:`readme_flights` picks [kJ]; a flight
+    that finished far from its plan shows its numbers with "not tracked" beside its track error."""
     def with_error(e: Mapping[str, Any], model_key: str, pct_key: str) -> str:
         pct = _error_pct(e, pct_key, model_key)
         return f"{_fmt(e.get(model_key), 1e-3, '.1f')}" + (f" ({pct:+.1f} %)" if pct is not None else "")
@@ -262,61 +314,241 @@ def flights_table(r: Results) -> str:
     rows = []
     for name in readme_flights(r.summary):
         e = _find_flight(r.summary, name)
-        if not _ok(e):
-            rows.append([name, str(e.get("status", NA)), *([NA] * 6)])
+        if not _finished(e):
+            rows.append([name, str(e.get("status", NA)), *([NA] * 7)])
             continue
         meas = e.get("measured_energy_J") or {}
-        rows.append([name, f"{_fmt(e.get('track_error_rms_m'), 1.0, '.1f')} / {_fmt(e.get('track_error_max_m'), 1.0, '.1f')}",
+        track = f"{_fmt(e.get('track_error_rms_m'), 1.0, '.1f')} / {_fmt(e.get('track_error_max_m'), 1.0, '.1f')}"
+        eta = _num(e.get("own_model_eta"))
+        own = ("= paper model" if eta == 1.0 else
+               f"{with_error(e, 'own_model_energy_J', 'own_model_error_pct')}, eta {_fmt(eta, 1.0, 'g')}")
+        rows.append([name, track if _ok(e) else f"{track} (not tracked)",
                      _fmt(meas.get("thrust_power"), 1e-3, ".1f"), _fmt(meas.get("brake"), 1e-3, ".1f"),
                      _fmt(meas.get("electrical"), 1e-3, ".1f"), with_error(e, "model_energy_J", "energy_error_pct"),
                      with_error(e, "model_energy_floored_J", "energy_error_floored_pct"),
-                     _fmt(e.get("model_energy_identified_J"), 1e-3, ".1f")])
+                     _fmt(e.get("model_energy_identified_J"), 1e-3, ".1f"), own])
     headers = ["flight (plan-airframe-mode)", "track RMS / max [m]", "thrust work [kJ]", "brake [kJ]", "electrical [kJ]",
-               "paper model [kJ]", "floored [kJ]", "identified c1, c2 [kJ]"]
+               "paper model [kJ]", "floored [kJ]", "identified c1, c2 [kJ]", "plan's own model [kJ]"]
     return _table(headers, rows)
+
+
+def _flight_aware_sentence(r: Results, ac: str, mode: str, stall_mps: float) -> str:
+    """How the airframe's flight-aware plan (``summary.replanned[ac]``, eta 0) flies: its limits,
+    its track error and its own model against the measured thrust work."""
+    rp = _replan(r.summary, ac)
+    if rp is None or "plan" not in rp:
+        status = NA if rp is None else rp.get("status", NA)
+        return f" No flight-aware plan was made for it ({status})."
+    name = f"{rp['plan']}-{ac}-{mode}"
+    own = _find_flight(r.summary, name)
+    what = f"summary.replanned.{ac}"
+    v_min, a_max = _need(rp.get("v_min_mps"), f"{what}.v_min_mps"), _need(rp.get("a_max_mps2"), f"{what}.a_max_mps2")
+    eta = _need(rp.get("eta"), f"{what}.eta")
+    head = (f" Planned flight-aware instead (Algorithm 1 with its own c1, c2 and mass, v_min = {v_min / stall_mps:.1f} x stall "
+            f"speed, a_max = {a_max:.1f} m/s^2, recovery efficiency eta = {eta:g})")
+    if own is None or not _ok(own):
+        return head + f", its flight {NA if own is None else own.get('status', NA)}."
+    err = _need(own.get("own_model_error_pct"), f"flight {name} own_model_error_pct")
+    return (head + f", it gets a plan it tracks to {_need(own.get('track_error_rms_m'), f'flight {name} track_error_rms_m'):.1f} m RMS "
+            f"whose energy its own model gets within {_within(err)} %: the model's shape is right for smooth flight; the "
+            "paper's coefficients and its free braking are what break.")
 
 
 def airframe_paragraph(r: Results) -> str:
     """Each other airframe: its identified coefficients, the primary plan's slots below its stall
-    margin, how it flies that plan, and how its own re-plan flies."""
+    margin, how it flies that plan (its status: tracked, not tracked, failed), and how its
+    flight-aware plan flies."""
     prim = _primary_flight(r)
     plan, mode = str(prim["plan"]), str(prim["mode"])
     paragraphs = []
     for ac in _other_airframes(r.summary):
         c1, c2 = r.need("airframes", ac, "identified", "c1"), r.need("airframes", ac, "identified", "c2")
         stall = r.need("airframes", ac, "identified", "stall_speed_mps")
-        e = r.flight(f"{plan}-{ac}-{mode}")
-        frac = _need(_get(e, "stall_check", "fraction_below"), f"flight {plan}-{ac}-{mode} stall_check.fraction_below")
-        margin = _need(_get(e, "stall_check", "margin"), f"flight {plan}-{ac}-{mode} stall_check.margin")
-        rms = _need(e.get("track_error_rms_m"), f"flight {plan}-{ac}-{mode} track_error_rms_m")
-        times = _need(_get(e, "measured_energy_J", "thrust_power"), f"flight {plan}-{ac}-{mode} thrust work") / \
-            _need(e.get("model_energy_J"), f"flight {plan}-{ac}-{mode} model_energy_J")
+        name = f"{plan}-{ac}-{mode}"
+        e = _find_flight(r.summary, name)
+        if e is None:
+            raise ReadmeResultsError(f"summary: no flight '{name}'; the README's prose needs the primary plan flown on {ac}")
+        frac = _need(_get(e, "stall_check", "fraction_below"), f"flight {name} stall_check.fraction_below")
+        margin = _need(_get(e, "stall_check", "margin"), f"flight {name} stall_check.margin")
         label = AIRFRAME_LABELS.get(ac, f"The `{ac}` airframe")
         text = (f"{label} identifies as c1 = {c1:.3g} kg/m, c2 = {c2:.0f} kg m^3/s^4 and stalls at {stall:.0f} m/s: "
                 f"{100 * frac:.0f} % of the paper plan's slots are below {margin:.1f} times its stall speed, so its autopilot "
-                "(which keeps the angle of attack and the bank within a stall margin) flies the paper plan late and wide "
-                f"({rms:.0f} m RMS from the schedule) and spends {times:.1f} times what the paper's model says.")
-        rp = _replan(r.summary, ac)
-        if rp is not None and "plan" in rp:
-            own = r.flight(f"{rp['plan']}-{ac}-{mode}")
-            v_min = _need(rp.get("v_min_mps"), f"summary.replanned.{ac}.v_min_mps")
-            own_err = _need(_error_pct(own, "energy_error_pct", "model_energy_J"), f"flight {rp['plan']}-{ac}-{mode} energy_error_pct")
-            text += (f" Re-planned with its own c1, c2 and v_min = {v_min / stall:.1f} x stall speed, Algorithm 1 gives a plan "
-                     f"it tracks to {_need(own.get('track_error_rms_m'), 'track_error_rms_m'):.1f} m whose energy the model "
-                     f"(with its coefficients) gets within {_within(own_err)} %: the model's shape is right for smooth flight; "
-                     "its coefficients and its free braking are what break.")
+                "(which keeps the angle of attack and the bank within a stall margin) ")
+        if not _finished(e):
+            text += f"cannot fly the paper plan: the flight {e.get('status', NA)}."
+        else:
+            rms = _need(e.get("track_error_rms_m"), f"flight {name} track_error_rms_m")
+            times = _need(_get(e, "measured_energy_J", "thrust_power"), f"flight {name} thrust work") / \
+                _need(e.get("model_energy_J"), f"flight {name} model_energy_J")
+            if _ok(e):
+                text += (f"flies the paper plan late and wide ({rms:.0f} m RMS from the schedule) and spends {times:.1f} "
+                         "times what the paper's model says.")
+            else:
+                text += (f"cannot follow the paper plan: in {mode} mode it flies {rms:.0f} m RMS from its schedule (at most "
+                         f"{_need(e.get('track_error_max_m'), f'flight {name} track_error_max_m'):.0f} m), so the flight is "
+                         f"reported `not tracked` and kept out of the EE ranking; its thrust work is {times:.1f} times what "
+                         "the paper's model gives for the path it flew.")
+        text += _flight_aware_sentence(r, ac, mode, stall)
         paragraphs.append(_wrap(("**A real airframe is not the paper's.** " if not paragraphs else "") + text))
     if not paragraphs:
         raise ReadmeResultsError("summary: no airframe other than the primary flight's was flown")
     return "\n\n".join(paragraphs)
 
 
+#: The issue's goal for a flight-aware plan's own model against the measured thrust work in
+#: tracking mode (issue 8, "In uavrelay validate") [%].
+OWN_MODEL_GOAL_PCT = 3.0
+
+
+def flight_aware_block(r: Results) -> str:
+    """Each airframe's flight-aware plan against the paper-model plan, flown in both modes
+    (:func:`uavrelay.report.flight_aware_table`), and a paragraph with the headline numbers: the
+    flown EE gain on the primary airframe, how close each plan's own model comes to its flight,
+    and the primary airframe's deceleration profiles (hardest deceleration against drag alone,
+    the braking energy per lap) and measured brake energy."""
+    comps = flight_aware_comparisons(r.summary)
+    table = flight_aware_table(r.summary)
+    if not comps or table is None:
+        raise ReadmeResultsError("summary: no flight-aware plan was flown (summary.replanned[AIRFRAME].plan "
+                                 "= flight_aware_AIRFRAME); regenerate from a `uavrelay validate` run of this version")
+    prim = _primary_flight(r)
+    ac, mode, paper_plan = str(prim["aircraft"]), str(prim["mode"]), str(prim["plan"])
+    head = next((c for c in comps if (c.aircraft, c.mode) == (ac, mode)), None)
+    if head is None:
+        raise ReadmeResultsError(f"summary: no flight-aware plan was flown on {ac} in {mode} mode (the primary flight's "
+                                 "airframe and mode)")
+    others = [c for c in comps if c is not head and c.gain_pct is not None]
+    gains = ", ".join(f"{c.gain_pct:+.0f} %" + ("" if c.aircraft == ac else f" on `{c.aircraft}`") + f" in {c.mode} mode"
+                      for c in others)
+    if head.gain_pct is not None:
+        gain = head.gain_pct
+        verdict = ("**Planning with the energy the airframe will really spend pays in flight.**" if gain > 0 else
+                   "**Planning with the energy the airframe will really spend does not pay in flight here.**")
+        plan_ee = r.need("plans", head.plan, "ee_bit_per_J")
+        text = (f"{verdict} On `{ac}` in {mode} mode the flight-aware plan `{head.plan}` flies at "
+                f"{head.aware_flown_ee_bit_per_J:.0f} bit/J (planned: {plan_ee:.0f}) against {head.paper_flown_ee_bit_per_J:.0f} "
+                f"bit/J for the paper-model plan ({gain:+.0f} %)" + (f", and {gains}." if gains else "."))
+    else:
+        statuses = "; ".join(f"`{p}` {_get(e, 'status') or 'not flown'}" for p, e in
+                             ((paper_plan, head.paper_flight), (head.plan, head.aware_flight)) if e is None or not _ok(e))
+        text = (f"**On `{ac}` in {mode} mode this run cannot compare the flight-aware plan with the paper-model plan in "
+                f"flight:** {statuses}." + (f" Elsewhere the flight-aware plan gains {gains}." if gains else ""))
+    rest = [c for c in comps if c is not head and c.gain_pct is None]
+    no_paper = [c for c in rest if c.paper_flight is not None and not _ok(c.paper_flight) and _ok(c.aware_flight)]
+    for other in dict.fromkeys(c.aircraft for c in no_paper):
+        cs = [c for c in no_paper if c.aircraft == other]
+        how = " or ".join(dict.fromkeys(str(c.paper_flight.get("status", NA)).split(":")[0] for c in cs))
+        modes = "either mode" if len(cs) > 1 else f"{cs[0].mode} mode"
+        flown = " and ".join(f"{_fmt(c.aware_flown_ee_bit_per_J, 1.0, '.0f')} bit/J in {c.mode} mode" for c in cs)
+        text += (f" On `{other}` the paper plan is {how} in {modes}, so there is no flown EE to compare with; its "
+                 f"flight-aware plan flies at {flown}.")
+    for c in rest:
+        if not _ok(c.aware_flight):
+            text += f" The flight-aware plan on `{c.aircraft}` in {c.mode} mode is {c.aware_flight.get('status', NA)}."
+    errs = {m: [abs(c.aware_error_pct) for c in comps if c.mode == m and c.aware_error_pct is not None] for m in ("tracking", "mission")}
+    if not errs["tracking"]:
+        raise ReadmeResultsError("summary: no finished flight-aware flight in tracking mode has own_model_error_pct")
+    worst = max(errs["tracking"])
+    goal = "" if worst <= OWN_MODEL_GOAL_PCT else "not "
+    paper_err = _need(head.paper_error_pct, f"flight {paper_plan}-{ac}-{mode} own_model_error_pct (a finished flight)")
+    text += (f" The flight-aware plans' own model (no free braking, floored per quarter slot) meets the measured thrust work "
+             f"within {_within(worst)} % on the tracking flights of {'every airframe' if len(errs['tracking']) > 1 else f'`{ac}`'} "
+             f"(the goal, {OWN_MODEL_GOAL_PCT:.0f} %, is {goal}met)")
+    if errs["mission"]:
+        text += f" and within {_within(max(errs['mission']))} % in mission mode"
+    text += f"; the paper's model misses the paper plan's {mode} flight on `{ac}` by {paper_err:+.0f} %."
+    d_paper, d_aware = _deceleration(r, ac, paper_plan), _deceleration(r, ac, head.plan)
+    where = f"summary.replanned.{ac}.deceleration"
+
+    def num(d: Mapping[str, Any], plan: str, key: str) -> float:
+        return _need(d.get(key), f"{where}.{plan}.{key}")
+
+    # The profiles' slot fractions (beyond drag, coasting) are not quoted: they compare the along-track
+    # deceleration with the drag alone and leave out the slot's own kinetic term m |a|^2 dt / 2, which
+    # in a hard turn keeps the required power positive; the braking energy is exact.
+    text += (f" The paper plan asks for decelerations up to {num(d_paper, paper_plan, 'max_decel_mps2'):.1f} m/s^2 where drag "
+             f"alone sheds {num(d_paper, paper_plan, 'drag_decel_at_mean_speed_mps2'):.2f} m/s^2 at its mean airspeed, so "
+             f"its brakes must take {_energy(num(d_paper, paper_plan, 'braking_J'))} per lap (the speed brake burned "
+             f"{_energy(_need(head.paper_brake_J, 'paper flight brake'))} in flight); the flight-aware plan decelerates at most "
+             f"{num(d_aware, head.plan, 'max_decel_mps2'):.1f} m/s^2, and its brakes must take "
+             f"{_energy(num(d_aware, head.plan, 'braking_J'))} per lap (measured: "
+             f"{_energy(_need(head.aware_brake_J, 'flight-aware flight brake'))}).")
+    return table + "\n\n" + _wrap(text)
+
+
+def _energy(joules: float) -> str:
+    """An energy for prose: kJ with one decimal from 100 J up, else J with two significant digits
+    (a plan that hardly brakes must not read "0.0 kJ")."""
+    return f"{joules / 1e3:.1f} kJ" if abs(joules) >= 100.0 else f"{float(f'{joules:.2g}'):g} J"
+
+
+def calibration_block(r: Results) -> str | None:
+    """A ``uavrelay calibrate`` run (``--calibration DIR``): every iteration
+    (:func:`uavrelay.report.calibration_table`) and a paragraph: where it started, how far the first
+    plan's model was off, what the fit found, and whether and when the flown EE settled. None (the
+    README's block is kept) without a calibration directory."""
+    if r.calibration is None:
+        return None
+    cal = r.calibration
+    records = [c for c in cal.get("calibration") or [] if isinstance(c, Mapping)]
+    table = calibration_table(cal)
+    if not records or table is None:
+        raise ReadmeResultsError(f"calibration directory '{r.calibration_dir}': no iteration finished")
+    first, last = records[0], records[-1]
+    where = "calibration summary.calibration"
+    ac, scenario, mode = cal.get("aircraft", NA), cal.get("scenario", NA), cal.get("mode", NA)
+
+    def num(rec: Mapping[str, Any], *keys: str) -> float:
+        return _need(_get(rec, *keys), f"{where}[{rec.get('iteration')}].{'.'.join(keys)}")
+
+    text = (f"**The calibration loop closes plan -> fly -> identify -> re-plan.** `uavrelay calibrate --aircraft {ac}` "
+            f"on the `{scenario}` scenario ({mode} mode) starts from the scenario's coefficients, c1 = {_sci(num(first, 'c1_kg_per_m'))} kg/m "
+            f"and c2 = {num(first, 'c2_kg_m3_per_s4'):.0f} kg m^3/s^4: that plan promises {num(first, 'plan_ee_bit_per_J'):.0f} "
+            f"bit/J, flies at {num(first, 'flown_ee_bit_per_J'):.0f} bit/J, and its model misses the measured thrust work by "
+            f"{num(first, 'own_model_error_pct'):+.0f} %. The thrust-power fit to that flight's own log gives "
+            f"c1 = {num(first, 'fitted', 'c1_kg_per_m'):.4g} kg/m and c2 = {num(first, 'fitted', 'c2_kg_m3_per_s4'):.0f} "
+            "kg m^3/s^4")
+    if len(records) > 1:
+        second = records[1]
+        text += (f"; re-planned with them, the plan flies at {num(second, 'flown_ee_bit_per_J'):.0f} bit/J and its model "
+                 f"is within {_within(num(second, 'own_model_error_pct'))} % of the flight")
+    text += "."
+    if cal.get("calibration_converged") and len(records) > 1:
+        before = records[-2]
+        change = 100.0 * (num(last, "flown_ee_bit_per_J") / num(before, "flown_ee_bit_per_J") - 1.0)
+        text += (f" The flown EE settled in {len(records)} plan-fly-fit rounds: iteration {last.get('iteration')} "
+                 f"(planned with c1 = {num(last, 'c1_kg_per_m'):.4g} kg/m, c2 = {num(last, 'c2_kg_m3_per_s4'):.0f} kg m^3/s^4) "
+                 f"changed it by {change:+.2f} % from iteration {before.get('iteration')}, below the 1 % rule.")
+    else:
+        text += f" The flown EE did not settle within the {len(records)} rounds run (the last: {last.get('status', NA)})."
+    # The validate run's flight-aware plan for the same airframe (coefficients from trimmed flights, not a log).
+    rp = _replan(r.summary, str(ac))
+    same = rp is not None and rp.get("plan") and rp.get("scenario") == f"{scenario}-{ac}"  # airframe_scenario's name
+    flown = _num(_get(r.summary, "rankings", f"{ac}-{mode}", "plans", str(rp.get("plan")), "flown_ee_bit_per_J")) if same else None
+    if flown is not None and _num(last.get("flown_ee_bit_per_J")) is not None:
+        d = 100 * (num(last, "flown_ee_bit_per_J") / flown - 1)
+        text += (f" The validate run's `{rp['plan']}`, planned with the trim identification's c1, c2, flies at {flown:.0f} bit/J; "
+                 f"the loop's last plan flies {abs(d):.1f} % {'below' if d < 0 else 'above'} it.")
+    wall = _num(cal.get("wall_seconds"))
+    if wall is not None:
+        text += f" The loop took {wall:.0f} s."
+    return table + "\n\n" + _wrap(text)
+
+
+def _sci(x: float) -> str:
+    """Three significant digits; below 0.01 as ``9.26e-4`` (not 0.000926 or 9.26e-04)."""
+    if x == 0 or abs(x) >= 1e-2:
+        return f"{x:.3g}"
+    mantissa, exponent = f"{x:.2e}".split("e")
+    return f"{float(mantissa):g}e{int(exponent)}"
+
+
 def electrical_paragraph(r: Results) -> str:
-    """Electrical energy against thrust work, over every completed flight."""
+    """Electrical energy against thrust work, over every completed flight (tracked or not: both are measured)."""
     ratios = []
     for e in _flights(r.summary):
         thrust, electrical = _num(_get(e, "measured_energy_J", "thrust_power")), _num(_get(e, "measured_energy_J", "electrical"))
-        if _ok(e) and thrust and electrical is not None:
+        if _finished(e) and thrust and electrical is not None:
             ratios.append(electrical / thrust)
     if not ratios:
         raise ReadmeResultsError("summary: no completed flight with electrical and thrust energy")
@@ -327,7 +559,7 @@ def electrical_paragraph(r: Results) -> str:
 
 
 #: Every generated block of README.md, by marker name, in the README's order.
-BLOCKS: dict[str, Callable[[Results], str]] = {
+BLOCKS: dict[str, Callable[[Results], str | None]] = {
     "run": run_paragraph,
     "bound": bound_paragraph,
     "plans": plans_table,
@@ -336,6 +568,8 @@ BLOCKS: dict[str, Callable[[Results], str]] = {
     "flights": flights_table,
     "airframes": airframe_paragraph,
     "electrical": electrical_paragraph,
+    "flight_aware": flight_aware_block,
+    "calibration": calibration_block,
 }
 
 
@@ -365,8 +599,9 @@ def marker_names(text: str) -> list[str]:
     return names
 
 
-def rewrite(text: str, blocks: Mapping[str, str]) -> str:
-    """``text`` with the content of every marker pair replaced by ``blocks[name]`` (plus a newline).
+def rewrite(text: str, blocks: Mapping[str, str | None]) -> str:
+    """``text`` with the content of every marker pair replaced by ``blocks[name]`` (plus a newline);
+    a block that is None keeps the text it has.
 
     Every marker in ``text`` must have a block and every block a marker pair.
     """
@@ -378,20 +613,27 @@ def rewrite(text: str, blocks: Mapping[str, str]) -> str:
     if missing:
         raise ReadmeResultsError(f"README lacks the marker pair(s) of {', '.join(missing)} "
                                  f"(e.g. '{_OPEN.format(missing[0])}' ... '{_CLOSE.format(missing[0])}', each on its own line)")
-    return _PAIR.sub(lambda m: f"{_OPEN.format(m.group(1))}\n{blocks[m.group(1)].rstrip()}\n{_CLOSE.format(m.group(1))}", text)
+    def block(m: re.Match) -> str:
+        new = blocks[m.group(1)]
+        return m.group(0) if new is None else f"{_OPEN.format(m.group(1))}\n{new.rstrip()}\n{_CLOSE.format(m.group(1))}"
+
+    return _PAIR.sub(block, text)
 
 
-def render_blocks(results: Results) -> dict[str, str]:
-    """Every block of :data:`BLOCKS`, rendered from ``results``."""
+def render_blocks(results: Results) -> dict[str, str | None]:
+    """Every block of :data:`BLOCKS`, rendered from ``results`` (None: the run says nothing for that
+    block, e.g. ``calibration`` without a calibration directory; the README keeps its text)."""
     return {name: fn(results) for name, fn in BLOCKS.items()}
 
 
-def rewrite_readme(run_dir: str | Path, readme: str | Path, *, check: bool = False) -> bool:
-    """Rewrite ``readme`` from ``run_dir``; returns whether its text changed. With ``check`` the
-    file is left alone (the return value says whether it is stale)."""
+def rewrite_readme(run_dir: str | Path, readme: str | Path, *, calibration_dir: str | Path | None = None,
+                   check: bool = False) -> bool:
+    """Rewrite ``readme`` from ``run_dir`` (and the calibration block from ``calibration_dir``, else
+    that block stays as it is); returns whether its text changed. With ``check`` the file is left
+    alone (the return value says whether it is stale)."""
     path = Path(readme)
     text = path.read_text(encoding="utf-8")
-    new = rewrite(text, render_blocks(load_results(run_dir)))
+    new = rewrite(text, render_blocks(load_results(run_dir, calibration_dir)))
     if new != text and not check:
         atomic_write_text(path, new)
     return new != text
@@ -400,18 +642,21 @@ def rewrite_readme(run_dir: str | Path, readme: str | Path, *, check: bool = Fal
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m uavrelay.readme_results", description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", metavar="RUN_DIR", help="a `uavrelay validate` run directory (with summary.json)")
+    ap.add_argument("--calibration", metavar="CAL_DIR", help="a `uavrelay calibrate` run directory for the calibration "
+                    "block (default: leave that block as it is)")
     ap.add_argument("--readme", default="README.md", help="the README to rewrite (default: ./README.md)")
     ap.add_argument("--check", action="store_true", help="change nothing; exit 1 if the README is not what RUN_DIR gives")
     args = ap.parse_args(argv)
     try:
-        changed = rewrite_readme(args.run_dir, args.readme, check=args.check)
+        changed = rewrite_readme(args.run_dir, args.readme, calibration_dir=args.calibration, check=args.check)
     except (ValueError, OSError) as exc:  # TrajectoryError, ScenarioError, ReadmeResultsError; a missing file
         print(f"readme_results: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, ValueError) else 1
+    source = args.run_dir + (f" and {args.calibration}" if args.calibration else " (calibration block kept)")
     if args.check:
-        print(f"{args.readme}: {'stale: differs from' if changed else 'up to date with'} {args.run_dir}")
+        print(f"{args.readme}: {'stale: differs from' if changed else 'up to date with'} {source}")
         return 1 if changed else 0
-    print(f"{args.readme}: {'rewrote the results from' if changed else 'already up to date with'} {args.run_dir}")
+    print(f"{args.readme}: {'rewrote the results from' if changed else 'already up to date with'} {source}")
     return 0
 
 
