@@ -51,9 +51,9 @@ def bare_rate(aircraft: str, seconds: float, dt_s: float = 1.0 / 120.0) -> float
 def alternate(aircraft: str, traj, laps: int, repeats: int) -> tuple[list[float], list[float], float]:
     """In one worker process: bare JSBSim and the autopilot flight, alternated ``repeats`` times."""
     from flight_sim.fly import _fly_worker, _Spec
-    from flight_sim.jsbsim_boundary import DEFAULT_DT_S, REPO_ROOT
+    from flight_sim.jsbsim_boundary import DEFAULT_DT_S, MODELS_ROOT
 
-    spec = _Spec(traj, aircraft, "tracking", None, (0.0, 0.0, 0.0), None, 5.0, 3, laps, None, str(REPO_ROOT),
+    spec = _Spec(traj, aircraft, "tracking", None, (0.0, 0.0, 0.0), None, 5.0, 3, laps, None, str(MODELS_ROOT),
                  DEFAULT_DT_S, 6, True, None, "speed_brake")
     seconds = traj.scenario.horizon_s * laps
     bare, auto, rms = [], [], 0.0

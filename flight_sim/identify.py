@@ -46,7 +46,7 @@ from flight_sim.jsbsim_boundary import (
     FT_TO_M,
     FTLBF_PER_S_TO_W,
     LBF_TO_N,
-    REPO_ROOT,
+    MODELS_ROOT,
     FlightModelError,
     JSBSimModel,
     run_in_worker,
@@ -368,7 +368,7 @@ def identify(
     speed_count: int = DEFAULT_SPEED_COUNT,
     home: Home = Home(),
     altitude_agl_m: float = DEFAULT_ALTITUDE_AGL_M,
-    root: str | Path = REPO_ROOT,
+    root: str | Path = MODELS_ROOT,
     timeout_s: float = 300.0,
 ) -> Identification:
     """Identify c1, c2 of ``aircraft`` (``root/aircraft/NAME/NAME.xml``) from trimmed JSBSim flight.

@@ -37,6 +37,7 @@ energy (MODEL.md: gravity depends on latitude).
 from __future__ import annotations
 
 import faulthandler
+import importlib.resources
 import math
 import multiprocessing as mp
 import os
@@ -60,7 +61,7 @@ __all__ = [
     "KTS_TO_MPS",
     "PSF_TO_PA",
     "EARTH_ROTATION_RAD_PER_S",
-    "REPO_ROOT",
+    "MODELS_ROOT",
     "DEFAULT_DT_S",
     "FlightModelError",
     "AirframeParams",
@@ -82,7 +83,23 @@ KTS_TO_MPS = 1852.0 / 3600.0
 PSF_TO_PA = LBF_TO_N / FT_TO_M**2
 EARTH_ROTATION_RAD_PER_S = 7.292115e-5  # WGS84, the value JSBSim uses
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+def _models_root() -> Path:
+    """JSBSim's root directory for the shipped airframes: the directory that holds ``aircraft/``.
+
+    The models are package data: pyproject.toml maps the repository's top-level ``aircraft/``
+    into the package as ``flight_sim.aircraft``, so :mod:`importlib.resources` finds them in an
+    installed wheel (``site-packages/flight_sim/aircraft``). In a source tree (an editable
+    install puts the repository itself on the path) ``flight_sim/`` has no ``aircraft/``: then
+    it is the repository's ``aircraft/`` beside the package.
+    """
+    try:
+        return Path(str(importlib.resources.files("flight_sim.aircraft"))).parent
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[1]
+
+
+#: The root directory of the shipped JSBSim models (``MODELS_ROOT / "aircraft" / NAME / NAME.xml``).
+MODELS_ROOT = _models_root()
 DEFAULT_DT_S = 1.0 / 120.0
 
 
@@ -140,7 +157,7 @@ _PARAM_PROPERTIES = {
 }
 
 
-def create_fdm(aircraft: str, root: str | Path = REPO_ROOT, dt_s: float = DEFAULT_DT_S) -> "jsbsim.FGFDMExec":
+def create_fdm(aircraft: str, root: str | Path = MODELS_ROOT, dt_s: float = DEFAULT_DT_S) -> "jsbsim.FGFDMExec":
     """An ``FGFDMExec`` with ``aircraft`` loaded from ``root/aircraft/aircraft/aircraft.xml``.
 
     JSBSim resolves paths relative to its root directory: aircraft in ``aircraft/``, engines in
@@ -175,7 +192,7 @@ class JSBSimModel:
     nodes; ``set`` refuses a property that does not exist. The SI accessors convert.
     """
 
-    def __init__(self, aircraft: str, root: str | Path = REPO_ROOT, dt_s: float = DEFAULT_DT_S) -> None:
+    def __init__(self, aircraft: str, root: str | Path = MODELS_ROOT, dt_s: float = DEFAULT_DT_S) -> None:
         self.aircraft = aircraft
         self.dt_s = dt_s
         self.fdm = create_fdm(aircraft, root, dt_s)

@@ -105,9 +105,9 @@ def test_motor_constants_repeated_as_uav_properties_equal_the_engine_file(aircra
     two copies must agree (source: ``aircraft/NAME/Engines/*_motor.xml``, read here as XML)."""
     import xml.etree.ElementTree as ET
 
-    from flight_sim.jsbsim_boundary import REPO_ROOT
+    from flight_sim.jsbsim_boundary import MODELS_ROOT
 
-    folder = REPO_ROOT / "aircraft" / aircraft
+    folder = MODELS_ROOT / "aircraft" / aircraft
     engine = ET.parse(folder / f"{aircraft}.xml").getroot().find("propulsion/engine").get("file")
     motor = ET.parse(folder / "Engines" / f"{engine}.xml").getroot()
     p = run_in_worker(_motor_params, aircraft)

@@ -19,11 +19,11 @@ import pytest
 
 from planner.scenario import load_scenario
 from flight_sim.fly import fly, racetrack_trajectory
-from flight_sim.jsbsim_boundary import REPO_ROOT, FlightModelError, JSBSimModel, run_in_worker
+from flight_sim.jsbsim_boundary import MODELS_ROOT, FlightModelError, JSBSimModel, run_in_worker
 
 
 def _copy_airframe(tmp_path, name: str, edit) -> None:
-    src = REPO_ROOT / "aircraft"
+    src = MODELS_ROOT / "aircraft"
     dst = tmp_path / "aircraft"
     shutil.copytree(src / "systems", dst / "systems")
     shutil.copytree(src / "paper_uav" / "Engines", dst / name / "Engines")
@@ -56,7 +56,7 @@ def test_a_misspelled_property_in_the_model_is_a_model_error_not_a_crash(tmp_pat
     assert result.status.startswith("failed: ")
     assert len(result.log) == 0 or np.all(np.isfinite(result.log.t_s))
     # The caller is alive and can still fly the good model.
-    assert run_in_worker(_load_and_step, "paper_uav", str(REPO_ROOT)) > 0
+    assert run_in_worker(_load_and_step, "paper_uav", str(MODELS_ROOT)) > 0
 
 
 def test_a_missing_model_fails_with_its_path(tmp_path, racetrack):

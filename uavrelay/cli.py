@@ -88,9 +88,9 @@ def _signing_key(path: str | None) -> bytes | None:
 
 def _aircraft(name: str) -> str:
     """An airframe name that exists under aircraft/ (a typo is bad input, not a failed flight)."""
-    from flight_sim.jsbsim_boundary import REPO_ROOT
+    from flight_sim.jsbsim_boundary import MODELS_ROOT
 
-    known = sorted(p.parent.name for p in (REPO_ROOT / "aircraft").glob("*/*.xml") if p.stem == p.parent.name)
+    known = sorted(p.parent.name for p in (MODELS_ROOT / "aircraft").glob("*/*.xml") if p.stem == p.parent.name)
     if name not in known:
         raise UsageError(f"unknown aircraft '{name}': choose from {', '.join(known)}")
     return name
@@ -306,7 +306,10 @@ def _not_yet(args: argparse.Namespace) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     p = argparse.ArgumentParser(prog="uavrelay", description="Plan, fly and check energy-efficient secure UAV relay trajectories.")
+    p.add_argument("--version", action="version", version=f"uavrelay {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def scenario_arg(sp: argparse.ArgumentParser) -> None:
