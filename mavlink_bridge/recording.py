@@ -36,16 +36,12 @@ file is written beside its target and renamed into place (planner.files.atomic_p
 
 Reading back: :func:`read_recording` lists entity paths and row counts with ``rerun.chunk.RrdReader``
 (``rerun.dataframe`` is gone in 0.41), :func:`read_column` returns one component's values
-(positions come back as float32). :func:`view` opens the bundled viewer, or serves the web viewer
-bound to 127.0.0.1 only (the ``rerun`` CLI's ``--web-viewer --bind 127.0.0.1``).
+(positions come back as float32). Opening it in the viewer: mavlink_bridge.viewer.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -73,10 +69,6 @@ __all__ = [
     "quaternions_xyzw",
     "read_column",
     "resolve_recording",
-    "rerun_executable",
-    "viewer_command",
-    "start_viewer",
-    "view",
 ]
 
 RECORDING_FILE = "recording.rrd"
@@ -632,59 +624,3 @@ def resolve_recording(target: str | Path) -> Path:
         return p
     raise RecordingError(f"'{p}': no such run directory or .rrd file")
 
-
-def rerun_executable() -> Path:
-    """The ``rerun`` viewer binary shipped with rerun-sdk (package ``rerun_cli``)."""
-    try:
-        import rerun_cli
-    except ImportError:
-        raise RecordingError("the Rerun viewer is not installed (package rerun_cli of rerun-sdk 0.41); pip install rerun-sdk") from None
-    exe = Path(rerun_cli.__file__).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
-    if not exe.is_file():
-        raise RecordingError(f"the Rerun viewer binary is missing: expected {exe}")
-    return exe
-
-
-def viewer_command(target: str | Path, *, web: bool = False, web_port: int = 9090, grpc_port: int = 9876) -> list[str]:
-    """The command line that opens a recording: the native viewer, or (``web``) the web viewer
-    served over HTTP on ``127.0.0.1:web_port`` with its data on ``127.0.0.1:grpc_port`` (never on
-    other interfaces: ``--bind 127.0.0.1``; rerun's own default is 0.0.0.0)."""
-    rrd = resolve_recording(target)
-    cmd = [str(rerun_executable()), str(rrd)]
-    if web:
-        cmd += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(int(web_port)), "--port", str(int(grpc_port))]
-    return cmd
-
-
-def start_viewer(target: str | Path, *, web: bool = False, web_port: int = 9090, grpc_port: int = 9876, **popen_kw: Any) -> subprocess.Popen:
-    """Start the viewer (see :func:`viewer_command`) and return its process without waiting.
-
-    The native viewer needs a display: on Linux without ``DISPLAY`` or ``WAYLAND_DISPLAY`` this
-    raises :class:`RecordingError` suggesting ``web=True``.
-    """
-    cmd = viewer_command(target, web=web, web_port=web_port, grpc_port=grpc_port)
-    if not web and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise RecordingError("no display for the native Rerun viewer (DISPLAY and WAYLAND_DISPLAY are unset); "
-                             "use --web to serve the web viewer on 127.0.0.1")
-    return subprocess.Popen(cmd, **popen_kw)
-
-
-def view(target: str | Path, *, web: bool = False, web_port: int = 9090, grpc_port: int = 9876) -> int:
-    """Open a run directory's (or a ``.rrd`` file's) recording and wait until the viewer exits.
-
-    ``web=False``: the bundled native viewer. ``web=True``: the web viewer at
-    ``http://127.0.0.1:web_port`` (loopback only), served until interrupted. Returns the
-    viewer's exit status (0 after Ctrl-C in web mode).
-    """
-    proc = start_viewer(target, web=web, web_port=web_port, grpc_port=grpc_port)
-    if web:
-        print(f"Rerun web viewer: http://127.0.0.1:{web_port} (Ctrl-C stops it)", file=sys.stderr)
-    try:
-        return proc.wait()
-    except KeyboardInterrupt:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        return 0

@@ -8,9 +8,13 @@ Positions come back as float32, so they are compared with a float32 tolerance (r
 from __future__ import annotations
 
 import json
+import os
+import signal
 import socket
 import subprocess
+import sys
 import time
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -27,11 +31,10 @@ from mavlink_bridge.recording import (
     read_column,
     read_recording,
     resolve_recording,
-    start_viewer,
-    viewer_command,
     write_recording,
     write_run_recording,
 )
+from mavlink_bridge.viewer import ViewerPorts, start_viewer, viewer_command, viewer_ports, web_viewer_url
 from planner.evaluate import slot_rates
 from synthetic_run import circle_plan, flight_log, paper_scenario, summary_dict
 
@@ -212,53 +215,153 @@ def test_describe_for_the_terminal(rrd):
     assert "on 'sim_time'" in text and "on 'iteration'" in text and "3D" in text
 
 
-def test_native_viewer_needs_a_display(rrd, monkeypatch):
-    monkeypatch.delenv("DISPLAY", raising=False)
-    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    if __import__("sys").platform.startswith("linux"):
-        with pytest.raises(RecordingError, match="use --web"):
-            start_viewer(rrd)
-
-
 def test_the_viewer_can_load_it(rrd):
     """The bundled viewer's own loader checks every archetype of the file (``rerun rrd verify``)."""
-    from mavlink_bridge.recording import rerun_executable
+    from mavlink_bridge.viewer import rerun_executable
 
     res = subprocess.run([str(rerun_executable()), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and "verified without error" in (res.stdout + res.stderr), res.stdout + res.stderr
 
 
-def test_viewer_command_binds_loopback(rrd):
-    cmd = viewer_command(rrd, web=True, web_port=9999, grpc_port=9998)
-    assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and "--web-viewer" in cmd
+def test_native_viewer_needs_a_display(rrd, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if sys.platform.startswith("linux"):
+        with pytest.raises(RecordingError, match="use --web"):
+            start_viewer(rrd)
+
+
+def test_viewer_command_binds_loopback_and_the_url_names_the_proxy(rrd):
+    ports = viewer_ports(9999, web=True)
+    assert ports == ViewerPorts(web=9999, grpc=10000)
+    cmd = viewer_command(rrd, web=True, ports=ports)
+    assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and "--serve-web" in cmd  # --web-viewer would open a browser itself
+    assert cmd[cmd.index("--web-viewer-port") + 1] == "9999" and cmd[cmd.index("--port") + 1] == "10000"
     assert "--bind" not in viewer_command(rrd)
+    # the page alone is an empty viewer: the recording comes from the ?url= of the proxy
+    assert web_viewer_url(ports) == "http://127.0.0.1:9999/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A10000%2Fproxy"
+    assert viewer_ports(None, web=True) == ViewerPorts(9090, 9876) and viewer_ports(7000, web=False).grpc == 7000
+    for bad in (0, 65535, 70000):
+        with pytest.raises(RecordingError, match=r"--port: \d+ is not a TCP port"):
+            viewer_ports(bad, web=True)
 
 
-@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs /proc/net/tcp to see listening sockets")
-def test_web_viewer_serves_on_loopback_only(rrd):
-    """The real bundled viewer: it serves HTTP on 127.0.0.1, and nothing listens on other interfaces."""
-    web, grpc = _free_port(), _free_port()
-    proc = start_viewer(rrd, web=True, web_port=web, grpc_port=grpc, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                with socket.create_connection(("127.0.0.1", web), timeout=1) as s:
-                    s.sendall(b"GET / HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n")
-                    reply = s.recv(64)
-                break
-            except OSError:
-                assert proc.poll() is None, f"the viewer exited with status {proc.returncode}"
-                assert time.monotonic() < deadline, "the web viewer did not start listening within 30 s"
-                time.sleep(0.3)
-        assert reply.startswith(b"HTTP/1.") and b" 200" in reply
-        for port in (web, grpc):
-            addrs = _listening_addresses(port)
-            assert addrs == {"0100007F"}, f"port {port} listens on {addrs}, expected only 127.0.0.1 (0100007F)"
-    finally:
-        proc.terminate()
+def _free_pair() -> int:
+    """A port P with P and P + 1 free on 127.0.0.1."""
+    for _ in range(100):
+        p = _free_port()
+        if p < 65535 and _bindable(p + 1):
+            return p
+    raise AssertionError("no two neighbouring free ports found")
+
+
+def _bindable(port: int) -> bool:
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (from /proc/*/stat's parent ids)."""
+    parents: dict[int, int] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2:].split()
+            if fields[0] != "Z":
+                parents[int(d.name)] = int(fields[1])
+    out, frontier = set(), {pid}
+    while frontier:
+        frontier = {c for c, p in parents.items() if p in frontier} - out
+        out |= frontier
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:].split()[0] != "Z"
+
+
+def _proxy_stream(port: int, wanted: bytes, timeout_s: float = 20.0) -> bytes:
+    """What the viewer's gRPC proxy sends a web viewer: ``ReadMessages`` over gRPC-web (an empty
+    request in one 5-byte frame), read until ``wanted`` shows up or ``timeout_s`` [s] passes."""
+    req = urllib.request.Request(f"http://127.0.0.1:{port}/rerun.sdk_comms.v1alpha1.MessageProxyService/ReadMessages",
+                                 data=b"\x00\x00\x00\x00\x00", method="POST",
+                                 headers={"content-type": "application/grpc-web+proto", "x-grpc-web": "1"})
+    got = b""
+    deadline = time.monotonic() + timeout_s
+    with urllib.request.urlopen(req, timeout=2) as r:
+        assert r.status == 200 and r.headers["content-type"].startswith("application/grpc-web")
+        while wanted not in got and time.monotonic() < deadline:
+            try:
+                chunk = r.read1(1 << 16)
+            except (TimeoutError, socket.timeout):
+                continue
+            if not chunk:
+                break
+            got += chunk
+    return got
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs /proc to see listening sockets and processes")
+@pytest.mark.parametrize("stop_signal", [signal.SIGTERM, signal.SIGINT])
+def test_view_web_serves_the_recording_and_stops_cleanly(rrd, stop_signal):
+    """``uavrelay view RUN --web --port P``: the printed URL loads the page with ``?url=`` the
+    proxy, the proxy streams this recording (its id is in the stream), both ports listen on
+    127.0.0.1 only; SIGTERM or SIGINT leaves no process and frees both ports."""
+    port = _free_pair()
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}  # no browser opened
+    proc = subprocess.Popen([sys.executable, "-m", "uavrelay", "view", str(rrd.parent), "--web", "--port", str(port)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        line = proc.stdout.readline()  # printed once both ports serve
+        assert line, f"no URL printed; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+        url = line.split()[-1]
+        assert url == web_viewer_url(ViewerPorts(port, port + 1)), line
+        with urllib.request.urlopen(url, timeout=5) as r:
+            page = r.read().decode()
+        assert r.status == 200 and "re_viewer.js" in page and "URLSearchParams" in page  # the viewer reads ?url=
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/re_viewer.js", timeout=5) as r:
+            assert r.status == 200 and len(r.read()) > 1000
+        rec_id = read_recording(rrd).recording_id.encode()
+        stream = _proxy_stream(port + 1, rec_id)
+        assert rec_id in stream and b"uavrelay" in stream, f"{len(stream)} bytes from the proxy, not this recording"
+        for p in (port, port + 1):
+            assert _listening_addresses(p) == {"0100007F"}, f"port {p} listens on {_listening_addresses(p)}"
+        children = _descendants(proc.pid)
+        assert children, "the viewer runs as a child of uavrelay"
+        proc.send_signal(stop_signal)
+        assert proc.wait(timeout=20) == 0, proc.stderr.read()
+        deadline = time.monotonic() + 5
+        while any(_alive(c) for c in children) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [c for c in children if _alive(c)], "a process of the viewer survived"
+        for p in (port, port + 1):
+            assert not _listening_addresses(p) and _bindable(p), f"port {p} is still held"
+        assert "Traceback" not in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
+
+
+def test_view_bad_port_and_port_in_use(rrd):
+    from uavrelay.cli import main
+
+    assert main(["view", str(rrd), "--web", "--port", "65535"]) == 2
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        taken = s.getsockname()[1]
+        with pytest.raises(RecordingError, match=f"127.0.0.1:{taken} is in use"):
+            start_viewer(rrd, web=True, port=taken)

@@ -190,11 +190,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from mavlink_bridge.recording import read_recording, resolve_recording, view
+    from mavlink_bridge.recording import read_recording, resolve_recording
+    from mavlink_bridge.viewer import view, viewer_ports
 
+    viewer_ports(args.port, web=args.web)  # a bad --port is said before the recording is read
     rrd = resolve_recording(args.target)
     print(read_recording(rrd).describe(), file=sys.stderr)
-    return view(rrd, web=args.web)
+    return view(rrd, web=args.web, port=args.port)
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
@@ -374,7 +376,11 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("view", help="open the Rerun recording")
     sp.add_argument("target", metavar="RUN_DIR_OR_RRD")
-    sp.add_argument("--web", action="store_true", help="serve the web viewer on http://127.0.0.1:9090 (loopback only)")
+    sp.add_argument("--web", action="store_true",
+                    help="serve the web viewer on 127.0.0.1 (loopback only) and print (and open) its address")
+    sp.add_argument("--port", type=int, metavar="N",
+                    help="--web: the page on port N and the recording's gRPC proxy on N + 1 (default 9090 and 9876); "
+                         "native: the viewer's own server port (default 9876)")
     sp.set_defaults(func=_cmd_view)
 
     sp = sub.add_parser("figures", help="the paper's figures that need several optimisations, run in parallel")
