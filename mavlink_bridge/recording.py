@@ -16,7 +16,7 @@ Z up: ``rr.ViewCoordinates.RIGHT_HAND_Z_UP``):
 ``/speed/flights/NAME/airspeed``       flown airspeed [m/s] (and ``groundspeed``)
 ``/power/plans/NAME/{model,floored}``  the plan's modelled propulsion power [W]
 ``/power/flights/NAME/...``            along the flight: ``model``, ``model_floored``,
-                                       ``model_identified`` (flight_sim.figures) and the measured
+                                       ``model_identified`` (flight_sim.modelled_power) and the measured
                                        ``thrust``, ``drag``, ``shaft``, ``electrical``, ``brake`` [W]
 ``/rates/NAME/{user,adversary,secrecy}``  per-slot rates of each plan [bit/s] (slot_rates)
 ``/buffer/NAME``                       the UAV's causality buffer before each slot [bit]
@@ -104,8 +104,8 @@ def _entity_name(name: str) -> str:
 
 
 def _column(log: Any, name: str) -> np.ndarray | None:
-    """A flight-log column as float64, or None when the log lacks it (flight_sim.figures)."""
-    from flight_sim.figures import log_column, log_columns
+    """A flight-log column as float64, or None when the log lacks it (flight_sim.modelled_power)."""
+    from flight_sim.modelled_power import log_column, log_columns
 
     return log_column(log, name) if name in log_columns(log) else None
 
@@ -326,7 +326,7 @@ _MEASURED = (("thrust", "thrust_power_W"), ("drag", "drag_power_W"), ("shaft", "
 
 
 def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry: Mapping[str, Any] | None) -> None:
-    from flight_sim.figures import modelled_power_along_flight
+    from flight_sim.modelled_power import modelled_power_along_flight
 
     rr = _rr()
     e, color = _entity_name(name), _color(k + 5)
@@ -366,8 +366,8 @@ def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry
 def _read_log(name: str, source: Any) -> Any:
     """A flight as a table: a Parquet path is read by flight_sim.flight_log.FlightLog.load (the
     one flight-log loader, CONTRACT.md columns checked); a Table, mapping or FlightLog as
-    flight_sim.figures.as_table takes it."""
-    from flight_sim.figures import as_table
+    flight_sim.modelled_power.as_table takes it."""
+    from flight_sim.modelled_power import as_table
     from flight_sim.flight_log import FlightLog, FlightLogError
 
     try:

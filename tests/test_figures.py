@@ -15,15 +15,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from flight_sim.figures import (
-    FlightLogError,
-    modelled_power_along_flight,
-    planned_power_at,
-    plot_energy_predicted_vs_measured,
-    plot_power_along_flight,
-)
+from flight_sim.modelled_power import FlightLogError, modelled_power_along_flight, planned_power_at
 from planner.evaluate import evaluate
-from planner.figures import (
+from uavrelay.figures import (
     DPI,
     FIGSIZE_IN,
     FIGURE_FILES,
@@ -32,6 +26,8 @@ from planner.figures import (
     plot_convergence,
     plot_ee_vs_radius,
     plot_energy_convergence,
+    plot_energy_predicted_vs_measured,
+    plot_power_along_flight,
     plot_secrecy_vs_radius,
     radius_sweep,
     run_figures,
@@ -180,7 +176,7 @@ def test_flight_figures(scenario, tmp_path):
 
 
 def test_envelope_keeps_the_extremes():
-    from planner.figures import envelope
+    from uavrelay.figures import envelope
 
     t = np.linspace(0.0, 120.0, 6000)
     y = np.sin(t)
@@ -191,3 +187,145 @@ def test_envelope_keeps_the_extremes():
     assert yk.max() == 50.0 and yk.min() == -50.0 and tk[0] == t[0] and tk[-1] == t[-1]
     short_t, short_y = envelope(t[:100], y[:100])
     np.testing.assert_array_equal(short_y, y[:100])
+
+
+# -- layout: no text over text, no legend over data ----------------------------------------------
+def _drawn_texts(fig):
+    """Every visible, non-empty Text the canvas drew, as (text, window bbox): titles, axis labels,
+    annotations, legend entries and the tick labels of ticks inside the view limits."""
+    from matplotlib.text import Text
+
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    tick_labels, shown = set(), []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            pad = 1e-9 * max(1.0, abs(hi - lo))
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                for label in (tick.label1, tick.label2):
+                    tick_labels.add(id(label))
+                    if label.get_visible() and label.get_text().strip() and lo - pad <= tick.get_loc() <= hi + pad:
+                        shown.append(label)
+    shown += [t for t in fig.findobj(Text) if id(t) not in tick_labels and t.get_visible() and t.get_text().strip()]
+    return [(t, t.get_window_extent(renderer)) for t in shown]
+
+
+def _overlapping_texts(fig, tol_px: float = 1.0):
+    """Pairs of drawn texts whose boxes overlap by more than ``tol_px``, and texts (or legends)
+    that reach past the figure's edge (cut off), as (text, "off the figure")."""
+    boxes = _drawn_texts(fig)
+    w_px, h_px = fig.bbox.width, fig.bbox.height
+    renderer = fig.canvas.get_renderer()
+    edges = [(t.get_text(), b) for t, b in boxes]
+    edges += [("legend", ax.get_legend().get_window_extent(renderer)) for ax in fig.axes if ax.get_legend()]
+    bad = [(text, "off the figure") for text, b in edges
+           if b.x0 < -tol_px or b.y0 < -tol_px or b.x1 > w_px + tol_px or b.y1 > h_px + tol_px]
+    for i, (ta, a) in enumerate(boxes):
+        for tb, b in boxes[i + 1:]:
+            w = min(a.x1, b.x1) - max(a.x0, b.x0)
+            h = min(a.y1, b.y1) - max(a.y0, b.y0)
+            if w > tol_px and h > tol_px:
+                bad.append((ta.get_text(), tb.get_text()))
+    return bad
+
+
+def _densified(xy, joined: bool, step_px: float = 2.0):
+    """Display points of a line: its vertices, and for a drawn line points every ``step_px``
+    along each segment too (an axhline has only its two ends as vertices)."""
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    if not joined or len(xy) < 2:
+        return xy
+    parts = [xy]
+    for a, b in zip(xy[:-1], xy[1:]):
+        n = int(np.hypot(*(b - a)) // step_px)
+        if n > 1:
+            parts.append(a + (b - a) * np.linspace(0, 1, n)[:, None])
+    return np.vstack(parts)
+
+
+def _legend_over_data(fig):
+    """(legend, what it covers) for each legend whose box holds a drawn data point or bar."""
+    from matplotlib.patches import Rectangle
+
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    bad = []
+    for ax in fig.axes:
+        leg = ax.get_legend()
+        if leg is None:
+            continue
+        box = leg.get_window_extent(renderer)
+        for line in ax.get_lines():
+            xy = _densified(line.get_transform().transform(line.get_xydata()), line.get_linestyle() not in ("None", "", " "))
+            inside = (xy[:, 0] > box.x0) & (xy[:, 0] < box.x1) & (xy[:, 1] > box.y0) & (xy[:, 1] < box.y1)
+            if inside.any():
+                bad.append((ax.get_title(), line.get_label(), int(inside.sum())))
+        for patch in ax.patches:
+            if isinstance(patch, Rectangle) and patch.get_height() > 0:
+                bb = patch.get_window_extent(renderer)
+                if min(bb.x1, box.x1) - max(bb.x0, box.x0) > 1 and min(bb.y1, box.y1) - max(bb.y0, box.y0) > 1:
+                    bad.append((ax.get_title(), patch.get_label(), 1))
+    return bad
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The figures the plot functions save, captured as they are written (files still written)."""
+    import uavrelay.figures as figures
+
+    figs = {}
+    real = figures.save_figure
+
+    def keep(fig, path):
+        figs[Path(path).name] = fig
+        return real(fig, path)
+
+    monkeypatch.setattr(figures, "save_figure", keep)
+    return figs
+
+
+def test_every_figure_is_legible_png_and_svg(scenario, tmp_path, drawn):
+    """Each figure of a run, on a realistic summary (16 flights, two airframes, a failed and a
+    not-tracked one): no two drawn text boxes overlap, no legend covers a data point or a bar,
+    and each is written as a 200 dpi PNG and an SVG beside it."""
+    from synthetic_run import add_flight_aware, validation_summary
+
+    plans = {"algorithm1": circle_plan(scenario), "circular": circle_plan(scenario, center_m=(300.0, 100.0), radius_m=200.0),
+             "zeng_ee": circle_plan(scenario, radius_m=120.0, algorithm="zeng_ee"),
+             "flight_aware_paper_uav": circle_plan(scenario, radius_m=90.0, algorithm="flight_aware_paper_uav"),
+             "flight_aware_aerosonde": circle_plan(scenario, radius_m=100.0, algorithm="flight_aware_aerosonde")}
+    summary = validation_summary(plans)
+    assert len(summary["flights"]) >= 10
+    run_figures(tmp_path, scenario, plans)
+    sweep = radius_sweep(scenario, plan_for, (60.0, 45.0, 30.0, 0.0), jobs=1)
+    plot_ee_vs_radius(sweep, tmp_path / FIGURE_FILES["ee_vs_radius"])
+    plot_secrecy_vs_radius(sweep, tmp_path / FIGURE_FILES["secrecy_vs_radius"])
+    from uavrelay.figures import plot_transmit_power
+
+    plot_transmit_power({"UAV peak 1 W": plans["algorithm1"], "UAV peak 3 W": plans["circular"]}, tmp_path / "transmit_two.png")
+    log = flight_log(scenario, duration_s=15.0)
+    plot_power_along_flight(log, scenario, tmp_path / "flight_power.png", plan=plans["algorithm1"],
+                            identified=summary["flight"]["identified"])
+    plot_energy_predicted_vs_measured(summary["flights"], tmp_path / "flight_energy.png")
+    assert len(drawn) == 9, sorted(drawn)
+    problems = {name: (_overlapping_texts(fig), _legend_over_data(fig)) for name, fig in drawn.items()}
+    assert not {k: v for k, v in problems.items() if v[0] or v[1]}, "overlapping texts, or a legend over data"
+    for name in drawn:
+        assert_png(tmp_path / name)
+        svg = (tmp_path / name).with_suffix(".svg").read_text()
+        assert svg.lstrip().startswith("<?xml") and "<svg" in svg
+
+
+def test_the_overlap_check_sees_overlaps(scenario, tmp_path):
+    """The checks above can fail: two labels at one spot, a legend in the middle of a curve."""
+    from uavrelay.figures import new_figure
+
+    fig, ax = new_figure()
+    ax.plot([0, 1, 2], [0, 1, 0], label="a curve")
+    ax.text(1.0, 0.5, "one label")
+    ax.text(1.0, 0.5, "another label")
+    ax.legend(loc="center")
+    assert ("one label", "another label") in _overlapping_texts(fig)
+    ax.plot(np.linspace(0, 2, 101), np.full(101, 0.5))
+    assert _legend_over_data(fig)

@@ -201,7 +201,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_figures(args: argparse.Namespace) -> int:
     from planner.algorithms import algorithm1
-    from planner.figures import paper_figures
+    from .figures import paper_figures
 
     scenario = _scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / scenario.name / "paper_figures"

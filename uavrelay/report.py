@@ -1017,12 +1017,12 @@ def write_run_outputs(run_dir: str | Path, *, primary: str = "algorithm1") -> Ru
 
     Reads ``scenario.toml``, ``plans/*.json``, ``flight.parquet``, ``flights/*.parquet`` and
     ``summary.json`` (mavlink_bridge.recording.load_run), then writes ``recording.rrd``,
-    ``figures/*.png`` (planner.figures.run_figures; with flights also ``flight_power.png`` for the
+    ``figures/*.png`` and ``.svg`` (uavrelay.figures.run_figures; with flights also ``flight_power.png`` for the
     primary flight against its plan and ``flight_energy.png`` for every flight) and ``report.md``.
     """
-    from flight_sim.figures import plot_energy_predicted_vs_measured, plot_power_along_flight
     from mavlink_bridge.recording import RECORDING_FILE, load_run, write_recording
-    from planner.figures import run_figures
+
+    from .figures import plot_energy_predicted_vs_measured, plot_power_along_flight, run_figures
 
     d = Path(run_dir)
     scenario, plans, flights, summary = load_run(d)

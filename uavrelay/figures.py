@@ -1,6 +1,8 @@
-"""The paper's figures, remade from what the planner computed (matplotlib, PNG, no flight data).
+"""The figures of a run: the paper's, remade from the computed plans, and the flight figures
+(modelled against measured power and energy), drawn with matplotlib (the application's layer:
+planner/ and flight_sim/ compute, and never import matplotlib).
 
-Every figure is drawn from computed plans (:class:`planner.trajectory.Trajectory`) and judged by
+Every paper figure is drawn from computed plans (:class:`planner.trajectory.Trajectory`) and judged by
 the one evaluator (planner.evaluate); nothing is read off the paper. The figures and the paper's
 counterparts (seed LaTeX, Section VI):
 
@@ -18,12 +20,18 @@ counterparts (seed LaTeX, Section VI):
                            secrecy rate against the radius, robust and non-robust.
 =========================  ====================================================================
 
+The flight figures (:func:`plot_power_along_flight`, :func:`plot_energy_predicted_vs_measured`)
+draw flight_sim.modelled_power's series of a flight log (CONTRACT.md's columns) and
+``summary.json``'s ``flights`` entries.
+
 The sweeps (radius, peak power) need one optimisation per point; :func:`run_plans` runs them in
 parallel worker processes (:mod:`planner.parallel`), :func:`paper_figures`
 runs every one the figures need in one pool and writes all figures.
 
 Figures are drawn on matplotlib's Agg canvas through the object API (no pyplot, no global
-backend state, so they are safe in worker processes), 960 x 540 pixels, written atomically.
+backend state, so they are safe in worker processes), 9.6 x 5.4 in, each written atomically as
+PNG at 200 dpi (1920 x 1080 px) and as SVG beside it (same stem). Legends sit outside the data
+(beside or below the axes) wherever a plot has many series, so no legend covers a curve or a bar.
 """
 
 from __future__ import annotations
@@ -36,11 +44,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .evaluate import PlanMetrics, evaluate
-from .files import atomic_write_bytes
-from .parallel import PlanFn, plan_in_parallel
-from .scenario import Disk, Scenario
-from .trajectory import Trajectory
+from flight_sim.modelled_power import as_table, log_column, log_columns, modelled_power_along_flight, planned_power_at
+from planner.evaluate import PlanMetrics, evaluate
+from planner.files import atomic_write_bytes
+from planner.parallel import PlanFn, plan_in_parallel
+from planner.scenario import Disk, Scenario
+from planner.trajectory import Trajectory
 
 __all__ = [
     "FIGSIZE_IN",
@@ -50,6 +59,8 @@ __all__ = [
     "FIGURE_FILES",
     "RadiusSweep",
     "new_figure",
+    "legend_below",
+    "legend_beside",
     "envelope",
     "save_figure",
     "with_radius",
@@ -63,11 +74,13 @@ __all__ = [
     "plot_transmit_power",
     "run_figures",
     "paper_figures",
+    "plot_power_along_flight",
+    "plot_energy_predicted_vs_measured",
 ]
 
-#: Figure size [in] and resolution [dot/in]: every PNG is 960 x 540 pixels.
+#: Figure size [in] and the PNG resolution [dot/in]: every PNG is 1920 x 1080 pixels.
 FIGSIZE_IN = (9.6, 5.4)
-DPI = 100
+DPI = 200
 
 #: The paper's uncertainty radii (same radius for both adversaries; 0 is the non-robust case) [m].
 PAPER_RADII_M = (60.0, 45.0, 30.0, 0.0)
@@ -103,15 +116,39 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, margins: Mapping[str, float] |
     return fig, fig.subplots(nrows, ncols, **subplot_kw)
 
 
+def legend_below(ax: Any, ncols: int, fontsize: float = 8, centre_x: float | None = None) -> Any:
+    """The axes' legend under it, at the bottom edge of the figure, centred on the axes (or on
+    ``centre_x``, a figure fraction), so it covers no data (the figure's bottom margin leaves it
+    room below the x label)."""
+    box = ax.get_position()
+    x = (box.x0 + box.x1) / 2 if centre_x is None else centre_x
+    return ax.legend(loc="lower center", bbox_to_anchor=(x, 0.005), bbox_transform=ax.figure.transFigure,
+                     ncols=ncols, fontsize=fontsize)
+
+
+def legend_beside(ax: Any, fontsize: float = 7) -> Any:
+    """The axes' legend to the right of it, top-aligned (the figure's right margin leaves it room)."""
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=fontsize, borderaxespad=0.0)
+
+
 def save_figure(fig: Any, path: str | Path) -> Path:
-    """Render ``fig`` as PNG at :data:`DPI` and write it atomically (planner.files); returns the path.
+    """Render ``fig`` as PNG at :data:`DPI` to ``path`` and as SVG to the same stem with ``.svg``,
+    each written atomically (planner.files); returns the PNG's path.
 
     zlib level 1: about 4 times faster to encode than the default 6, files about 20 % larger.
+    The SVG keeps its text as text (``svg.fonttype = none``) and carries no date, so the same
+    figure gives the same file.
     """
+    import matplotlib
+
+    target = Path(path)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, pil_kwargs={"compress_level": 1})
-    target = Path(path)
     atomic_write_bytes(target, buf.getvalue())
+    svg = io.BytesIO()
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "uavrelay"}):
+        fig.savefig(svg, format="svg", metadata={"Date": None})
+    atomic_write_bytes(target.with_suffix(".svg"), svg.getvalue())
     return target
 
 
@@ -250,7 +287,7 @@ def plot_trajectories(scenario: Scenario, plans: Mapping[str, Trajectory], path:
     """Every plan's horizontal path with the BS, the user and the adversary disks (east/north, m)."""
     if not plans:
         raise ValueError("plot_trajectories: no plans given")
-    fig, ax = new_figure()
+    fig, ax = new_figure(margins={"right": 0.74})
     _draw_scene(ax, scenario)
     for name, traj in plans.items():
         q = _closed(traj.q_m, traj.scenario.periodic)
@@ -261,7 +298,7 @@ def plot_trajectories(scenario: Scenario, plans: Mapping[str, Trajectory], path:
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.set_title(f"UAV trajectories at H = {scenario.altitude_m:g} m (dots every 10 slots, circle: start)")
-    ax.legend(fontsize=8, loc="best")
+    legend_beside(ax, fontsize=8)
     ax.grid(alpha=0.3)
     return save_figure(fig, path)
 
@@ -271,7 +308,7 @@ def _plot_pair(x: np.ndarray, first: np.ndarray, second: np.ndarray, labels: tup
     """Two (K,) series over the same (K,) ``x``: ``first`` as circles on a solid line, ``second``
     as squares on a dashed one (robust against non-robust, an exact value against its bound);
     ``tick_every_x`` puts a labelled tick at every x."""
-    fig, ax = new_figure()
+    fig, ax = new_figure(margins={"bottom": 0.19})
     ax.plot(x, first, "o-", label=labels[0])
     ax.plot(x, second, "s--", label=labels[1])
     if tick_every_x:
@@ -279,7 +316,7 @@ def _plot_pair(x: np.ndarray, first: np.ndarray, second: np.ndarray, labels: tup
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.legend()
+    legend_below(ax, ncols=2)
     ax.grid(alpha=0.3)
     return save_figure(fig, path)
 
@@ -335,7 +372,7 @@ def plot_transmit_power(plans: Mapping[str, Trajectory], path: str | Path) -> Pa
     """UAV (and BS) transmit power over the flight time, one panel per plan (label -> plan) [W]."""
     if not plans:
         raise ValueError("plot_transmit_power: no plans given")
-    fig, axes = new_figure(1, len(plans), sharey=False, squeeze=False)
+    fig, axes = new_figure(1, len(plans), sharey=False, squeeze=False, margins={"bottom": 0.24})
     for ax, (label, traj) in zip(axes[0], plans.items()):
         s = traj.scenario
         t = traj.t_s
@@ -347,7 +384,7 @@ def plot_transmit_power(plans: Mapping[str, Trajectory], path: str | Path) -> Pa
         ax.set_xlabel("flight time [s]")
         ax.set_ylabel("transmit power [W]")
         ax.set_title(label, fontsize=10)
-        ax.legend(fontsize=7)
+        legend_below(ax, ncols=2, fontsize=7)
         ax.grid(alpha=0.3)
     return save_figure(fig, path)
 
@@ -409,3 +446,131 @@ def paper_figures(scenario: Scenario, plan_fn: PlanFn, out_dir: str | Path, jobs
     shown = dict(plans) if plans else {f"R = {r:g} m": computed[_radius_key(r)] for r in _sweep_radii(radii_m)}
     written.append(plot_trajectories(scenario, shown, out / FIGURE_FILES["trajectories"]))
     return written
+
+
+# -- flight figures ----------------------------------------------------------------------------
+#: Measured power columns of the flight log, with the legend label each gets.
+MEASURED_POWER_COLUMNS = {
+    "thrust_power_W": "measured thrust power T.v",
+    "drag_power_W": "measured drag power (incl. brake)",
+    "shaft_power_W": "measured shaft power",
+    "electrical_power_W": "measured electrical power",
+    "brake_power_W": "measured brake share",
+}
+
+
+def plot_power_along_flight(
+    log: Any,
+    scenario: Scenario,
+    path: str | Path,
+    *,
+    plan: Trajectory | None = None,
+    identified: Mapping[str, float] | None = None,
+    title: str = "",
+) -> Path:
+    """Modelled against measured power along a flight (PNG, 960 x 540 px).
+
+    Upper panel: the measured thrust, drag, shaft and electrical power of the log (those present)
+    and the model on the flown velocities (paper c1, c2; floored; identified c1, c2), plus the
+    plan's own modelled power when ``plan`` is given. Lower panel: flown airspeed. All in W, m/s.
+    """
+    log = as_table(log)
+    model = modelled_power_along_flight(log, scenario, identified)
+    names = log_columns(log)
+    fig, (ax, ax_v) = new_figure(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]}, margins={"right": 0.72})
+    t = model.t_s
+
+    def line(y: np.ndarray, *args: Any, **kw: Any) -> None:
+        ax.plot(*envelope(t, y), *args, **kw)
+
+    for col, label in MEASURED_POWER_COLUMNS.items():
+        if col in names and col != "brake_power_W":
+            line(log_column(log, col), lw=1.0, label=label)
+    line(model.paper_W, "k--", lw=1.2, label="model P(v, a), paper c1 c2 (m a.v apart)")
+    line(model.floored_W, "k:", lw=1.4, label="model P + m a.v, floored at 0 (no recovery)")
+    if model.identified_W is not None:
+        line(model.identified_W, color="tab:purple", ls="-.", lw=1.2, label="model, identified c1 c2")
+    if plan is not None:
+        slots = np.arange(t[0], t[-1] + plan.dt_s, plan.dt_s)  # one step per slot, repeated each lap
+        ax.step(slots, planned_power_at(plan, slots), where="post", color="0.5", lw=0.8, label=f"plan {plan.algorithm}: P(v, a)")
+    ax.set_ylabel("power [W]")
+    ax.set_title(title or "Modelled against measured propulsion power along the flight")
+    legend_beside(ax)
+    ax.grid(alpha=0.3)
+    speed = log_column(log, "airspeed_mps") if "airspeed_mps" in names else model.speed_mps
+    ax_v.plot(*envelope(t, speed), color="tab:blue", lw=1.0)
+    ax_v.set_ylabel("airspeed [m/s]")
+    ax_v.set_xlabel("simulated time [s]")
+    ax_v.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def _label(entry: Mapping[str, Any], index: int) -> str:
+    """Two lines: the plan, then airframe and mode (``flight N`` when the entry names none)."""
+    plan = str(entry.get("plan") or "")
+    rest = ", ".join(str(entry[k]) for k in ("aircraft", "mode") if entry.get(k))
+    return "\n".join(p for p in (plan, rest) if p) or f"flight {index + 1}"
+
+
+def _text_width_px(fig: Any, text: str, fontsize: float) -> float:
+    """Width [px] ``text`` takes on ``fig``'s canvas at ``fontsize`` [pt] (laid out, not drawn)."""
+    probe = fig.text(0, 0, text, fontsize=fontsize)
+    width = probe.get_window_extent(fig.canvas.get_renderer()).width
+    probe.remove()
+    return width
+
+
+def _num(x: Any) -> float:
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(float(x)) else math.nan
+
+
+def plot_energy_predicted_vs_measured(flights: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Energy of each flight predicted (model, floored, identified) against measured (PNG and SVG).
+
+    ``flights``: summary.json's ``flights`` entries (CONTRACT.md). Grouped horizontal bars per
+    flight, in kJ, first flight on top: ``model_energy_J``, ``model_energy_floored_J``,
+    ``model_energy_identified_J`` and the measured ``thrust_power`` and ``drag_power`` energies; a
+    failed or not-tracked flight is drawn hatched and labelled so. Flights are rows (their
+    two-line names sit beside the bars, not under each other) and the legend is under the axes.
+    """
+    if not flights:
+        raise ValueError("plot_energy_predicted_vs_measured: no flights given (summary 'flights' is empty)")
+    series = [
+        ("model (paper c1, c2)", lambda e: e.get("model_energy_J"), "0.25"),
+        ("model floored", lambda e: e.get("model_energy_floored_J"), "0.55"),
+        ("model identified", lambda e: e.get("model_energy_identified_J"), "tab:purple"),
+        ("measured thrust power", lambda e: (e.get("measured_energy_J") or {}).get("thrust_power"), "tab:orange"),
+        ("measured drag power", lambda e: (e.get("measured_energy_J") or {}).get("drag_power"), "tab:red"),
+    ]
+    margins = {"left": 0.2, "bottom": 0.16, "top": 0.94}
+    fig, ax = new_figure(margins=margins)
+    y = np.arange(len(flights))
+    height = 0.8 / len(series)
+    for k, (label, get, color) in enumerate(series):
+        values = np.array([_num(get(e)) for e in flights]) / 1e3
+        bars = ax.barh(y + (k - (len(series) - 1) / 2) * height, np.nan_to_num(values), height, label=label, color=color)
+        for bar, e in zip(bars, flights):
+            if str(e.get("status", "ok")) != "ok":
+                bar.set_hatch("//")
+
+    def mark(e: Mapping[str, Any]) -> str:
+        status = str(e.get("status", "ok"))
+        return "" if status == "ok" else " (not tracked)" if status.startswith("not tracked") else " (failed)"
+
+    def name(e: Mapping[str, Any], i: int) -> str:
+        first, _, rest = _label(e, i).partition("\n")
+        return first + mark(e) + ("\n" + rest if rest else "")
+
+    # Two label lines per row: the font [pt] shrinks with the rows so neighbouring names never touch.
+    row_px = (margins["top"] - margins["bottom"]) * FIGSIZE_IN[1] * DPI / len(flights)
+    fontsize = float(np.clip(0.85 * row_px / (2 * 1.25 * DPI / 72), 4.0, 8.0))
+    names = [name(e, i) for i, e in enumerate(flights)]
+    ax.set_yticks(y, names, fontsize=fontsize)
+    widest_px = max(_text_width_px(fig, n, fontsize) for n in names)  # the widest name sets the left margin
+    fig.subplots_adjust(left=min(0.5, (widest_px + 0.2 * DPI) / (FIGSIZE_IN[0] * DPI)))
+    ax.set_ylim(len(flights) - 0.5, -0.5)  # the first flight on top
+    ax.set_xlabel("energy over the flight [kJ]")
+    ax.set_title("Propulsion energy: the paper's model against the JSBSim measurement")
+    legend_below(ax, ncols=len(series), centre_x=0.5)
+    ax.grid(axis="x", alpha=0.3)
+    return save_figure(fig, path)
