@@ -219,6 +219,13 @@ def test_the_flight_aware_paragraph_follows_the_numbers(run, tmp_path):
     assert "within 1.7 % on the tracking flights of every airframe (the goal, 3 %, is met) and within 2.9 % in mission mode" in text
     assert "up to 4.9 m/s^2 where drag alone sheds 0.62 m/s^2" in text and "must take 9.1 kJ per lap" in text
     assert "decelerates at most 0.7 m/s^2, and its brakes must take 12 J per lap" in text  # J, not "0.0 kJ"
+    assert "meets the measured thrust work within" in text
+    # flights that record the work their own model is compared with (positive thrust work at eta = 0) say so
+    s1 = json.loads((run / "summary.json").read_text())
+    for e in s1["flights"]:
+        e["own_model_measured_J"] = e["measured_energy_J"]["thrust_power"]
+    text = rr.flight_aware_block(rr.load_results(make_run(tmp_path / "matched", flights=s1["flights"]))).replace("\n", " ")
+    assert "meets the measured positive thrust work (what a model without recovery predicts) within 1.7 %" in text
     # a worse own model and a losing plan are said as such
     s2 = json.loads((run / "summary.json").read_text())
     next(e for e in s2["flights"] if e["name"] == "flight_aware_aerosonde-aerosonde-tracking")["own_model_error_pct"] = -4.25

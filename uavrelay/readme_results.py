@@ -451,7 +451,11 @@ def flight_aware_block(r: Results) -> str:
     worst = max(errs["tracking"])
     goal = "" if worst <= OWN_MODEL_GOAL_PCT else "not "
     paper_err = _need(head.paper_error_pct, f"flight {paper_plan}-{ac}-{mode} own_model_error_pct (a finished flight)")
-    text += (f" The flight-aware plans' own model (no free braking, floored per quarter slot) meets the measured thrust work "
+    # A summary whose flights carry own_model_measured_J compares an eta = 0 model with the positive
+    # thrust work (flight_sim.validation.matched_thrust_work_J); say which work it is.
+    matched = any(_num(c.aware_flight.get("own_model_measured_J")) is not None for c in comps)
+    work = "the measured positive thrust work (what a model without recovery predicts)" if matched else "the measured thrust work"
+    text += (f" The flight-aware plans' own model (no free braking, floored per quarter slot) meets {work} "
              f"within {_within(worst)} % on the tracking flights of {'every airframe' if len(errs['tracking']) > 1 else f'`{ac}`'} "
              f"(the goal, {OWN_MODEL_GOAL_PCT:.0f} %, is {goal}met)")
     if errs["mission"]:
