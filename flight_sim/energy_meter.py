@@ -4,7 +4,10 @@ Measured (integrated by aircraft/systems/uav_energy_meter.xml at the simulation 
 electrical energy, integrated here at the log rate):
 
 - thrust power ``P_T = T . v_air = T V cos(alpha) cos(beta)`` (the thrust line is body x): the
-  work the propeller's thrust does on the airframe in the air-mass frame;
+  work the propeller's thrust does on the airframe in the air-mass frame, net: at closed throttle
+  the windmilling propeller brakes (``P_T < 0``) and that counts against the rest; and its
+  positive part ``max(P_T, 0)``, integrated separately: the work the propulsion supplied (the
+  energy a flown EE divides by; JSBSim's motor cannot regenerate);
 - aerodynamic drag power ``P_D = D V`` (all drag, the speed brake included) and the brake's share
   ``P_B = D_brake V``;
 - shaft power: what the propeller absorbs from the motor (negative when it windmills);
@@ -68,9 +71,15 @@ __all__ = [
 
 @dataclass(frozen=True)
 class MeasuredEnergy:
-    """Energies of one flight [J] and the balance check's terms."""
+    """Energies of one flight [J] and the balance check's terms.
+
+    ``thrust_power_J`` is the net thrust work ``int T.v_air dt``, ``thrust_positive_J`` the work
+    of its positive part ``int max(T.v_air, 0) dt`` (>= the net; the difference is the
+    windmilling propeller's braking).
+    """
 
     thrust_power_J: float
+    thrust_positive_J: float
     drag_power_J: float
     shaft_J: float
     electrical_J: float
@@ -84,9 +93,10 @@ class MeasuredEnergy:
         return energy_balance_residual_J(self.thrust_power_J, self.drag_power_J, self.kinetic_change_J, self.potential_change_J)
 
     def contract_dict(self) -> dict[str, float]:
-        """CONTRACT.md's ``measured_energy_J``: thrust_power, drag_power (brake included), shaft, electrical, brake."""
+        """CONTRACT.md's ``measured_energy_J``: thrust_power (net), drag_power (brake included), shaft,
+        electrical, brake; and ``thrust_positive`` (the positive thrust work, an addition)."""
         return {"thrust_power": self.thrust_power_J, "drag_power": self.drag_power_J, "shaft": self.shaft_J,
-                "electrical": self.electrical_J, "brake": self.brake_J}
+                "electrical": self.electrical_J, "brake": self.brake_J, "thrust_positive": self.thrust_positive_J}
 
 
 @dataclass(frozen=True)

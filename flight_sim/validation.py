@@ -91,6 +91,8 @@ __all__ = [
     "stall_check",
     "airframe_scenario",
     "flown_secrecy_bits",
+    "supplied_energy_J",
+    "matched_thrust_work_J",
     "ee_ranking",
     "kendall_tau",
     "flight_entry",
@@ -548,8 +550,9 @@ class PlanEE:
     """One plan's energy efficiency [bit/J], predicted and measured.
 
     ``model_ee`` = ``planner.evaluate`` (worst-case secrecy / model energy);
-    ``flown_ee`` = worst-case secrecy on the flown positions / measured thrust-power energy;
-    ``planned_secrecy_flown_ee`` = the plan's own secrecy / measured thrust-power energy (what the
+    ``flown_ee`` = worst-case secrecy on the flown positions / ``measured_energy_J``, the energy the
+    propulsion supplied (:func:`supplied_energy_J`: the positive thrust work);
+    ``planned_secrecy_flown_ee`` = the plan's own secrecy / that energy (what the
     energy alone changes). None when the flight failed or was not tracked (``status`` says which
     and why: a flight far from its plan measures another trajectory). Energies per lap. ``track_error_rms_m`` is
     the flight's (a plan the airframe cannot follow changes its secrecy, not only its energy).
@@ -626,13 +629,32 @@ def flown_secrecy_bits(plan: Trajectory, result: FlightResult) -> float:
     return float(s.bandwidth_Hz * dt * rates.secrecy.sum())
 
 
+def supplied_energy_J(result: FlightResult) -> float:
+    """The energy a flight's propulsion supplied, per lap [J]: the positive thrust work
+    ``int max(T.v_air, 0) dt`` (``measured_energy_J["thrust_positive"]``) / laps; what a flown EE
+    divides by. With the throttle closed the windmilling propeller brakes, which the net thrust
+    work counts as negative work, but JSBSim's motor cannot regenerate: that braking returns no
+    energy to spend (on the Algorithm 1 plan on paper_uav, 1.2 kJ of a lap)."""
+    return result.measured_energy_J["thrust_positive"] / max(result.laps, 1)
+
+
+def matched_thrust_work_J(measured_energy_J: Mapping[str, float], eta: float) -> float:
+    """The measured thrust work an energy model of recovery efficiency ``eta`` predicts [J]:
+    ``W+ + eta W-``, with ``W+`` the positive thrust work (``measured_energy_J["thrust_positive"]``)
+    and ``W- = W_net - W+ <= 0`` the negative (the windmilling propeller's braking; ``W_net`` =
+    ``measured_energy_J["thrust_power"]``). ``eta = 1`` (the paper's free braking) is the net
+    thrust work, as ``energy_error_pct`` compares; ``eta = 0`` (no recovery) the positive."""
+    positive = measured_energy_J["thrust_positive"]
+    return positive + eta * (measured_energy_J["thrust_power"] - positive)
+
+
 def ee_ranking(plans: Mapping[str, Trajectory], flights: Mapping[str, FlightResult]) -> Ranking:
     """Rank ``plans`` by EE as modelled (:func:`planner.evaluate.evaluate`) and as flown.
 
     ``flights`` maps a plan name to its flight (one airframe, one mode); plans without a flight
     are an error, flights that failed or were not tracked (:attr:`FlightResult.ok` False) are listed
     with their status but not ranked. Flown EE = :func:`flown_secrecy_bits`
-    / (measured thrust-power energy / laps). Ties keep the order of ``plans``.
+    / :func:`supplied_energy_J` (the positive thrust work per lap). Ties keep the order of ``plans``.
     """
     missing = [name for name in plans if name not in flights]
     if missing:
@@ -643,7 +665,7 @@ def ee_ranking(plans: Mapping[str, Trajectory], flights: Mapping[str, FlightResu
         m = evaluate(plan)
         flown_bits = energy = ee = ee_planned = None
         if res.ok and len(res.log) >= 2:
-            energy = res.measured_energy_J["thrust_power"] / max(res.laps, 1)
+            energy = supplied_energy_J(res)
             flown_bits = flown_secrecy_bits(plan, res)
             if energy > 0:
                 ee, ee_planned = flown_bits / energy, m.secrecy_bits / energy
@@ -687,7 +709,15 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
     needs ``scenario``: the plan's). Extras: ``timing_error`` (tracking mode, :func:`timing_error`)
     and ``timing_error_s`` (its RMS lag; None in mission mode), ``breakdown`` and ``stall_check`` when given,
     ``energy_balance_residual_J`` (from ``balance_start_s``, the end of the wind's ramp-in; 0 in
-    still air), ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``.
+    still air), ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``; with ``scenario``
+    (the plan's), the plan's own energy model (:attr:`planner.scenario.Scenario.energy_model`, its
+    recovery efficiency ``own_model_eta``) on the flown air-relative track,
+    ``own_model_energy_J`` (:func:`flight_sim.energy_meter.model_energy_on_log_J`; for a
+    paper-model plan it is ``model_energy_J``), against the measured energy that matches it,
+    ``own_model_measured_J`` = :func:`matched_thrust_work_J` (the positive thrust work plus eta
+    times the negative: the net thrust work at eta = 1, as ``energy_error_pct``; the positive at
+    eta = 0, since that model never books the windmilling propeller's braking as work), and
+    ``own_model_error_pct`` = ``100 (own - measured) / measured`` (None when unknown).
     """
     entry = result.summary_dict()
     entry.update(aircraft=aircraft, plan=plan_name, mode=mode)
@@ -714,13 +744,15 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
                  regenerated_J=result.regenerated_J,
                  braking=result.braking, laps=result.laps, stall_speed_mps=result.stall_speed_mps)
     # The energy model the plan was made with, on the flown air-relative track, against the
-    # measured thrust work (CONTRACT.md "Flight-aware plans"); for a paper-model plan it is
-    # model_energy_J.
+    # measured thrust work that matches it (CONTRACT.md "Flight-aware plans"; docstring).
     own = None if scenario is None or not result.finished else model_energy_on_log_J(result.log, scenario.energy_model)
-    thrust = result.measured_energy_J.get("thrust_power", 0.0)
+    eta = None if scenario is None else scenario.recovery_efficiency
+    measured = None if eta is None else matched_thrust_work_J(result.measured_energy_J, eta)
     entry["own_model_energy_J"] = own
-    entry["own_model_error_pct"] = 100.0 * (own - thrust) / thrust if own is not None and thrust > 0 else None
-    entry["own_model_eta"] = None if scenario is None else scenario.recovery_efficiency
+    entry["own_model_measured_J"] = measured
+    entry["own_model_error_pct"] = (100.0 * (own - measured) / measured
+                                    if own is not None and measured is not None and measured > 0 else None)
+    entry["own_model_eta"] = eta
     return entry
 
 

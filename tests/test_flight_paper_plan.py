@@ -43,6 +43,10 @@ def test_the_paper_plan_needs_braking_the_model_assumes_free(tracked, paper_plan
     assert tracked.model_energy_J < e["thrust_power"]
     assert abs(tracked.model_energy_floored_J - e["thrust_power"]) < abs(tracked.model_energy_J - e["thrust_power"])
     assert abs(tracked.energy_balance_residual_J) < 0.005 * e["thrust_power"]
+    # With the throttle closed before each brake the windmilling propeller brakes too: negative
+    # thrust work, so the positive thrust work (what the propulsion supplied) exceeds the net
+    # (measured: 28.9 against 27.7 kJ, 1.2 kJ of windmilling braking).
+    assert e["thrust_positive"] - e["thrust_power"] > 0.02 * e["thrust_power"]
     # Where the gap is: in the decelerations the model's required power is negative (it assumes
     # the kinetic energy comes back) while the airframe dissipates it in the brake.
     dec = energy_breakdown(tracked, paper_plan.scenario).segment("decelerating")

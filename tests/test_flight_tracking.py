@@ -85,6 +85,14 @@ def test_energy_meter_balances(tracked):
     t = tracked.log.t_s
     logged = float(np.sum(0.5 * (tracked.log.thrust_power_W[1:] + tracked.log.thrust_power_W[:-1]) * np.diff(t)))
     assert logged == pytest.approx(e["thrust_power"], rel=0.02)
+    # The positive thrust work (integrated apart, uav_energy_meter.xml) is the log's max(P_T, 0);
+    # the net is less by the windmilling propeller's braking at closed throttle (measured: 62 J
+    # of 7.9 kJ on this racetrack), which the log's negative thrust power shows.
+    p = tracked.log.thrust_power_W
+    positive = float(np.sum(0.5 * (np.maximum(p[1:], 0.0) + np.maximum(p[:-1], 0.0)) * np.diff(t)))
+    assert e["thrust_positive"] == pytest.approx(positive, rel=0.02)
+    assert e["thrust_positive"] - e["thrust_power"] == pytest.approx(positive - logged, rel=0.1)
+    assert e["thrust_positive"] > e["thrust_power"] + 20.0
     # A propeller and motor lose power: shaft > thrust work, electrical > shaft.
     assert e["electrical"] > e["shaft"] > e["thrust_power"] > 0.0
 

@@ -66,7 +66,7 @@ def test_validate_summary_holds_the_contract_keys(small_run) -> None:
     assert CONTRACT_FLIGHT_KEYS <= set(flight)
     assert (flight["plan"], flight["aircraft"], flight["mode"]) == ("algorithm1", "paper_uav", "tracking")
     assert flight["status"] == "ok"
-    assert set(flight["measured_energy_J"]) == {"thrust_power", "drag_power", "shaft", "electrical", "brake"}
+    assert set(flight["measured_energy_J"]) == {"thrust_power", "drag_power", "shaft", "electrical", "brake", "thrust_positive"}
     assert flight["track_error_rms_m"] <= 5.0
     # The finding MODEL.md predicts: the model, crediting the energy shed in decelerations, under-predicts.
     assert flight["model_energy_J"] < flight["measured_energy_J"]["thrust_power"]

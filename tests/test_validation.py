@@ -30,7 +30,9 @@ from flight_sim.validation import (
     flown_kinematics,
     flown_secrecy_bits,
     kendall_tau,
+    matched_thrust_work_J,
     stall_check,
+    supplied_energy_J,
     timing_error,
 )
 from planner.energy import floored_energy_J, mission_energy_J
@@ -89,6 +91,7 @@ def _result(log: FlightLog, mode: str = "tracking", laps: int = 1) -> FlightResu
     from flight_sim.validation import MEASURED_KEYS
 
     measured = {k: trapezoid_J(log.t_s, getattr(log, col)) for k, col in MEASURED_KEYS.items()}
+    measured["thrust_positive"] = trapezoid_J(log.t_s, np.maximum(log.thrust_power_W, 0.0))
     return FlightResult(
         aircraft="synthetic", plan="synthetic", mode=mode, status="ok", log=log, flight_seconds=float(log.t_s[-1]),
         sim_wall_seconds=1.0, track_error_rms_m=float(np.sqrt(np.mean(log.track_error_m**2))),
@@ -307,7 +310,9 @@ def test_flown_secrecy_and_ranking_of_two_plans(flights, racetrack, far_racetrac
     assert r.model_order == ("racetrack_near", "racetrack_far")
     assert r.flown_order == r.model_order and r.agree and r.kendall_tau == 1.0
     near = r.plans[0]
-    assert near.flown_ee_bit_per_J == pytest.approx(near.flown_secrecy_bits / flights["racetrack_near"].measured_energy_J["thrust_power"])
+    # flown EE divides by what the propulsion supplied: the positive thrust work
+    assert near.measured_energy_J == supplied_energy_J(flights["racetrack_near"])
+    assert near.flown_ee_bit_per_J == pytest.approx(near.flown_secrecy_bits / flights["racetrack_near"].measured_energy_J["thrust_positive"])
     assert near.planned_secrecy_flown_ee_bit_per_J == pytest.approx(near.planned_secrecy_bits / near.measured_energy_J)
     json.dumps(r.as_dict())
     with pytest.raises(ValidationError, match="no flight"):
@@ -330,7 +335,7 @@ def test_flight_entry_has_every_contract_key(flights, racetrack, identified):
                          stall=stall_check(racetrack, ident.stall_speed_mps))
     for key, kind in _CONTRACT_FLIGHT_KEYS.items():
         assert isinstance(entry[key], kind), (key, type(entry[key]))
-    assert set(entry["measured_energy_J"]) == {"thrust_power", "drag_power", "shaft", "electrical", "brake"}
+    assert set(entry["measured_energy_J"]) == {"thrust_power", "drag_power", "shaft", "electrical", "brake", "thrust_positive"}
     assert all(isinstance(x, float) for x in entry["measured_energy_J"].values())
     assert entry["identified"] == pytest.approx({"c1": ident.c1, "c2": ident.c2, "fit_rms_W": ident.fit_rms_W,
                                                  "stall_speed_mps": ident.stall_speed_mps})
@@ -347,6 +352,29 @@ def test_flight_entry_has_every_contract_key(flights, racetrack, identified):
     assert set(_CONTRACT_FLIGHT_KEYS) <= set(bare)
     assert bare["identified"]["c1"] is None and bare["identified"]["stall_speed_mps"] == pytest.approx(res.stall_speed_mps)
     json.dumps(bare, allow_nan=False)
+
+
+def test_own_model_error_compares_with_the_thrust_work_that_matches_the_model(flights, racetrack):
+    """``own_model_error_pct`` compares a model of recovery efficiency eta with W+ + eta W-
+    (W+ the positive thrust work, W- the negative: the windmilling propeller's braking on this
+    racetrack's 1 m/s^2 decelerations). eta = 1 is the net thrust work, and the paper-model
+    plan's own error is then its energy_error_pct; eta = 0 compares with the positive thrust work,
+    which such a model predicts (it never books braking as work)."""
+    res = flights["racetrack_near"]
+    m = res.measured_energy_J
+    net, positive = m["thrust_power"], m["thrust_positive"]
+    assert positive > net
+    assert matched_thrust_work_J(m, 1.0) == net and matched_thrust_work_J(m, 0.0) == positive
+    assert matched_thrust_work_J(m, 0.25) == pytest.approx(positive + 0.25 * (net - positive), rel=1e-12)
+    paper = flight_entry(res, "racetrack_near", "paper_uav", "tracking", scenario=racetrack.scenario)
+    assert paper["own_model_eta"] == 1.0 and paper["own_model_measured_J"] == net
+    assert paper["own_model_energy_J"] == pytest.approx(res.model_energy_J, rel=1e-9)
+    assert paper["own_model_error_pct"] == pytest.approx(res.energy_error_pct, rel=1e-9)
+    no_recovery = racetrack.scenario.with_changes(recovery_efficiency=0.0)
+    own = flight_entry(res, "racetrack_near", "paper_uav", "tracking", scenario=no_recovery)
+    assert own["own_model_eta"] == 0.0 and own["own_model_measured_J"] == positive
+    assert own["own_model_error_pct"] == pytest.approx(100.0 * (own["own_model_energy_J"] / positive - 1.0), rel=1e-12)
+    assert supplied_energy_J(res) == positive
 
 
 def test_a_failed_flight_still_gets_an_entry_and_is_not_ranked(flights, racetrack, far_racetrack, tmp_path):

@@ -430,14 +430,15 @@ def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "a
     removed exactly), which become ``c1_{k+1}, c2_{k+1}``. It stops when the flown EE changes by
     less than :data:`CALIBRATION_TOL` between iterations, or after ``iterations``. Each
     iteration's coefficients, plan EE (under its own model), flown EE (worst-case secrecy on the
-    flown path over the measured thrust work), the own model's error against the measured thrust
-    work and the fitted coefficients go to ``summary.json`` ``calibration`` and ``report.md``.
+    flown path over the positive thrust work, :func:`flight_sim.validation.supplied_energy_J`), the
+    own model's error against the measured thrust work that matches it (eta = 0: the positive)
+    and the fitted coefficients go to ``summary.json`` ``calibration`` and ``report.md``.
     A flight that fails or a log the fit cannot use ends the loop with that iteration's status.
     """
     from flight_sim.fly import fly
     from flight_sim.identify import identify
     from flight_sim.log_fit import LogFitError, fit_log, read_parquet_series
-    from flight_sim.validation import airframe_scenario, flight_entry, flown_secrecy_bits
+    from flight_sim.validation import airframe_scenario, flight_entry, flown_secrecy_bits, supplied_energy_J
 
     if iterations < 1:
         raise ValueError(f"calibrate: iterations = {iterations!r}, expected >= 1")
@@ -474,8 +475,8 @@ def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "a
             "flown_ee_bit_per_J": None, "own_model_error_pct": entry["own_model_error_pct"], "fitted": None,
         }
         records.append(record)
-        if res.ok and res.measured_energy_J["thrust_power"] > 0:
-            record["flown_ee_bit_per_J"] = flown_secrecy_bits(plan, res) / res.measured_energy_J["thrust_power"]
+        if res.ok and supplied_energy_J(res) > 0:
+            record["flown_ee_bit_per_J"] = flown_secrecy_bits(plan, res) / supplied_energy_J(res)
         try:
             fit = fit_log(read_parquet_series(log_path), mass_kg=ident.mass_kg, gravity_mps2=ident.gravity_mps2,
                           mass_source="airframe") if res.ok else None

@@ -710,10 +710,11 @@ def replanned_section(summary: Mapping[str, Any]) -> str | None:
 class FlightAwareComparison:
     """One airframe and mode: the paper-model plan and the airframe's flight-aware plan, as flown.
 
-    Flown EE [bit/J] is the ranking's (worst-case secrecy on the flown path over the measured
+    Flown EE [bit/J] is the ranking's (worst-case secrecy on the flown path over the positive
     thrust work), None for a flight that is not ranked (failed or not tracked) or missing; each
     error [%] is the flight's own model (the paper's for the paper-model plan, eta = 0 for the
-    flight-aware plan) against its measured thrust work, None unless the flight finished; brake
+    flight-aware plan) against the measured thrust work that matches it (net, resp. positive;
+    :func:`flight_sim.validation.matched_thrust_work_J`), None unless the flight finished; brake
     energies [J] are measured.
     """
 
@@ -816,8 +817,9 @@ def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
         "Algorithm 1 planned for each airframe with the energy it will really spend: no free braking (eta = 0, the "
         "required energy floored per quarter slot), the airframe's identified c1, c2 (drag-power fit) and mass, "
         "v_min = 1.3 x its stall speed and a_max from its bank limit. Flown EE is the worst-case secrecy on the flown "
-        "path over the measured thrust work; each plan's own model (the paper's for algorithm1, eta = 0 for the "
-        "flight-aware plan) is evaluated on the flown air-relative track.",
+        "path over the positive thrust work (the energy the propulsion supplied: a windmilling propeller's braking "
+        "returns none); each plan's own model (the paper's for algorithm1, eta = 0 for the flight-aware plan) is "
+        "evaluated on the flown air-relative track, against the net thrust work at eta = 1 and the positive at eta = 0.",
         "",
         table,
         *([""] + decel if decel else []),
@@ -876,7 +878,7 @@ def ranking_section(summary: Mapping[str, Any]) -> str | None:
         return None
     lines = ["Model EE: the plan's worst-case secrecy over the model energy of its own scenario (the paper's c1, c2; "
              "the airframe's identified ones for a re-plan). Flown EE: the worst-case secrecy "
-             "on the flown path over the measured thrust work (per lap); *planned secrecy / measured* keeps the plan's "
+             "on the flown path over the positive thrust work (per lap); *planned secrecy / measured* keeps the plan's "
              "secrecy and changes only the energy. Failed flights are listed, not ranked."]
     headers = ["plan", "status", "model EE [bit/J]", "flown EE [bit/J]", "planned secrecy / measured [bit/J]",
                "model rank", "flown rank", "track error rms [m]"]
