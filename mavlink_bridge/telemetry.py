@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,7 +35,7 @@ from .link import mavlink2
 from .mission_items import MavCmd, Mission, mission_waypoints_enu
 
 __all__ = ["FlightLogError", "BatteryModel", "load_flight", "check_flight", "flight_duration_s", "TelemetryEncoder",
-           "mission_progress", "STREAMS"]
+           "TelemetryState", "parked_state", "mission_progress", "STREAMS"]
 
 _USED = ("t_s", "east_m", "north_m", "up_m", "lat_deg", "lon_deg", "alt_m", "airspeed_mps", "groundspeed_mps",
          "vn_mps", "ve_mps", "vd_mps", "roll_rad", "pitch_rad", "yaw_rad", "throttle", "electrical_power_W")
@@ -97,6 +98,10 @@ class BatteryModel:
 
     def current_A(self, power_W: float) -> float:
         return max(power_W, 0.0) / self.voltage_V
+
+    def remaining_pct(self, energy_J: float) -> int:
+        """Charge left [%] after drawing ``energy_J``: ``100 (1 - E / (3600 capacity_Wh))``, in 0..100."""
+        return int(max(0.0, min(100.0, 100.0 * (1.0 - energy_J / 3600.0 / self.capacity_Wh))))
 
 
 def mission_progress(track: FlightLog, mission: Mission | None, default_radius_m: float = 30.0) -> np.ndarray:
@@ -174,11 +179,12 @@ class TelemetryEncoder:
         self.mission = mission
         self._progress = mission_progress(self.track, mission) if self.track is not None else None
 
-    def heartbeat(self, active: bool = True):
+    def heartbeat(self, active: bool = True, custom_mode: int = 10):
+        """HEARTBEAT: armed and MAV_STATE_ACTIVE while ``active``; ``custom_mode`` the ArduPlane
+        mode number (ArduPlane/mode.h: 10 AUTO, 11 RTL, 12 LOITER)."""
         base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink2.MAV_MODE_FLAG_AUTO_ENABLED | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
         if active:
             base |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
-        custom_mode = 10  # ArduPlane AUTO
         status = mavlink2.MAV_STATE_ACTIVE if active else mavlink2.MAV_STATE_STANDBY
         return mavlink2.MAVLink_heartbeat_message(mavlink2.MAV_TYPE_FIXED_WING, self.autopilot, base, custom_mode, status, 3)
 
@@ -188,25 +194,36 @@ class TelemetryEncoder:
             deg_to_e7(h.lat_deg), deg_to_e7(h.lon_deg), int(round(h.alt_m * 1000)),
             0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0)
 
-    def message(self, name: str, t_s: float, *, time_boot_ms: int):
-        """The message ``name`` (a key of STREAMS) at flight time ``t_s`` [s]."""
+    def state_at(self, t_s: float) -> "TelemetryState":
+        """The logged flight at flight time ``t_s`` [s] (parked at home without a log)."""
         tr = self.track
-        i = _index_at(tr, t_s) if tr is not None else 0
-        boot = int(time_boot_ms) & 0xFFFFFFFF
         if tr is None:
-            lat_e7, lon_e7 = deg_to_e7(self.home.lat_deg), deg_to_e7(self.home.lon_deg)
-            alt, rel = self.home.alt_m, 0.0
-            vn = ve = vd = roll = pitch = yaw = 0.0
-            rates = (0.0, 0.0, 0.0)
-            airspeed = groundspeed = throttle = power = energy = 0.0
-        else:
-            lat_e7, lon_e7 = int(self._lat_e7[i]), int(self._lon_e7[i])
-            alt, rel = tr.alt_m[i], tr.up_m[i]
-            vn, ve, vd = tr.vn_mps[i], tr.ve_mps[i], tr.vd_mps[i]
-            roll, pitch, yaw = tr.roll_rad[i], tr.pitch_rad[i], tr.yaw_rad[i]
-            rates = tuple(float(r[i]) for r in self._rates)
-            airspeed, groundspeed = tr.airspeed_mps[i], tr.groundspeed_mps[i]
-            throttle, power, energy = tr.throttle[i], tr.electrical_power_W[i], self._energy_J[i]
+            return parked_state(self.home)
+        i = _index_at(tr, t_s)
+        return TelemetryState(
+            int(self._lat_e7[i]), int(self._lon_e7[i]), float(tr.alt_m[i]), float(tr.up_m[i]),
+            float(tr.vn_mps[i]), float(tr.ve_mps[i]), float(tr.vd_mps[i]),
+            float(tr.roll_rad[i]), float(tr.pitch_rad[i]), float(tr.yaw_rad[i]), tuple(float(r[i]) for r in self._rates),
+            float(tr.airspeed_mps[i]), float(tr.groundspeed_mps[i]), float(tr.throttle[i]),
+            float(tr.electrical_power_W[i]), float(self._energy_J[i]))
+
+    def message(self, name: str, t_s: float, *, time_boot_ms: int):
+        """The message ``name`` (a key of STREAMS) at flight time ``t_s`` [s] of the log."""
+        seq = 0
+        if name == "MISSION_CURRENT" and self._progress is not None:
+            seq = int(self._progress[_index_at(self.track, t_s)])
+        total = len(self.mission.items) if self.mission is not None else 0
+        state = mavlink2.MISSION_STATE_ACTIVE if total else mavlink2.MISSION_STATE_NO_MISSION
+        return self.encode(name, self.state_at(t_s), time_boot_ms=time_boot_ms, mission=(seq, total, state))
+
+    def encode(self, name: str, st: "TelemetryState", *, time_boot_ms: int, mission: tuple[int, int, int] = (0, 0, 0)):
+        """The message ``name`` (a key of STREAMS) of the state ``st``; ``mission`` is
+        MISSION_CURRENT's (seq, total, mission_state)."""
+        boot = int(time_boot_ms) & 0xFFFFFFFF
+        lat_e7, lon_e7, alt, rel = st.lat_e7, st.lon_e7, st.alt_m, st.rel_alt_m
+        vn, ve, vd, roll, pitch, yaw = st.vn_mps, st.ve_mps, st.vd_mps, st.roll_rad, st.pitch_rad, st.yaw_rad
+        airspeed, groundspeed, throttle, power, energy = (st.airspeed_mps, st.groundspeed_mps, st.throttle,
+                                                          st.electrical_power_W, st.electrical_J)
         course_deg = math.degrees(math.atan2(ve, vn)) % 360.0
         if name == "GLOBAL_POSITION_INT":
             return mavlink2.MAVLink_global_position_int_message(
@@ -214,7 +231,7 @@ class TelemetryEncoder:
                 _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), int(round(math.degrees(yaw) % 360.0 * 100)) % 36000)
         if name == "ATTITUDE":
             yaw_pi = math.atan2(math.sin(yaw), math.cos(yaw))
-            return mavlink2.MAVLink_attitude_message(boot, float(roll), float(pitch), yaw_pi, *rates)
+            return mavlink2.MAVLink_attitude_message(boot, float(roll), float(pitch), yaw_pi, *st.rates_rad_s)
         if name == "VFR_HUD":
             heading = int(round(math.degrees(yaw))) % 360
             return mavlink2.MAVLink_vfr_hud_message(float(airspeed), float(groundspeed), heading,
@@ -224,7 +241,7 @@ class TelemetryEncoder:
                 boot * 1000, mavlink2.GPS_FIX_TYPE_3D_FIX, lat_e7, lon_e7, int(round(alt * 1000)), 80, 120,
                 int(round(groundspeed * 100)) & 0xFFFF, int(round(course_deg * 100)) % 36000, 14)
         current_cA = int(round(self.battery.current_A(power) * 100))
-        remaining = int(max(0.0, min(100.0, 100.0 * (1.0 - energy / 3600.0 / self.battery.capacity_Wh))))
+        remaining = self.battery.remaining_pct(energy)
         voltage_mV = int(round(self.battery.voltage_V * 1000))
         if name == "SYS_STATUS":
             sensors = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -239,11 +256,39 @@ class TelemetryEncoder:
                 0, mavlink2.MAV_BATTERY_FUNCTION_ALL, mavlink2.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
                 min(current_cA, 32767), consumed_mAh, int(round(energy / 100.0)), remaining)
         if name == "MISSION_CURRENT":
-            seq = int(self._progress[i]) if self._progress is not None else 0
-            total = len(self.mission.items) if self.mission is not None else 0
-            state = mavlink2.MISSION_STATE_ACTIVE if total else mavlink2.MISSION_STATE_NO_MISSION
+            seq, total, state = mission
             return mavlink2.MAVLink_mission_current_message(seq, total, state, 0)
         raise ValueError(f"telemetry message {name!r}: not one of {sorted(STREAMS)}")
+
+
+class TelemetryState(NamedTuple):
+    """What telemetry encodes of a flight at one instant: position ``lat_e7, lon_e7`` [1e-7 deg],
+    ``alt_m`` above mean sea level and ``rel_alt_m`` above home [m], velocity north/east/down
+    [m/s], roll/pitch/yaw [rad] and their rates [rad/s], airspeed, groundspeed [m/s], throttle
+    [0, 1], electrical power [W] and the electrical energy drawn so far [J]."""
+
+    lat_e7: int
+    lon_e7: int
+    alt_m: float
+    rel_alt_m: float
+    vn_mps: float
+    ve_mps: float
+    vd_mps: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    rates_rad_s: tuple
+    airspeed_mps: float
+    groundspeed_mps: float
+    throttle: float
+    electrical_power_W: float
+    electrical_J: float
+
+
+def parked_state(home) -> TelemetryState:
+    """A vehicle at rest at ``home`` (no flight)."""
+    return TelemetryState(deg_to_e7(home.lat_deg), deg_to_e7(home.lon_deg), float(home.alt_m), 0.0,
+                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _i16(v: float) -> int:

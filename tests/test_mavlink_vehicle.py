@@ -1,6 +1,7 @@
 """The simulated vehicle with real clients on loopback: MAVSDK 4 (its C++ core) and pymavlink.
 
-MAVSDK connects to ``serve(run_dir, ...)``, downloads the run's mission and compares it item by
+(The live vehicle, flying the mission in JSBSim, is tests/test_live_vehicle.py.) MAVSDK connects
+to ``serve(run_dir, ..., replay=True)``, downloads the run's mission and compares it item by
 item with the .plan file, uploads another, reads streamed positions and the battery. pymavlink
 checks the HEARTBEAT, AUTOPILOT_VERSION, COMMAND_ACKs; a subprocess checks SIGTERM.
 """
@@ -86,7 +87,7 @@ def test_mavsdk_downloads_uploads_and_watches_serve(run_dir: Path):
     result: dict = {}
 
     def run():
-        result["report"] = serve(run_dir, f"udpout:127.0.0.1:{port}", speed=4.0, duration_s=60.0,
+        result["report"] = serve(run_dir, f"udpout:127.0.0.1:{port}", speed=4.0, duration_s=60.0, replay=True,
                                  ready=lambda v: (holder.append(v), ready.set()))
 
     thread = threading.Thread(target=run, daemon=True)

@@ -79,6 +79,6 @@ def test_export_and_run_outputs(tmp_path):
     assert read_waypoints(tmp_path / "out.waypoints", flavour="px4") == exp.mission
     pq.write_table(circle_flight(traj.scenario.home, duration_s=10.0), tmp_path / "flight.parquet")
     run = write_run_outputs(tmp_path)
-    assert [p.name for p in run.paths] == ["mission.plan", "mission.waypoints", "flight.tlog"]
+    assert [p.name for p in run.paths] == ["mission.plan", "mission.waypoints", "mission.param", "flight.tlog"]
     assert read_plan(tmp_path / "mission.plan") == run.mission == read_waypoints(tmp_path / "mission.waypoints")
     assert (tmp_path / "flight.tlog").stat().st_size > 1000

@@ -157,14 +157,27 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     from mavlink_bridge import export_mission, upload_mission
 
     traj_path = Path(args.trajectory)
-    suffix = ".plan" if args.format == "plan" else ".waypoints"
+    from mavlink_bridge.mission_export import mission_params
+
+    suffix = {"plan": ".plan", "waypoints": ".waypoints", "geojson": ".geojson"}[args.format]
     out = Path(args.out) if args.out else traj_path.with_name("mission" + suffix)
+    flight = traj_path.with_name("flight.parquet")
     exp = export_mission(traj_path, out, format=args.format, flavour=args.flavour, takeoff=args.takeoff,
-                         loop=not args.no_loop, bank_limit_deg=args.bank_limit_deg, tolerance_m=args.tolerance_m)
+                         loop=not args.no_loop, bank_limit_deg=args.bank_limit_deg, tolerance_m=args.tolerance_m,
+                         flight=flight if args.format == "geojson" and flight.exists() else None)
     plan = exp.plan
     print(f"wrote {out}: {len(exp.mission.items)} mission items from {len(plan.waypoints)} waypoints "
           f"(min spacing {plan.min_spacing_m:.0f} m, max cross-track {plan.max_cross_track_m:.1f} m "
           f"{'within' if plan.tolerance_met else 'ABOVE'} the {plan.tolerance_m:g} m tolerance)")
+    for path in exp.paths[1:]:
+        print(f"wrote {path}")
+    for note in mission_params(exp.mission, flavour=args.flavour, bank_limit_deg=args.bank_limit_deg)[1]:
+        print(f"note: {note}", file=sys.stderr)
+    if not plan.tolerance_met and not args.allow_deviation:
+        print(f"uavrelay mission: the thinned path deviates {plan.max_cross_track_m:.1f} m from the plan, "
+              f"{plan.max_cross_track_m - plan.tolerance_m:.1f} m beyond the {plan.tolerance_m:g} m tolerance "
+              f"(files written; --allow-deviation accepts it, --tolerance-m or --bank-limit-deg changes it)", file=sys.stderr)
+        return 1
     if args.upload:
         from rich.console import Console
 
@@ -180,13 +193,19 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     from mavlink_bridge import DEFAULT_LISTEN_URL, serve
 
     listen = args.listen or DEFAULT_LISTEN_URL
-    print(f"serving {args.run_dir} on {listen} (speed x{args.speed:g}"
+    aircraft = _aircraft(args.aircraft)
+    what = f"a replay of {args.run_dir}" if args.replay else f"{args.aircraft} live" + (f" with {args.run_dir}'s mission" if args.run_dir else "")
+    print(f"serving {what} on {listen} (speed x{args.speed:g}"
           f"{f', for {args.duration:g} s' if args.duration else ', until Ctrl-C'})", file=sys.stderr)
-    report = serve(args.run_dir, listen, speed=args.speed, duration_s=args.duration,
-                   signing_key=_signing_key(args.signing_key))
-    print(f"stopped ({report.stopped_by}) after {report.wall_s:.1f} s: {report.sent} messages sent, "
+    report = serve(args.run_dir, listen, aircraft=aircraft, speed=args.speed, duration_s=args.duration,
+                   signing_key=_signing_key(args.signing_key), out_dir=args.out, wind_ned_mps=_wind(args.wind_ned_mps),
+                   replay=args.replay)
+    print(f"stopped ({report.stopped_by}) after {report.wall_s:.1f} s, {report.flight_s:.1f} s of flight"
+          f"{f' ({report.flight_status})' if report.flight_status else ''}: {report.sent} messages sent, "
           f"{report.uploads_accepted} uploads accepted, {report.refused_frames} frames refused", file=sys.stderr)
-    return 0
+    for path in report.paths:
+        print(f"wrote {path}")
+    return 1 if report.flight_status.startswith("failed") else 0
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -354,7 +373,8 @@ def _parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("mission", help="export or upload a MAVLink mission")
     sp.add_argument("trajectory", metavar="TRAJECTORY", help="a trajectory JSON file (e.g. runs/paper/trajectory.json)")
-    sp.add_argument("--format", choices=("plan", "waypoints"), default="plan", help="QGroundControl .plan or QGC WPL 110 text")
+    sp.add_argument("--format", choices=("plan", "waypoints", "geojson"), default="plan",
+                    help="QGroundControl .plan, QGC WPL 110 text, or GeoJSON of plan, mission and flown track (any GIS)")
     sp.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot")
     sp.add_argument("--out", metavar="FILE", help="mission file (default: mission.plan or mission.waypoints beside TRAJECTORY)")
     sp.add_argument("--upload", metavar="URL", help="also upload over this pymavlink connection, e.g. udpout:127.0.0.1:14540")
@@ -362,15 +382,23 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-loop", action="store_true", help="no DO_JUMP back to the first waypoint for periodic plans")
     sp.add_argument("--bank-limit-deg", type=float, default=30.0, help="bank limit setting the minimum waypoint spacing")
     sp.add_argument("--tolerance-m", type=float, default=10.0, help="cross-track tolerance of the thinned path")
+    sp.add_argument("--allow-deviation", action="store_true",
+                    help="exit 0 even when the thinned path breaks the tolerance (default: exit 1 after writing)")
     signing_arg(sp)
     sp.set_defaults(func=_cmd_mission)
 
-    sp = sub.add_parser("serve", help="a simulated MAVLink vehicle that serves the mission and streams the flight")
-    sp.add_argument("run_dir", metavar="RUN_DIR")
+    sp = sub.add_parser("serve", help="a MAVLink vehicle that flies the uploaded (or the run's) mission live in JSBSim")
+    sp.add_argument("run_dir", metavar="RUN_DIR", nargs="?",
+                    help="a run directory: its mission, home and mission.param are preloaded (optional)")
+    sp.add_argument("--aircraft", default="paper_uav", help="airframe under aircraft/ (default: paper_uav)")
     sp.add_argument("--listen", metavar="URL",
                     help="pymavlink connection string (default: udpout:127.0.0.1:14550, where QGroundControl listens)")
-    sp.add_argument("--speed", type=float, default=1.0, help="replay speed, times real time")
-    sp.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
+    sp.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second (default: 1, real time)")
+    sp.add_argument("--duration", type=float, metavar="S", help="stop after S wall seconds (default: until Ctrl-C)")
+    sp.add_argument("--out", metavar="DIR", help="when it stops, write the flight there: flight.parquet, flight.tlog, flight.json")
+    sp.add_argument("--wind-ned-mps", type=float, nargs=3, metavar=("N", "E", "D"),
+                    help="steady wind vector, north/east/down [m/s] (default: calm)")
+    sp.add_argument("--replay", action="store_true", help="replay RUN_DIR/flight.parquet instead of flying live")
     signing_arg(sp)
     sp.set_defaults(func=_cmd_serve)
 
