@@ -12,6 +12,9 @@ Z up: ``rr.ViewCoordinates.RIGHT_HAND_Z_UP``):
                                        Transform3D series, heading along v, bank from a_normal
 ``/world/flights/NAME/path``           the flown path (east_m, north_m, up_m)
 ``/world/flights/NAME/uav``            the flown pose (roll, pitch, yaw of the log)
+``/map/...``                           the same scene, plans and flown paths in 2D (east, -north:
+                                       the 2D view's y axis points down, so north is up), for
+                                       the map view beside the 3D one
 ``/speed/plans/NAME``                  planned speed |v| [m/s]
 ``/speed/flights/NAME/airspeed``       flown airspeed [m/s] (and ``groundspeed``)
 ``/power/plans/NAME/{model,floored}``  the plan's modelled propulsion power [W]
@@ -30,8 +33,12 @@ Z up: ``rr.ViewCoordinates.RIGHT_HAND_Z_UP``):
 
 Time series live on the ``sim_time`` timeline (simulated seconds, a duration), the optimiser's
 history on the ``iteration`` sequence timeline. Whole arrays go in with ``send_columns`` (one call
-per series; row-by-row logging is about 500 times slower). The default blueprint (the 3D view
-beside the time series, tabs for the optimiser and the summary) is saved into the same file. The
+per series; row-by-row logging is about 500 times slower). The default blueprint (the 3D view and the 2D map
+above each other beside the time series, tabs for the optimiser and the summary) is saved into the
+same file. Labels only where they help: one per node, adversary disk, plan and flown path (static,
+never per frame); the time series are split into panes of few series each (planned against flown
+speed, the plans' power apart from the primary flight's measured and modelled power), with the
+legend in a corner. The
 file is written beside its target and renamed into place (planner.files.atomic_path, CONTRACT.md).
 
 Reading back: :func:`read_recording` lists entity paths and row counts with ``rerun.chunk.RrdReader``
@@ -225,24 +232,35 @@ def _summary_markdown(summary: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _blueprint(has_flights: bool, has_history: bool) -> Any:
+def _blueprint(flight_names: list[str], has_history: bool) -> Any:
+    """The layout: 3D scene over the 2D map on the left; tabs of time-series panes on the right,
+    each pane a few series (``flight_names``: the flights' entity names, the first the primary)."""
     import rerun.blueprint as rrb
 
-    series = [rrb.TimeSeriesView(origin="/speed", name="speed [m/s]"),
-              rrb.TimeSeriesView(origin="/power", name="propulsion power [W]"),
-              rrb.TimeSeriesView(origin="/rates", name="rates [bit/s]"),
-              rrb.TimeSeriesView(origin="/buffer", name="causality buffer [bit]")]
-    if has_flights:
-        series.append(rrb.TimeSeriesView(origin="/tracking", name="track error [m]"))
-    series.append(rrb.TimeSeriesView(origin="/bank", name="bank angle [deg]"))
-    tabs = [rrb.Vertical(*series, name="time series")]
+    def pane(origin: str, name: str) -> Any:
+        return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(corner="RightBottom", visible=True))
+
+    speed = [pane("/speed/plans", "planned speed [m/s]")]
+    power = [pane("/power/plans", "planned propulsion power [W]")]
+    if flight_names:
+        speed.append(pane("/speed/flights", "flown air- and groundspeed [m/s]"))
+        power.append(pane(f"/power/flights/{flight_names[0]}", f"flight {flight_names[0]}: measured and modelled power [W]"))
+    tabs = [rrb.Vertical(*speed, *power, name="speed and power"),
+            rrb.Vertical(pane("/rates", "rates [bit/s]"), pane("/buffer", "causality buffer [bit]"), name="rates")]
+    flight_panes = [pane("/bank", "bank angle [deg]")]
+    if flight_names:
+        flight_panes.insert(0, pane("/tracking", "track error [m]"))
+        if len(flight_names) > 1:
+            flight_panes.append(pane("/power/flights", "every flight's power [W]"))
+    tabs.append(rrb.Vertical(*flight_panes, name="tracking"))
     if has_history:
-        tabs.append(rrb.TimeSeriesView(origin="/optimiser", name="optimiser (iteration timeline)"))
-    tabs.append(rrb.TimeSeriesView(origin="/transmit_power", name="transmit power [W]"))
+        tabs.append(pane("/optimiser", "optimiser (iteration timeline)"))
+    tabs.append(pane("/transmit_power", "transmit power [W]"))
     tabs.append(rrb.TextDocumentView(origin="/summary", name="summary"))
+    scene = rrb.Vertical(rrb.Spatial3DView(origin="/world", name="scene (east, north, up; m)"),
+                         rrb.Spatial2DView(origin="/map", name="map (east right, north up; m)"), row_shares=[3, 2])
     return rrb.Blueprint(
-        rrb.Horizontal(rrb.Spatial3DView(origin="/world", name="scene (east, north, up; m)"), rrb.Tabs(*tabs),
-                       column_shares=[3, 2]),
+        rrb.Horizontal(scene, rrb.Tabs(*tabs), column_shares=[3, 2]),
         rrb.TimePanel(timeline=SIM_TIME),
         collapse_panels=False,
     )
@@ -261,6 +279,18 @@ def _log_scene(rec: Any, scenario: Scenario) -> None:
         rec.log(f"/world/adversaries/{k}", rr.LineStrips3D([ring], radii=1.0, colors=[(214, 39, 40)],
                                                            labels=[f"adversary {k + 1}: R = {d.radius_m:g} m"]), static=True)
         rec.log(f"/world/adversaries/{k}/centre", rr.Points3D([[*d.center_m, 0.0]], radii=4.0, colors=[(214, 39, 40)]), static=True)
+        rec.log(f"/map/adversaries/{k}", rr.LineStrips2D([_map_xy(ring)], radii=1.0, colors=[(214, 39, 40)],
+                                                         labels=[f"adversary {k + 1}: R = {d.radius_m:g} m"]), static=True)
+    nodes = [("user", scenario.user_m, (44, 160, 44))] + ([("base station", scenario.bs_m, (20, 20, 20))] if scenario.bs_m is not None else [])
+    rec.log("/map/nodes", rr.Points2D(_map_xy(np.array([p for _, p, _ in nodes], dtype=float)), radii=6.0,
+                                      colors=[c for _, _, c in nodes], labels=[n for n, _, _ in nodes]), static=True)
+
+
+def _map_xy(xyz: np.ndarray) -> np.ndarray:
+    """East, north [m] of points (M, 2 or 3) as 2D-view coordinates (east, -north): the 2D view's
+    y axis points down, so north is drawn up."""
+    xyz = np.asarray(xyz, dtype=float)
+    return np.column_stack([xyz[:, 0], -xyz[:, 1]])
 
 
 def _log_plan(rec: Any, k: int, name: str, traj: Trajectory, primary: bool) -> None:
@@ -271,6 +301,7 @@ def _log_plan(rec: Any, k: int, name: str, traj: Trajectory, primary: bool) -> N
     strip = np.vstack([q, q[:1]]) if s.periodic else q
     xyz = np.column_stack([strip, np.full(len(strip), s.altitude_m)])
     rec.log(f"/world/plans/{e}", rr.LineStrips3D([xyz], radii=1.0, colors=[color], labels=[name]), static=True)
+    rec.log(f"/map/plans/{e}", rr.LineStrips2D([_map_xy(strip)], radii=1.0, colors=[color], labels=[name]), static=True)
 
     t = traj.t_s
     speed = np.hypot(traj.v_mps[:, 0], traj.v_mps[:, 1])
@@ -339,6 +370,7 @@ def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry
     xyz = np.column_stack([east, north, up])
     label = f"flown: {name}" + (f" ({entry.get('plan')}, {entry.get('aircraft')})" if entry else "")
     rec.log(f"/world/flights/{e}/path", rr.LineStrips3D([xyz], radii=0.7, colors=[color], labels=[label]), static=True)
+    rec.log(f"/map/flights/{e}", rr.LineStrips2D([_map_xy(xyz)], radii=0.7, colors=[color], labels=[label]), static=True)
     roll, pitch, yaw = (_column(log, c) for c in ("roll_rad", "pitch_rad", "yaw_rad"))
     if roll is not None and pitch is not None and yaw is not None:
         _log_pose(rec, f"/world/flights/{e}/uav", t, xyz, body_attitude_enu(roll, pitch, yaw), color)
@@ -401,7 +433,7 @@ def write_recording(
     has_history = any(p.history for p in plans.values())
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id, send_properties=False)
     with atomic_path(target) as tmp:
-        rec.save(str(tmp), default_blueprint=_blueprint(bool(flights), has_history))
+        rec.save(str(tmp), default_blueprint=_blueprint([_entity_name(n) for n in flights or {}], has_history))
         try:
             rec.send_recording_name(f"uavrelay {scenario.name}")
             _log_scene(rec, scenario)

@@ -127,7 +127,38 @@ def test_summary_document_and_blueprint(run, rrd):
     assert c.has_blueprint
     kinds = {(k, origin) for k, origin, _ in c.views}
     assert ("3D", "/world") in kinds and ("TextDocument", "/summary") in kinds
-    assert {("TimeSeries", o) for o in ("/speed", "/power", "/rates", "/buffer", "/tracking", "/bank", "/optimiser")} <= kinds
+    assert {("TimeSeries", o) for o in ("/speed/plans", "/speed/flights", "/power/plans", "/power/flights/flight", "/rates",
+                                        "/buffer", "/tracking", "/bank", "/optimiser")} <= kinds
+    assert ("2D", "/map") in kinds  # the map view beside the 3D one
+
+
+def test_map_view_and_labels(run, rrd):
+    """The 2D map holds the scene, every plan and the flown path (north drawn up: y = -north);
+    labels sit only on static entities, one per node, disk, plan and flight, and no time-series
+    pane of the layout shows more than a few series (2 plans and 1 flight here)."""
+    sc, plans, log, _ = run
+    c = read_recording(rrd)
+    e = c.entities
+    for path in ("/map/nodes", "/map/adversaries/0", "/map/adversaries/1", "/map/plans/algorithm1", "/map/plans/circular",
+                 "/map/flights/flight"):
+        assert path in e and e[path].static, path
+    _, strip = read_column(rrd, "/map/plans/algorithm1", "LineStrips2D:strips")
+    np.testing.assert_allclose(strip[:N, 0], plans["algorithm1"].q_m[:, 0], rtol=1e-6, atol=1e-4)
+    np.testing.assert_allclose(strip[:N, 1], -plans["algorithm1"].q_m[:, 1], rtol=1e-6, atol=1e-4)
+    _, path2d = read_column(rrd, "/map/flights/flight", "LineStrips2D:strips")
+    assert len(path2d) == log.num_rows
+    labels = {}
+    for path, info in e.items():
+        for comp in info.components:
+            if comp.endswith(":labels"):
+                assert info.static, f"{path}: labels on a time series ({comp})"
+                labels[path] = len(read_column(rrd, path, comp)[1])
+    nodes = 1 + (sc.bs_m is not None)
+    # 3D and 2D: nodes, disks, plans, flights once each, no more
+    assert sum(labels.values()) == 2 * (nodes + len(sc.adversaries) + len(plans) + 1), labels
+    series = {o: sum(1 for k, v in e.items() if (k == o or k.startswith(o + "/")) and "Scalars:scalars" in v.components)
+              for kind, o, _ in c.views if kind == "TimeSeries"}
+    assert max(series.values()) <= 8 and min(series.values()) >= 1, series
 
 
 def test_attitude_convention():
