@@ -23,6 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from planner.errors import InputError
 from planner.files import atomic_write_bytes
 
 __all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "FlightLog", "FlightLogError"]
@@ -37,7 +38,7 @@ COLUMNS = (
 OPTIONAL_COLUMNS = ("wind_east_mps", "wind_north_mps")
 
 
-class FlightLogError(ValueError):
+class FlightLogError(InputError):
     """A flight log's columns are missing, extra, of unequal length, or its file is unreadable."""
 
 

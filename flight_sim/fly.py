@@ -36,6 +36,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pymap3d
 
+from planner.errors import InputError, RunFailure
 from planner.out_and_back import closed_loop_kinematics
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
@@ -240,20 +241,20 @@ def fly(
     electrical power (negative: regeneration). ``timeout_s`` bounds the worker's wall time.
     """
     if braking not in BRAKING:
-        raise ValueError(f"fly: braking = {braking!r}, expected one of {BRAKING}")
+        raise InputError(f"fly: braking = {braking!r}, expected one of {BRAKING}")
     if mode not in MODES:
-        raise ValueError(f"fly: mode = {mode!r}, expected one of {MODES}")
+        raise InputError(f"fly: mode = {mode!r}, expected one of {MODES}")
     if laps < 1:
-        raise ValueError(f"fly: laps = {laps}, expected >= 1")
+        raise InputError(f"fly: laps = {laps}, expected >= 1")
     if laps > 1 and not trajectory.scenario.periodic:
-        raise ValueError(f"fly: laps = {laps} needs a periodic plan")
+        raise InputError(f"fly: laps = {laps} needs a periodic plan")
     if len(wind_ned_mps) != 3 or not all(math.isfinite(w) for w in wind_ned_mps):
-        raise ValueError(f"fly: wind_ned_mps = {wind_ned_mps!r}, expected three finite numbers (north, east, down) [m/s]")
+        raise InputError(f"fly: wind_ned_mps = {wind_ned_mps!r}, expected three finite numbers (north, east, down) [m/s]")
     if steps_per_guidance < 1:
-        raise ValueError(f"fly: steps_per_guidance = {steps_per_guidance}, expected >= 1")
+        raise InputError(f"fly: steps_per_guidance = {steps_per_guidance}, expected >= 1")
     guidance_hz = 1.0 / (dt_s * steps_per_guidance)
     if not 20.0 <= guidance_hz <= 50.0:
-        raise ValueError(f"fly: guidance at {guidance_hz:.1f} Hz (dt {dt_s} s x {steps_per_guidance} steps), expected 20 to 50 Hz")
+        raise InputError(f"fly: guidance at {guidance_hz:.1f} Hz (dt {dt_s} s x {steps_per_guidance} steps), expected 20 to 50 Hz")
     if mode == "mission" and waypoints is None:
         from planner.waypoints import thin_trajectory
 
@@ -299,7 +300,7 @@ def _start_state(spec: _Spec) -> tuple[float, float, float, float]:
 
 
 # -- the parts of a flight that fly() and flight_sim.live share ------------------------------------
-class TrimFailure(RuntimeError):
+class TrimFailure(RunFailure):
     """JSBSim could not trim the airframe at the start state (the message says at what airspeed)."""
 
 

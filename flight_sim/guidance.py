@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from planner.errors import InputError
 from planner.trajectory import Trajectory
 from planner.waypoints import WaypointPlan
 
@@ -95,9 +96,9 @@ class ReferencePath:
 
     def __init__(self, traj: Trajectory, laps: int = 1) -> None:
         if laps < 1:
-            raise ValueError(f"ReferencePath: laps = {laps}, expected >= 1")
+            raise InputError(f"ReferencePath: laps = {laps}, expected >= 1")
         if laps > 1 and not traj.scenario.periodic:
-            raise ValueError(f"ReferencePath: laps = {laps} needs a periodic plan (scenario '{traj.scenario.name}' is not)")
+            raise InputError(f"ReferencePath: laps = {laps} needs a periodic plan (scenario '{traj.scenario.name}' is not)")
         self.dt_s = traj.dt_s
         self.slots = traj.scenario.slots
         self.lap_s = self.slots * self.dt_s
@@ -263,7 +264,7 @@ class MissionGuidance:
     def __init__(self, plan: WaypointPlan, params: AirframeParams, g_mps2: float, laps: int = 1,
                  l1_per_speed_s: float = 1.6, l1_min_m: float = 12.0, stall_speed_1g_mps: float | None = None) -> None:
         if len(plan.waypoints) < 2:
-            raise ValueError(f"MissionGuidance: {len(plan.waypoints)} waypoints, expected at least 2")
+            raise InputError(f"MissionGuidance: {len(plan.waypoints)} waypoints, expected at least 2")
         self.plan = plan
         self.wps = [(w.east_m, w.north_m, w.up_m, w.airspeed_mps) for w in plan.waypoints]
         self.p = params

@@ -51,6 +51,7 @@ from flight_sim.jsbsim_boundary import (
     JSBSimModel,
     run_in_worker,
 )
+from planner.errors import InputError
 from planner.scenario import Home
 
 __all__ = [
@@ -82,7 +83,7 @@ _TRIM_FULL = 1
 _TRIM_TURN = 5
 
 
-class IdentificationError(ValueError):
+class IdentificationError(InputError):
     """The requested identification cannot be done (bad input, or points that do not trim)."""
 
 

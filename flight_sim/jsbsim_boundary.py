@@ -48,6 +48,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import jsbsim
+from planner.errors import InputError, RunFailure
 
 __all__ = [
     "FT_TO_M",
@@ -103,7 +104,7 @@ MODELS_ROOT = _models_root()
 DEFAULT_DT_S = 1.0 / 120.0
 
 
-class FlightModelError(RuntimeError):
+class FlightModelError(RunFailure):
     """A JSBSim model would not load, raised while running, or killed its worker process."""
 
 
@@ -354,7 +355,7 @@ def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, 
     """
     method = os.environ.get("UAVRELAY_WORKER_START", "fork")
     if method not in ("fork", "forkserver", "spawn"):
-        raise ValueError(f"UAVRELAY_WORKER_START = {method!r}, expected fork, forkserver or spawn")
+        raise InputError(f"UAVRELAY_WORKER_START = {method!r}, expected fork, forkserver or spawn")
     ctx = mp.get_context(method)
     if method == "forkserver":
         ctx.set_forkserver_preload(["numpy", "jsbsim", "pymap3d", "flight_sim.fly"])

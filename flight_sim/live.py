@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.errors import InputError
 from planner.waypoints import Waypoint, WaypointPlan
 
 from .autopilot import STATE_PROPERTIES
@@ -47,7 +48,7 @@ __all__ = ["LiveFlight", "LiveFlightError", "LegGuidance", "LoiterGuidance", "Li
 _I = {name: i for i, name in enumerate(STATE_PROPERTIES)}
 
 
-class LiveFlightError(ValueError):
+class LiveFlightError(InputError):
     """A live flight cannot start with these options (the message names the option and the rule)."""
 
 

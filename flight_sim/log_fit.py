@@ -109,6 +109,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from planner.errors import InputError
 
 __all__ = [
     "AIRSPEED_FLOOR_MPS", "BANK_LIMIT_DEG", "DEFAULT_GRAVITY_MPS2", "DEFAULT_WINDOW_S", "DEFAULT_BLOCK_S",
@@ -151,7 +152,7 @@ BRAKING_DIFF_HALF_S = 0.5
 _DROP_REASONS = ("nonfinite", "slow", "bank", "brake", "throttle_off", "run_edges", "braking")
 
 
-class LogFitError(ValueError):
+class LogFitError(InputError):
     """A log lacks what the fit needs (a field, enough usable samples) or cannot be read."""
 
 

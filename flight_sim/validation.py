@@ -60,6 +60,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from planner.energy import propulsion_power_W, required_power_W
+from planner.errors import InputError
 from planner.evaluate import evaluate, slot_rates
 from planner.scenario import AirframeLimits, Scenario
 from planner.scenario import airframe_scenario as planner_airframe_scenario
@@ -114,7 +115,7 @@ MEASURED_KEYS = {"thrust_power": "thrust_power_W", "drag_power": "drag_power_W",
                  "electrical": "electrical_power_W", "brake": "brake_power_W"}
 
 
-class ValidationError(ValueError):
+class ValidationError(InputError):
     """A validation cannot be computed from what it was given (the message says what and why)."""
 
 

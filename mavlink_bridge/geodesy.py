@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pymap3d
 
+from planner.errors import InputError
 from planner.scenario import Home
 
 __all__ = ["E7_PER_DEG", "deg_to_e7", "e7_to_deg", "enu_to_latlon", "latlon_to_enu"]
@@ -32,11 +33,11 @@ def deg_to_e7(deg: float | np.ndarray) -> int | np.ndarray:
     """
     arr = np.asarray(deg, dtype=float)
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"degrees to 1e-7 integers: non-finite value in {deg!r}")
+        raise InputError(f"degrees to 1e-7 integers: non-finite value in {deg!r}")
     scaled = arr * E7_PER_DEG
     out = np.sign(scaled) * np.floor(np.abs(scaled) + 0.5)
     if np.any(np.abs(out) > 2**31 - 1):
-        raise ValueError(f"degrees to 1e-7 integers: {deg!r} is outside the int32 range (|deg| <= 214.7)")
+        raise InputError(f"degrees to 1e-7 integers: {deg!r} is outside the int32 range (|deg| <= 214.7)")
     if out.ndim == 0:
         return int(out)
     return out.astype(np.int64)

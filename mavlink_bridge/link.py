@@ -17,6 +17,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from .signing import enable_signing
+from planner.errors import InputError
 
 __all__ = ["mavlink2", "open_link", "normalise_url", "LinkError", "local_port", "recv_until"]
 
@@ -24,7 +25,7 @@ GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER   # 190
 
 
-class LinkError(ValueError):
+class LinkError(InputError):
     """A connection URL cannot be opened; the message names the URL and the reason."""
 
 

@@ -32,6 +32,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from planner.errors import InputError
 from planner.files import atomic_write_text
 from planner.scenario import Home
 
@@ -72,7 +73,7 @@ _FROM_FILE_FRAME = {MavFrame.GLOBAL_RELATIVE_ALT: MavFrame.GLOBAL_RELATIVE_ALT_I
 _HAS_POSITION = {MavFrame.GLOBAL, MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_INT, MavFrame.GLOBAL_RELATIVE_ALT_INT}
 
 
-class MissionFileError(ValueError):
+class MissionFileError(InputError):
     """A mission file is malformed; the message names the file and the line or field."""
 
 

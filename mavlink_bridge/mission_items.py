@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 
+from planner.errors import InputError
 from planner.scenario import Home
 from planner.waypoints import Waypoint, WaypointPlan
 
@@ -55,7 +56,7 @@ DEFAULT_CRUISE_AIRSPEED_MPS = 15.0
 """Cruise airspeed [m/s] of a mission that commands none (QGC's cruiseSpeed when unknown)."""
 
 
-class MissionError(ValueError):
+class MissionError(InputError):
     """A mission or a mission item breaks a rule; the message says which item and why."""
 
 

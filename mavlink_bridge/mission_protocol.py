@@ -36,6 +36,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
+from planner.errors import InputError, RunFailure
 from planner.scenario import Home
 
 from .geodesy import e7_to_deg
@@ -85,7 +86,7 @@ def describe_mission_result(result: int) -> str:
     return f"{name} ({int(result)}): {meaning}"
 
 
-class MissionTransferError(RuntimeError):
+class MissionTransferError(RunFailure):
     """A mission upload or download failed; the message says where, what was expected and seen."""
 
     def __init__(self, message: str, *, result: int | None = None, items_done: int = 0, items_total: int = 0):
@@ -110,9 +111,9 @@ class TransferSettings:
 
     def __post_init__(self) -> None:
         if not (0 < self.min_timeout_s <= self.timeout_s):
-            raise ValueError(f"TransferSettings: need 0 < min_timeout_s ({self.min_timeout_s}) <= timeout_s ({self.timeout_s})")
+            raise InputError(f"TransferSettings: need 0 < min_timeout_s ({self.min_timeout_s}) <= timeout_s ({self.timeout_s})")
         if self.retries < 0:
-            raise ValueError(f"TransferSettings: retries = {self.retries}, expected >= 0")
+            raise InputError(f"TransferSettings: retries = {self.retries}, expected >= 0")
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
+from planner.errors import InputError
 from planner.files import atomic_write_text
 
 from .link import mavlink2
@@ -44,7 +45,7 @@ REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink2.MAV_PARAM_TYPE_INT32
 
 
-class ParamError(ValueError):
+class ParamError(InputError):
     """A parameter name is unknown or its value is outside its range (the message says which)."""
 
 

@@ -19,6 +19,7 @@ import hashlib
 import os
 from pathlib import Path
 from typing import Callable
+from planner.errors import InputError
 
 __all__ = ["SIGNING_KEY_ENV", "SigningKeyError", "KEY_BYTES", "parse_signing_key", "load_signing_key",
            "key_from_passphrase", "enable_signing", "key_fingerprint"]
@@ -27,7 +28,7 @@ SIGNING_KEY_ENV = "UAVRELAY_SIGNING_KEY"
 KEY_BYTES = 32
 
 
-class SigningKeyError(ValueError):
+class SigningKeyError(InputError):
     """A signing key is missing or malformed; the message says where it came from and why."""
 
 

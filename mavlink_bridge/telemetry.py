@@ -33,6 +33,7 @@ from flight_sim.flight_log import FlightLog, FlightLogError
 from .geodesy import deg_to_e7
 from .link import mavlink2
 from .mission_items import MavCmd, Mission, mission_waypoints_enu
+from planner.errors import InputError
 
 __all__ = ["FlightLogError", "BatteryModel", "load_flight", "check_flight", "flight_duration_s", "TelemetryEncoder",
            "TelemetryState", "parked_state", "mission_progress", "STREAMS"]
@@ -258,7 +259,7 @@ class TelemetryEncoder:
         if name == "MISSION_CURRENT":
             seq, total, state = mission
             return mavlink2.MAVLink_mission_current_message(seq, total, state, 0)
-        raise ValueError(f"telemetry message {name!r}: not one of {sorted(STREAMS)}")
+        raise InputError(f"telemetry message {name!r}: not one of {sorted(STREAMS)}")
 
 
 class TelemetryState(NamedTuple):

@@ -36,6 +36,7 @@ from pymavlink import mavutil
 from flight_sim.log_fit import LogSeries
 
 from .link import mavlink2
+from planner.errors import InputError
 
 __all__ = ["TlogError", "TimeSeries", "TlogTelemetry", "read_tlog", "tlog_series", "log_series"]
 
@@ -44,7 +45,7 @@ _UINT16_MAX = 65535
 _WANTED = ("VFR_HUD", "ATTITUDE", "GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS")
 
 
-class TlogError(ValueError):
+class TlogError(InputError):
     """A tlog cannot be read, or lacks a message the caller needs; the message names it."""
 
 

@@ -24,6 +24,7 @@ import socket
 import threading
 import time
 from dataclasses import dataclass
+from planner.errors import InputError
 
 __all__ = ["LossyUdpProxy", "ProxyStats"]
 
@@ -49,7 +50,7 @@ class LossyUdpProxy:
                  blackout_after: int | None = None):
         for name, p in (("drop", drop), ("duplicate", duplicate), ("reorder", reorder)):
             if not 0.0 <= p < 1.0:
-                raise ValueError(f"LossyUdpProxy: {name} = {p}, expected a probability in [0, 1)")
+                raise InputError(f"LossyUdpProxy: {name} = {p}, expected a probability in [0, 1)")
         self.target = ("127.0.0.1", int(target_port))
         self.drop, self.duplicate, self.reorder = drop, duplicate, reorder
         self.hold_s, self.max_impaired, self.lifetime_s = hold_s, max_impaired, lifetime_s

@@ -52,6 +52,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from flight_sim.flight_log import FlightLog
+from planner.errors import InputError, RunFailure
 from planner.files import atomic_write_bytes, atomic_write_text
 from planner.scenario import Home, ScenarioError, load_scenario
 
@@ -83,7 +84,7 @@ _CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink2.MAV_PRO
 _SET_MODE_MSG_ID = 11
 
 
-class VehicleError(ValueError):
+class VehicleError(InputError):
     """The vehicle cannot start: bad run directory, files or options (the message says which)."""
 
 
@@ -252,7 +253,7 @@ class SimulatedVehicle:
         if self._thread is not None:
             self._thread.join(timeout_s)
             if self._thread.is_alive():
-                raise RuntimeError(f"simulated vehicle thread did not stop within {timeout_s} s")
+                raise RunFailure(f"simulated vehicle thread did not stop within {timeout_s} s")
         return self._report
 
     def __enter__(self) -> "SimulatedVehicle":

@@ -47,6 +47,7 @@ from .power_step import CLARABEL_ATTEMPTS, solve_power_step
 from .scenario import Scenario
 from .trajectory import IterationRecord, Trajectory
 from .trajectory_step import RobustForm, TrajectoryStepProblem, trajectory_step_problem
+from .errors import InputError
 
 __all__ = ["algorithm1", "algorithm2", "non_robust", "zeng_ee", "DEFAULT_MAX_ITERATIONS", "DEFAULT_STOP_WINDOW",
            "FEASIBILITY_TOL"]
@@ -127,11 +128,11 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
     (the start with P1's powers) includes building the start.
     """
     if not tol > 0:
-        raise ValueError(f"{name}: tol = {tol!r}, expected > 0 (a relative change of the objective)")
+        raise InputError(f"{name}: tol = {tol!r}, expected > 0 (a relative change of the objective)")
     if max_iterations < 1:
-        raise ValueError(f"{name}: max_iterations = {max_iterations!r}, expected >= 1")
+        raise InputError(f"{name}: max_iterations = {max_iterations!r}, expected >= 1")
     if stop_window < 1:
-        raise ValueError(f"{name}: stop_window = {stop_window!r}, expected >= 1")
+        raise InputError(f"{name}: stop_window = {stop_window!r}, expected >= 1")
     s = scenario
     t_start = time.perf_counter() if t_start is None else t_start
     mode = "user_rate" if objective == "user_ee" else "secrecy"

@@ -43,6 +43,7 @@ from scipy.optimize import minimize
 from .channel import squared_distance_m2
 from .evaluate import min_adversary_distance_m2
 from .scenario import Scenario
+from .errors import InputError
 
 __all__ = [
     "Bound",
@@ -69,7 +70,7 @@ def secrecy_se_map(scenario: Scenario, xs_m: np.ndarray, ys_m: np.ndarray, power
     q = np.stack([x, y], axis=-1)
     p = scenario.uav_peak_W if power_W is None else float(power_W)
     if not p > 0:
-        raise ValueError(f"secrecy_se_map: power_W = {p!r}, expected > 0 (or None for the peak power)")
+        raise InputError(f"secrecy_se_map: power_W = {p!r}, expected > 0 (or None for the peak power)")
     d_u = squared_distance_m2(q, scenario.user_m, scenario.altitude_m)
     d_a = min_adversary_distance_m2(scenario, q)
     if math.isinf(p):

@@ -45,6 +45,7 @@ from .energy import propulsion_power_W
 from .evaluate import slot_rates
 from .scenario import Scenario
 from .trajectory import Trajectory
+from .errors import InputError
 
 __all__ = [
     "PowerStep",
@@ -194,7 +195,7 @@ def _closed_circle(scenario: Scenario) -> tuple[float, float, float]:
         if value > best[2]:
             best = (r, step, value)
     if not best[2] > 0:
-        raise ValueError(
+        raise InputError(
             f"circular baseline: no closed circle fits N = {n} slots of {dt:.3g} s within v in "
             f"[{s.v_min_mps}, {s.v_max_mps}] m/s and a <= {s.a_max_mps2} m/s^2"
         )

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from .errors import InputError
 
 __all__ = [
     "FLOOR_SUBSTEPS",
@@ -129,7 +130,7 @@ def substep_energies_J(v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float, c1: f
     ``bound=True`` uses the planner's bound on P (:func:`propulsion_power_bound_W`).
     """
     if not (isinstance(substeps, int) and substeps >= 1):
-        raise ValueError(f"substep_energies_J: substeps = {substeps!r}, expected a whole number >= 1")
+        raise InputError(f"substep_energies_J: substeps = {substeps!r}, expected a whole number >= 1")
     v = np.asarray(v_mps, dtype=float)
     a = np.asarray(a_mps2, dtype=float)
     h = dt_s / substeps
@@ -170,11 +171,11 @@ class EnergyModel:
         for name in ("c1_kg_per_m", "c2_kg_m3_per_s4", "mass_kg", "g_mps2"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"energy model: {name} = {value!r}, expected a finite value > 0")
+                raise InputError(f"energy model: {name} = {value!r}, expected a finite value > 0")
         if not (math.isfinite(self.eta) and 0.0 <= self.eta <= 1.0):
-            raise ValueError(f"energy model: eta = {self.eta!r}, expected a recovery efficiency in [0, 1]")
+            raise InputError(f"energy model: eta = {self.eta!r}, expected a recovery efficiency in [0, 1]")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ValueError(f"energy model: substeps = {self.substeps!r}, expected a whole number >= 1")
+            raise InputError(f"energy model: substeps = {self.substeps!r}, expected a whole number >= 1")
 
     @property
     def recovers_all(self) -> bool:

@@ -45,6 +45,7 @@ from .power_step import solve_clarabel, solve_power_step
 from .scenario import Scenario
 from .trajectory import Trajectory
 from .trajectory_step import LENGTH_UNIT_M, kinematics_constraints
+from .errors import InputError, RunFailure
 
 __all__ = ["LoopDesign", "loiter_point", "design_loops", "reference_loop", "project_onto_kinematics", "initial_trajectory"]
 
@@ -191,7 +192,7 @@ def design_loops(scenario: Scenario, loiter_m: np.ndarray | None = None, keep: i
                 if v_t == v_l and (constant is None or proxy > constant.proxy_ee_bit_per_J):
                     constant = design
     if not found:
-        raise ValueError(
+        raise InputError(
             f"initial trajectory for scenario '{s.name}': no loop through the start {s.start_m} and the loiter point "
             f"{p.tolist()} fits v in [{s.v_min_mps}, {s.v_max_mps}] m/s and a <= {s.a_max_mps2} m/s^2 within "
             f"T = {s.horizon_s} s; pass a feasible start trajectory instead"
@@ -226,7 +227,7 @@ def project_onto_kinematics(scenario: Scenario, q_ref_m: np.ndarray, direction: 
     prob = cp.Problem(cp.Minimize(cp.sum_squares(q - np.asarray(q_ref_m) / L) / n), cons)
     outcome = solve_clarabel(prob)
     if not outcome.usable or q.value is None:
-        raise RuntimeError(
+        raise RunFailure(
             f"initial trajectory for scenario '{s.name}': projection onto the kinematics ended '{outcome.status}' "
             "(expected 'optimal'); the reference loop cannot be flown within the speed and acceleration limits"
         )
@@ -250,7 +251,7 @@ def initial_trajectory(scenario: Scenario, start: Trajectory | None = None, *, l
     zeros = np.zeros(s.slots)
     if start is not None:
         if start.scenario.slots != s.slots:
-            raise ValueError(
+            raise InputError(
                 f"initial trajectory: the start has N = {start.scenario.slots} slots, the scenario '{s.name}' has "
                 f"N = {s.slots}; plan with the same slot count or resample the start"
             )

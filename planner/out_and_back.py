@@ -38,6 +38,7 @@ from .bound import best_secrecy_point, secrecy_se_map
 from .circular import PowerStep, plan_with_powers
 from .scenario import Scenario
 from .trajectory import Trajectory
+from .errors import InputError
 
 __all__ = ["Racetrack", "racetrack_design", "racetrack_samples", "closed_loop_kinematics", "out_and_back_plan"]
 
@@ -102,7 +103,7 @@ def _best_speed_radius(s: Scenario, leg_m: float) -> tuple[int, float, float, fl
         if k > s.slots // 4:
             break
     if best is None:
-        raise ValueError(
+        raise InputError(
             f"out-and-back baseline: a racetrack with {leg_m:.0f} m legs cannot close in T = {t} s within "
             f"v in [{s.v_min_mps}, {s.v_max_mps}] m/s and a <= {a} m/s^2 (needs T >= 2 sqrt(4 pi L / a_max) "
             f"= {2 * math.sqrt(4 * math.pi * leg_m / a):.0f} s)"

@@ -11,6 +11,7 @@ from typing import Callable, Iterator, Mapping
 
 from .scenario import Scenario
 from .trajectory import Trajectory
+from .errors import InputError, RunFailure
 
 __all__ = ["PlanFn", "plan_in_parallel"]
 
@@ -27,7 +28,7 @@ def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1
     from stdin) is a RuntimeError; one plan's exception cancels the others and propagates.
     """
     if jobs < 1:
-        raise ValueError(f"plan_in_parallel: jobs = {jobs}, expected >= 1")
+        raise InputError(f"plan_in_parallel: jobs = {jobs}, expected >= 1")
     if jobs == 1 or len(tasks) <= 1:
         for key, (fn, scenario) in tasks.items():
             yield key, fn(scenario)
@@ -36,7 +37,7 @@ def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1
         try:
             pickle.dumps(fn)
         except (pickle.PicklingError, AttributeError, TypeError) as exc:
-            raise ValueError(f"plan_in_parallel: the function for '{key}' ({fn!r}) cannot be sent to worker "
+            raise InputError(f"plan_in_parallel: the function for '{key}' ({fn!r}) cannot be sent to worker "
                              f"processes ({exc}); pass a module-level function or use jobs=1") from None
     with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=get_context("spawn")) as pool:
         futures = {pool.submit(fn, scenario): key for key, (fn, scenario) in tasks.items()}
@@ -45,7 +46,7 @@ def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1
                 yield futures[fut], fut.result()
         except BrokenProcessPool as exc:
             pool.shutdown(wait=False, cancel_futures=True)
-            raise RuntimeError(f"a planning worker process died ({exc}); spawned workers re-import the main "
+            raise RunFailure(f"a planning worker process died ({exc}); spawned workers re-import the main "
                                "module, so run from a file or the uavrelay command, not from stdin, or use one job") from None
         except BaseException:  # one plan failed or Ctrl-C: do not wait for the others
             pool.shutdown(wait=False, cancel_futures=True)

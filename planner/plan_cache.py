@@ -38,6 +38,7 @@ import numpy as np
 
 from .scenario import Scenario, scenario_to_toml
 from .trajectory import Trajectory
+from .errors import InputError
 
 __all__ = ["CACHE_ENV", "FORMAT", "PlanCache", "PlanCacheError", "cache_dir", "code_fingerprint", "function_identity",
            "plan_key", "trajectory_hash"]
@@ -50,7 +51,7 @@ FORMAT = "uavrelay.plan-cache/1"
 _LIBRARIES = ("numpy", "scipy", "cvxpy", "clarabel")
 
 
-class PlanCacheError(ValueError):
+class PlanCacheError(InputError):
     """A planning task that cannot be keyed (e.g. a lambda, or an option of an unknown type):
     it is planned, but not cached."""
 

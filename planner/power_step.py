@@ -43,6 +43,7 @@ import numpy as np
 from .channel import squared_distance_m2
 from .evaluate import min_adversary_distance_m2, slot_rates
 from .scenario import Scenario
+from .errors import InputError, RunFailure
 
 __all__ = [
     "PowerStep",
@@ -260,7 +261,7 @@ class PowerStepProblem:
         t0 = time.perf_counter()
         q = np.asarray(q_m, dtype=float)
         if q.shape != (s.slots, 2):
-            raise ValueError(f"power step: q_m has shape {q.shape}, expected ({s.slots}, 2)")
+            raise InputError(f"power step: q_m has shape {q.shape}, expected ({s.slots}, 2)")
         gamma = s.gamma_m2_per_W
         fwd = s.forwarding_slots
         d_u = squared_distance_m2(q, s.user_m, s.altitude_m)[fwd]
@@ -289,7 +290,7 @@ class PowerStepProblem:
             self.g_b.value = gamma / squared_distance_m2(q, s.bs_m, s.altitude_m)[:-1]
         outcome = solve_clarabel(self.problem, P1_ATTEMPTS, reuse=self.reuse, accept_inaccurate=True)
         if not outcome.usable or self.zeta.value is None:
-            raise RuntimeError(
+            raise RunFailure(
                 f"power step (P1) failed for scenario '{s.name}': Clarabel status '{outcome.status}' after "
                 f"{outcome.attempts} attempts (expected 'optimal'); the problem is always feasible (zero powers), "
                 "so this is a numerical failure: check the scenario's scales"

@@ -66,6 +66,7 @@ from pathlib import Path
 from typing import Any
 
 from .energy import EnergyModel
+from .errors import InputError
 
 __all__ = [
     "AirframeLimits",
@@ -82,7 +83,7 @@ __all__ = [
 ]
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario field breaks a rule; the message names the field, the value and the rule."""
 
 

@@ -16,13 +16,14 @@ import numpy as np
 
 from .files import atomic_write_text
 from .scenario import Scenario, ScenarioError, scenario_from_dict, scenario_to_dict
+from .errors import InputError
 
 __all__ = ["IterationRecord", "Trajectory", "TrajectoryError", "FORMAT", "kinematics_residual_m"]
 
 FORMAT = "uavrelay.trajectory/1"
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(InputError):
     """A trajectory file or array is malformed; the message says which field and why."""
 
 

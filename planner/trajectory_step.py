@@ -77,6 +77,7 @@ import numpy as np
 from .channel import squared_distance_m2
 from .power_step import CLARABEL_ATTEMPTS, DPP_REUSE_MAX_SLOTS, LN2, SolveOutcome, causality_constraints, solve_clarabel
 from .scenario import Scenario
+from .errors import InputError
 
 __all__ = [
     "LENGTH_UNIT_M",
@@ -170,9 +171,9 @@ class TrajectoryStepProblem:
 
     def __init__(self, scenario: Scenario, mode: Mode = "secrecy", robust_form: RobustForm = "cone") -> None:
         if mode not in ("secrecy", "user_rate"):
-            raise ValueError(f"trajectory step: mode = {mode!r}, expected 'secrecy' or 'user_rate'")
+            raise InputError(f"trajectory step: mode = {mode!r}, expected 'secrecy' or 'user_rate'")
         if robust_form not in ("cone", "lmi"):
-            raise ValueError(f"trajectory step: robust_form = {robust_form!r}, expected 'cone' or 'lmi'")
+            raise InputError(f"trajectory step: robust_form = {robust_form!r}, expected 'cone' or 'lmi'")
         t0 = time.perf_counter()
         s = scenario
         self.scenario, self.mode, self.robust_form = s, mode, robust_form
@@ -336,7 +337,7 @@ class TrajectoryStepProblem:
         energy model with ``eta < 1`` (the paper's is the plain expression).
         """
         if self.model.recovers_all:
-            raise ValueError("energy_bound_J: the paper's energy model (eta = 1) has no flight-aware bound")
+            raise InputError("energy_bound_J: the paper's energy model (eta = 1) has no flight-aware bound")
         s, L = self.scenario, LENGTH_UNIT_M
         v = np.asarray(v_mps, dtype=float) / L
         a = np.asarray(a_mps2, dtype=float) / L
@@ -414,7 +415,7 @@ class TrajectoryStepProblem:
         self.lam.value = float(lam)
         if not self.model.recovers_all:
             if a_mps2 is None:
-                raise ValueError("trajectory step: a flight-aware energy model (eta < 1) needs the iterate's a_mps2")
+                raise InputError("trajectory step: a flight-aware energy model (eta < 1) needs the iterate's a_mps2")
             a_k = np.asarray(a_mps2, dtype=float) / L
             h = s.dt_s / self.model.substeps
             for j in range(self.model.substeps):

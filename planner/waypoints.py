@@ -35,13 +35,14 @@ import numpy as np
 
 from .scenario import Scenario
 from .trajectory import Trajectory
+from .errors import InputError
 
 __all__ = ["Waypoint", "WaypointPlan", "WaypointError", "thin_trajectory", "turn_radius_m", "reference_trajectory"]
 
 _SUBSTEPS = 8  # path samples per slot used to measure cross-track deviation and leg speeds
 
 
-class WaypointError(ValueError):
+class WaypointError(InputError):
     """A thinning parameter is out of range; the message names it, the value and the rule."""
 
 

@@ -9,16 +9,17 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import NoReturn, Sequence
+
+from planner.errors import InputError, RunFailure
 
 __all__ = ["main"]
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
-_OUR_PACKAGES = ("planner", "flight_sim", "mavlink_bridge", "uavrelay")
 
 
-class UsageError(ValueError):
+class UsageError(InputError):
     """A command-line value is wrong; the message says which and why."""
 
 
@@ -156,9 +157,9 @@ def _cmd_identify_log(args: argparse.Namespace) -> int:
 def _cmd_mission(args: argparse.Namespace) -> int:
     from mavlink_bridge import export_mission, upload_mission
 
-    traj_path = Path(args.trajectory)
     from mavlink_bridge.mission_export import mission_params
 
+    traj_path = Path(args.trajectory)
     suffix = {"plan": ".plan", "waypoints": ".waypoints", "geojson": ".geojson"}[args.format]
     out = Path(args.out) if args.out else traj_path.with_name("mission" + suffix)
     flight = traj_path.with_name("flight.parquet")
@@ -326,10 +327,18 @@ def _not_yet(args: argparse.Namespace) -> int:
     raise UsageError(f"'uavrelay {args.command}' is not available in this version yet (see README.md, 'Status')")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line (``uavrelay CMD: error: ...``, exit 2), like every
+    other input error, instead of a usage block and the message."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
 
-    p = argparse.ArgumentParser(prog="uavrelay", description="Plan, fly and check energy-efficient secure UAV relay trajectories.")
+    p = _Parser(prog="uavrelay", description="Plan, fly and check energy-efficient secure UAV relay trajectories.")
     p.add_argument("--version", action="version", version=f"uavrelay {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -460,25 +469,26 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _is_ours(exc: BaseException) -> bool:
-    return type(exc).__module__.split(".")[0] in _OUR_PACKAGES
+#: OS errors that mean a path the user named is wrong (exit 2); any other is a failed run (exit 1).
+_BAD_PATH = (FileNotFoundError, IsADirectoryError, NotADirectoryError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command. Errors are decided by class (planner.errors): an :class:`InputError` is
+    one line and exit 2, a :class:`RunFailure` one line and exit 1; anything else is a bug and
+    keeps its traceback."""
     args = _parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("uavrelay: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, RuntimeError) as exc:
-        if not _is_ours(exc):
-            raise
+    except (InputError, RunFailure) as exc:
         print(f"uavrelay {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT if isinstance(exc, ValueError) else EXIT_FAILED
+        return EXIT_BAD_INPUT if isinstance(exc, InputError) else EXIT_FAILED
     except OSError as exc:
         print(f"uavrelay {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
-        return EXIT_FAILED
+        return EXIT_BAD_INPUT if isinstance(exc, _BAD_PATH) else EXIT_FAILED
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from flight_sim.modelled_power import as_table, log_column, log_columns, modelled_power_along_flight, planned_power_at
+from planner.errors import InputError
 from planner.evaluate import PlanMetrics, evaluate
 from planner.files import atomic_write_bytes
 from planner.parallel import PlanFn, plan_in_parallel
@@ -234,7 +235,7 @@ class RadiusSweep:
     def __post_init__(self) -> None:
         k = len(self.radii_m)
         if len(self.robust) != k or len(self.non_robust) != k:
-            raise ValueError(f"RadiusSweep: {k} radii but {len(self.robust)} robust and {len(self.non_robust)} non-robust results")
+            raise InputError(f"RadiusSweep: {k} radii but {len(self.robust)} robust and {len(self.non_robust)} non-robust results")
 
     @staticmethod
     def from_plans(scenario: Scenario, robust_plans: Mapping[float, Trajectory], non_robust_plan: Trajectory) -> "RadiusSweep":
@@ -286,7 +287,7 @@ def _sweep_of(scenario: Scenario, plans: Mapping[str, Trajectory], radii_m: Sequ
 def plot_trajectories(scenario: Scenario, plans: Mapping[str, Trajectory], path: str | Path) -> Path:
     """Every plan's horizontal path with the BS, the user and the adversary disks (east/north, m)."""
     if not plans:
-        raise ValueError("plot_trajectories: no plans given")
+        raise InputError("plot_trajectories: no plans given")
     fig, ax = new_figure(margins={"right": 0.74})
     _draw_scene(ax, scenario)
     for name, traj in plans.items():
@@ -344,7 +345,7 @@ def plot_secrecy_vs_radius(sweep: RadiusSweep, path: str | Path) -> Path:
 
 def _history(traj: Trajectory, fields: Sequence[str]) -> tuple[np.ndarray, list[np.ndarray]]:
     if not traj.history:
-        raise ValueError(f"plan '{traj.algorithm}' has no iteration history (Trajectory.history is empty): nothing to plot")
+        raise InputError(f"plan '{traj.algorithm}' has no iteration history (Trajectory.history is empty): nothing to plot")
     it = np.array([h.iteration for h in traj.history], dtype=float)
     cols = [np.array([getattr(h, f) for h in traj.history], dtype=float) for f in fields]
     return it, cols
@@ -362,7 +363,7 @@ def plot_energy_convergence(traj: Trajectory, path: str | Path) -> Path:
     """Exact propulsion energy against the planner's upper bound per iteration [kJ]."""
     it, (e, eb) = _history(traj, ("energy_J", "energy_bound_J"))
     if not np.any(np.isfinite(e)):
-        raise ValueError(f"plan '{traj.algorithm}': its history records no energies (energy_J is missing): nothing to plot")
+        raise InputError(f"plan '{traj.algorithm}': its history records no energies (energy_J is missing): nothing to plot")
     return _plot_pair(it, e * 1e-3, eb * 1e-3,
                       ("exact energy, Zeng & Zhang eq. (7)", "upper bound the planner minimises (|a|^2 term)"),
                       "iteration", "propulsion energy [kJ]", f"Convergence of the energy of {traj.algorithm}", path)
@@ -371,7 +372,7 @@ def plot_energy_convergence(traj: Trajectory, path: str | Path) -> Path:
 def plot_transmit_power(plans: Mapping[str, Trajectory], path: str | Path) -> Path:
     """UAV (and BS) transmit power over the flight time, one panel per plan (label -> plan) [W]."""
     if not plans:
-        raise ValueError("plot_transmit_power: no plans given")
+        raise InputError("plot_transmit_power: no plans given")
     fig, axes = new_figure(1, len(plans), sharey=False, squeeze=False, margins={"bottom": 0.24})
     for ax, (label, traj) in zip(axes[0], plans.items()):
         s = traj.scenario
@@ -534,7 +535,7 @@ def plot_energy_predicted_vs_measured(flights: Sequence[Mapping[str, Any]], path
     two-line names sit beside the bars, not under each other) and the legend is under the axes.
     """
     if not flights:
-        raise ValueError("plot_energy_predicted_vs_measured: no flights given (summary 'flights' is empty)")
+        raise InputError("plot_energy_predicted_vs_measured: no flights given (summary 'flights' is empty)")
     series = [
         ("model (paper c1, c2)", lambda e: e.get("model_energy_J"), "0.25"),
         ("model floored", lambda e: e.get("model_energy_floored_J"), "0.55"),

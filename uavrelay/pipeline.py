@@ -10,6 +10,7 @@ from typing import Any, Callable
 
 from planner.algorithms import algorithm1, algorithm2, non_robust, zeng_ee
 from planner.circular import circular_plan
+from planner.errors import InputError
 from planner.files import atomic_write_text
 from planner.out_and_back import out_and_back_plan
 from planner.power_step import solve_power_step
@@ -21,7 +22,7 @@ from .summary import bound_entry, json_clean, plan_entry, write_summary
 __all__ = ["ALGORITHMS", "DEFAULT_ALGORITHMS", "PlanRun", "run_plan", "Reporter", "UnknownAlgorithmError"]
 
 
-class UnknownAlgorithmError(ValueError):
+class UnknownAlgorithmError(InputError):
     """An algorithm name that uavrelay does not know."""
 
 
@@ -441,7 +442,7 @@ def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "a
     from flight_sim.validation import airframe_scenario, flight_entry, flown_secrecy_bits, supplied_energy_J
 
     if iterations < 1:
-        raise ValueError(f"calibrate: iterations = {iterations!r}, expected >= 1")
+        raise InputError(f"calibrate: iterations = {iterations!r}, expected >= 1")
     rep = reporter or Reporter()
     out = Path(out_dir)
     t_run = time.perf_counter()

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from planner.errors import InputError
 from planner.files import atomic_write_text
 
 from .report import (NA, PAPER_TABLE_I, _error_pct, _find_flight, _finished, _flight_name, _flights, _fmt, _get, _num, _ok,
@@ -56,7 +57,7 @@ _ANY = re.compile(r"<!-- (/?)results:([A-Za-z0-9_]+) -->")
 AIRFRAME_LABELS = {"aerosonde": "The Aerosonde (Beard & McLain 2012)"}
 
 
-class ReadmeResultsError(ValueError):
+class ReadmeResultsError(InputError):
     """The README's markers, or the run's summary, do not fit the generator; the message says which."""
 
 

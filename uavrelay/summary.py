@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from planner.errors import InputError
 from planner.evaluate import PlanMetrics, evaluate
 from planner.files import atomic_write_text
 from planner.trajectory import Trajectory
@@ -86,5 +87,5 @@ def write_summary(path: str | Path, parts: dict[str, Any]) -> None:
 def read_summary(path: str | Path) -> dict[str, Any]:
     data = json.loads(Path(path).read_text(encoding="utf-8"))
     if data.get("format") != FORMAT:
-        raise ValueError(f"summary file '{path}': format {data.get('format')!r}, expected {FORMAT!r}")
+        raise InputError(f"summary file '{path}': format {data.get('format')!r}, expected {FORMAT!r}")
     return data
