@@ -53,7 +53,7 @@ import numpy as np
 from planner.energy import EnergyModel, required_power_W, substep_energies_J
 from planner.scenario import Scenario
 
-if TYPE_CHECKING:  # an annotation only: flight_sim.figures imports this module without JSBSim
+if TYPE_CHECKING:  # an annotation only: uavrelay.figures (through flight_sim.modelled_power) imports this module without JSBSim
     from .flight_log import FlightLog
     from .jsbsim_boundary import AirframeParams
 

@@ -56,6 +56,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from planner.energy import propulsion_power_W, required_power_W
+from planner.errors import InputError
 from planner.evaluate import slot_rates
 from planner.files import atomic_path
 from planner.scenario import Scenario
@@ -89,7 +90,7 @@ _DISK_SEGMENTS = 96
 _BODY_SCALE_M = 8.0  # the UAV marker is drawn this large so it shows at mission scale
 
 
-class RecordingError(ValueError):
+class RecordingError(InputError):
     """A recording cannot be written, found or opened; the message says which and why."""
 
 
@@ -655,4 +656,3 @@ def resolve_recording(target: str | Path) -> Path:
             raise RecordingError(f"'{p}': not a Rerun recording (expected a run directory or a .rrd file)")
         return p
     raise RecordingError(f"'{p}': no such run directory or .rrd file")
-

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any, Callable, TextIO
 
 from .recording import RecordingError, resolve_recording
+from planner.errors import RunFailure
 
 __all__ = [
     "DEFAULT_WEB_PORT",
@@ -59,7 +60,7 @@ STOP_TIMEOUT_S = 5.0
 LOOPBACK = "127.0.0.1"
 
 
-class ViewerFailure(RuntimeError):
+class ViewerFailure(RunFailure):
     """The viewer did not start or serve (the input was fine); the message says what happened."""
 
 
