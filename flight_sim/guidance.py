@@ -159,11 +159,16 @@ class TrackingGuidance:
     """Follow the plan's scheduled position (tracking mode).
 
     Along track: airspeed command ``|v_ref - w| + k_along e_along`` (``e_along`` > 0 when behind
-    the scheduled point), feed-forward thrust ``D(V, n) + m a_ref . u`` (``u`` the unit ground
-    velocity). Across track: lateral acceleration ``a_ref . n_ref + k_cross e_cross + k_cross_rate
-    de_cross/dt`` (``n_ref`` the reference's left normal), bank ``-atan(a_left / g)`` limited by
-    :func:`bank_limit_rad`. ``wind_en_mps`` is the steady wind (east, north) [m/s] the airspeed
-    reference subtracts; ``stall_speed_1g_mps`` None turns the stall protection off.
+    the scheduled point), feed-forward thrust ``D(V, n) + m a_ref . u_air`` (``u_air`` the unit
+    flown air-relative velocity ``v - w``). Across track: lateral acceleration ``a_ref . n_air +
+    k_cross e_cross + k_cross_rate de_cross/dt`` (``n_air`` the left normal of the reference's
+    air-relative velocity ``v_ref - w``; the errors are measured across the ground track, normal
+    ``n_ref``), bank ``-atan(a_left / g)`` limited by :func:`bank_limit_rad`. Under a steady wind
+    the ground and air-relative accelerations are one (MODEL.md "Steady wind"), but the thrust
+    changes the airspeed and the bank turns the air-relative velocity, so the plan's acceleration
+    is split on ``v - w``, not on the ground track: they differ by the crab angle, up to
+    ``asin(|w| / V)`` (27 deg at 11 m/s in a 5 m/s wind). ``wind_en_mps`` is the steady wind
+    (east, north) [m/s]; ``stall_speed_1g_mps`` None turns the stall protection off.
 
     An airframe that cannot keep to the schedule (slower or faster than the plan for long) would
     chase a point it cannot reach; beyond ``max_along_m`` of along-track error the reference is
@@ -220,7 +225,10 @@ class TrackingGuidance:
             e_along = ex * tx + ey * ty
         e_cross = ex * nx + ey * ny
         de_cross = (vre - s.ve_mps) * nx + (vrn - s.vn_mps) * ny
-        a_left = are * nx + arn * ny + self.k_cross * e_cross + self.k_cross_rate * de_cross
+        wx, wy = vre - self.we, vrn - self.wn  # the reference's air-relative velocity
+        wr = math.hypot(wx, wy)
+        anx, any_ = (-wy / wr, wx / wr) if wr > 0.5 else (nx, ny)
+        a_left = are * anx + arn * any_ + self.k_cross * e_cross + self.k_cross_rate * de_cross
         v_air = s.airspeed_mps
         limit = bank_limit_rad(v_air, self.v_stall) if self.v_stall else BANK_HARD_LIMIT_RAD
         roll = -math.atan2(a_left, self.g)
@@ -230,10 +238,10 @@ class TrackingGuidance:
             lo, hi = self._roll_prev - step, self._roll_prev + step
             roll = hi if roll > hi else (lo if roll < lo else roll)
         self._roll_prev, self._t_prev = roll, t
-        ve, vn = s.ve_mps, s.vn_mps
-        vg = math.hypot(ve, vn)
-        if vg > 0.5:
-            a_along = (are * ve + arn * vn) / vg
+        ve, vn = s.ve_mps - self.we, s.vn_mps - self.wn  # the flown air-relative velocity
+        va = math.hypot(ve, vn)
+        if va > 0.5:
+            a_along = (are * ve + arn * vn) / va
         else:
             a_along = are * tx + arn * ty
         airspeed_cmd = math.hypot(vre - self.we, vrn - self.wn) + min(max(self.k_along * e_along, -ALONG_TRACK_SPEED_LIMIT_MPS), ALONG_TRACK_SPEED_LIMIT_MPS)
