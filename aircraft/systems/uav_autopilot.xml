@@ -48,6 +48,14 @@
                additive limiter lost against a saturated pitch loop in a steep turn (the
                aerosonde's accelerated stall at 21.5 m/s, alpha 42 deg); ap/gain/alpha-limit-per-rad
                = 0 switches it off (flight_sim.fly's stall_protection=False: a plain autopilot).
+               The floor binds once it reaches the elevator that holds the angle of attack, which
+               at high alpha is far nose-up already, so it caps alpha about (that elevator) /
+               k_alpha below the threshold: with k_alpha = 8 paper_uav was held at alpha 9.6 deg
+               (threshold 15.5 deg) at 11 m/s in a 30 deg bank (a flight-aware plan at 1.3 V_s in
+               5 m/s of wind), could not hold its height and sank 16 m; with 16 it flies that
+               plan at up to alpha 11.7 deg and at most 2.7 m below its height, and the
+               aerosonde's too-tight turn (tests/test_aerosonde.py) still peaks at 19.9 deg
+               (its stall angle: 23.6 deg).
     bank:      aileron = kphi e_phi + ki_phi integral(e_phi) - kp p; rudder = kbeta beta - kr (r - r_turn).
   Anti-windup: every integrator holds (pid trigger > 0) while its output is saturated in the
   direction its input pushes; the throttle's also while the brake is open. Until ap/engaged is 1
@@ -75,7 +83,7 @@
   <property value="1.0"> ap/gain/pitch-ki-per-rad-s </property>
   <property value="0.3"> ap/gain/pitch-kq-s </property>            <!-- elevator per pitch rate [s] -->
   <property value="0.06"> ap/gain/alpha-margin-rad </property>     <!-- alpha limiter threshold below the stall angle [rad] -->
-  <property value="8.0"> ap/gain/alpha-limit-per-rad </property>   <!-- elevator floor per rad of predicted alpha (0: limiter off) -->
+  <property value="16.0"> ap/gain/alpha-limit-per-rad </property>  <!-- elevator floor per rad of predicted alpha (0: limiter off) -->
   <property value="0.15"> ap/gain/alpha-lead-s </property>          <!-- predicted alpha = alpha + this times alpha rate [s] -->
   <property value="1.5"> ap/gain/roll-kp-per-rad </property>
   <property value="0.3"> ap/gain/roll-ki-per-rad-s </property>
