@@ -44,8 +44,8 @@ def make_run(d: Path, **changes) -> Path:
              "circular": circle_plan(sc, center_m=(300.0, 100.0), radius_m=200.0, algorithm="circular"),
              "out_and_back": circle_plan(sc, center_m=(250.0, 0.0), radius_m=230.0, algorithm="out_and_back"),
              "zeng_ee": circle_plan(sc, radius_m=120.0, algorithm="zeng_ee"),
-             "flight_aware_paper_uav": circle_plan(flight_aware_scenario(sc, "paper_uav")),  # algorithm1's secrecy, less energy
-             "flight_aware_aerosonde": circle_plan(flight_aware_scenario(sc, "aerosonde"), radius_m=150.0)}
+             "flight_aware_paper_uav": circle_plan(flight_aware_scenario(sc, "paper_uav"), iterations=9),  # algorithm1's secrecy, less energy
+             "flight_aware_aerosonde": circle_plan(flight_aware_scenario(sc, "aerosonde"), radius_m=150.0, iterations=8)}
     s = validation_summary(plans)
     oab = validation_flight("out_and_back", "paper_uav", scale=0.5, track_rms_m=0.4, min_speed_mps=29.0)
     oab["energy_error_pct"] = -0.37
@@ -146,7 +146,9 @@ def test_the_numbers_come_from_the_summary(run):
         assert next(line for line in b["plans"].splitlines() if line.startswith(f"| {name} |")).split(" | ")[6] == "-"
     note = b["plans"].replace("\n", " ")
     assert "`flight_aware_paper_uav`, `flight_aware_aerosonde`: priced with their own energy model (eta = 0" in note
-    assert f"they took {s['plans']['flight_aware_paper_uav']['iterations']} iterations" in note
+    its = [s["plans"][n]["iterations"] for n in ("flight_aware_paper_uav", "flight_aware_aerosonde", "algorithm1")]
+    assert its[0] > its[2] and its[1] > its[2]
+    assert f"Pricing braking costs iterations: {its[0]} and {its[1]} against algorithm1's {its[2]}" in note
     flights = [line.split(" | ")[0].lstrip("| ") for line in b["flights"].splitlines()[2:]]
     assert flights == rr.readme_flights(s) == [
         "algorithm1-paper_uav-tracking", "circular-paper_uav-tracking", "flight_aware_paper_uav-paper_uav-tracking",
@@ -157,6 +159,13 @@ def test_the_numbers_come_from_the_summary(run):
     assert rows["algorithm1-paper_uav-tracking"][-1] == "= paper model |"
     fa = next(e for e in s["flights"] if e["name"] == "flight_aware_paper_uav-paper_uav-tracking")
     assert rows["flight_aware_paper_uav-paper_uav-tracking"][-1] == f"{fa['own_model_energy_J'] / 1e3:.1f} (+1.7 %), eta 0 |"
+    # with the thrust work the own model is compared with (positive at eta = 0), the cell names it
+    s1 = json.loads((run / "summary.json").read_text())
+    fa1 = next(e for e in s1["flights"] if e["name"] == "flight_aware_paper_uav-paper_uav-tracking")
+    fa1["own_model_measured_J"] = fa1["own_model_energy_J"] / 1.0169
+    table = rr.flights_table(rr.load_results(make_run(run.parent / "matched_flights", flights=s1["flights"])))
+    assert (f"| {fa1['own_model_energy_J'] / 1e3:.1f} vs {fa1['own_model_measured_J'] / 1e3:.1f} (+1.7 %), eta 0 |"
+            in table)
     prim = s["flight"]
     text = b["paper_model"].replace("\n", " ")
     assert f"needs {prim['measured_energy_J']['thrust_power'] / 1e3:.1f} kJ of thrust work" in text

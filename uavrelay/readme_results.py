@@ -211,10 +211,14 @@ def plans_table(r: Results) -> str:
             f"(eta = {' / '.join(etas)}: no free braking; the airframe's identified c1, c2 and mass), so "
             f"{their} power and EE are not the paper model's and the bound (the paper model's) gives no ratio.")
     ref = (s.get("plans") or {}).get("algorithm1")
-    if isinstance(ref, Mapping) and _num(ref.get("seconds")) is not None:
-        note += (" Pricing braking costs planning time: they took " + " and ".join(
-            f"{_get(s, 'plans', n, 'iterations')} iterations ({_fmt(_get(s, 'plans', n, 'seconds'), 1.0, '.0f')} s)" for n in own)
-            + f" against algorithm1's {ref.get('iterations', NA)} ({_fmt(ref.get('seconds'), 1.0, '.0f')} s).")
+    its = [_num(_get(s, "plans", n, "iterations")) for n in own]
+    ref_its = _num(ref.get("iterations")) if isinstance(ref, Mapping) else None
+    if ref_its is not None and None not in its:
+        # Iterations, not seconds: the seconds are wall times of plans solved side by side in
+        # worker processes on a shared machine, so they do not compare one plan's cost with another's.
+        verb = "costs" if min(its) > ref_its else "does not always cost"
+        note += (f" Pricing braking {verb} iterations: {' and '.join(f'{i:.0f}' for i in its)} against "
+                 f"algorithm1's {ref_its:.0f} (the seconds are wall times of plans solved side by side, two at a time).")
     return table + "\n\n" + _wrap(note)
 
 
@@ -321,15 +325,19 @@ def flights_table(r: Results) -> str:
         meas = e.get("measured_energy_J") or {}
         track = f"{_fmt(e.get('track_error_rms_m'), 1.0, '.1f')} / {_fmt(e.get('track_error_max_m'), 1.0, '.1f')}"
         eta = _num(e.get("own_model_eta"))
-        own = ("= paper model" if eta == 1.0 else
-               f"{with_error(e, 'own_model_energy_J', 'own_model_error_pct')}, eta {_fmt(eta, 1.0, 'g')}")
+        own = "= paper model" if eta == 1.0 else f"{with_error(e, 'own_model_energy_J', 'own_model_error_pct')}, eta {_fmt(eta, 1.0, 'g')}"
+        matched = _num(e.get("own_model_measured_J"))
+        if eta != 1.0 and matched is not None:  # compared with the thrust work that model predicts (positive at eta 0)
+            pct = _num(e.get("own_model_error_pct"))
+            own = (f"{_fmt(e.get('own_model_energy_J'), 1e-3, '.1f')} vs {matched / 1e3:.1f}"
+                   + (f" ({pct:+.1f} %)" if pct is not None else "") + f", eta {_fmt(eta, 1.0, 'g')}")
         rows.append([name, track if _ok(e) else f"{track} (not tracked)",
                      _fmt(meas.get("thrust_power"), 1e-3, ".1f"), _fmt(meas.get("brake"), 1e-3, ".1f"),
                      _fmt(meas.get("electrical"), 1e-3, ".1f"), with_error(e, "model_energy_J", "energy_error_pct"),
                      with_error(e, "model_energy_floored_J", "energy_error_floored_pct"),
                      _fmt(e.get("model_energy_identified_J"), 1e-3, ".1f"), own])
     headers = ["flight (plan-airframe-mode)", "track RMS / max [m]", "thrust work [kJ]", "brake [kJ]", "electrical [kJ]",
-               "paper model [kJ]", "floored [kJ]", "identified c1, c2 [kJ]", "plan's own model [kJ]"]
+               "paper model [kJ]", "floored [kJ]", "identified c1, c2 [kJ]", "plan's own model [kJ] (vs the thrust work it predicts)"]
     return _table(headers, rows)
 
 
