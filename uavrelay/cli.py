@@ -7,6 +7,7 @@ Errors in the user's input are one line on stderr and exit status 2; a run whose
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import NoReturn, Sequence
@@ -323,8 +324,30 @@ def _flight_options(args: argparse.Namespace):
     return FlightOptions(wind_ned_mps=_wind(args.wind_ned_mps), turbulence_seed=args.turbulence_seed)
 
 
-def _not_yet(args: argparse.Namespace) -> int:
-    raise UsageError(f"'uavrelay {args.command}' is not available in this version yet (see README.md, 'Status')")
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .engine import dask_executor
+    from .sweep import RichSweepReporter, case_summary, expand_cases, load_sweep, run_sweep
+
+    spec = load_sweep(args.sweep)
+    cases = expand_cases(spec)  # every case validated before any work starts
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: expected at least 1 worker process")
+    if args.workers is not None and (args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")):
+        raise UsageError("--workers with a scheduler: an existing cluster has its own workers")
+    out = Path(args.out) if args.out else Path("runs") / f"sweep-{spec.name}"
+    print(f"sweep '{spec.name}': {case_summary(cases)} into {out}/", file=sys.stderr)
+    with dask_executor(args.scheduler, workers=args.workers, dashboard=args.dashboard) as engine:
+        if args.dashboard:
+            print(f"Dask dashboard: {engine.dashboard_link or 'not available (pip install bokeh)'}", file=sys.stderr)
+        with RichSweepReporter() as reporter:
+            run = run_sweep(spec, out, executor=engine.executor, reporter=reporter, engine=engine.description, cases=cases)
+    print(f"wrote {run.results_path} ({run.rows} rows, {run.cases} cases: {run.resumed} resumed, {run.computed} run now) "
+          f"and {out / 'sweep_report.md'}")
+    if run.failed:
+        print(f"uavrelay sweep: {len(run.failed)} of {run.cases} cases failed (status 'failed' in results.parquet; "
+              f"see {out / 'sweep_report.md'})", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -460,12 +483,15 @@ def _parser() -> argparse.ArgumentParser:
     wind_args(sp)
     sp.set_defaults(func=_cmd_fly)
 
-    for name, helptext in (
-        ("sweep", "parameter sweeps (a later capability)"),
-    ):
-        sp = sub.add_parser(name, help=helptext)
-        sp.add_argument("rest", nargs=argparse.REMAINDER)
-        sp.set_defaults(func=_not_yet)
+    sp = sub.add_parser("sweep", help="many scenarios planned and flown on Dask: results.parquet and sweep_report.md")
+    sp.add_argument("sweep", nargs="?", metavar="SWEEP.toml", help="a sweep file (default: the embedded default sweep)")
+    sp.add_argument("--scheduler", metavar="ADDR",
+                    help="an existing Dask scheduler, e.g. tcp://HOST:8786 (default: $DASK_SCHEDULER_ADDRESS, "
+                         "else a LocalCluster on this machine)")
+    sp.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: one per core)")
+    sp.add_argument("--out", metavar="DIR", help="sweep directory (default: runs/sweep-NAME); a second run resumes it")
+    sp.add_argument("--dashboard", action="store_true", help="serve and print the Dask dashboard address (127.0.0.1)")
+    sp.set_defaults(func=_cmd_sweep)
     return p
 
 
