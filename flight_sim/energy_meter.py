@@ -20,7 +20,8 @@ electrical energy, integrated here at the log rate):
 Energy balance (work-energy theorem in the air-mass frame, steady or no wind, no turbulence):
 ``int P_T dt = int P_D dt + Delta(m V^2 / 2) + Delta(m g h)`` with JSBSim's effective gravity;
 :func:`energy_balance_residual_J` returns the left side minus the right side. :mod:`flight_sim.fly`
-evaluates it from the end of the wind's ramp-in (while the air mass accelerates it cannot hold).
+evaluates it from the plan's start, after the wind's lead-in (or from the end of the wind's ramp-in
+when a flight has none: while the air mass accelerates it cannot hold).
 
 Predictions (MODEL.md): :func:`predict_energies` applies the paper's model, its floored form
 and the model with identified coefficients to the *flown* horizontal air-relative velocities
@@ -35,7 +36,7 @@ thrust work in the air-mass frame: ``T.v_air = D V + m a.v_air`` in level flight
 ``a_k`` is also the air-relative acceleration, the kinetic terms telescope to
 ``m (|v_air,end|^2 - |v_air,0|^2) / 2`` and ``sum_k E_k`` is :func:`planner.energy.mission_energy_J`
 on the air-relative track (in still air: on the ground track, as before); while the wind changes
-(the ramp-in after trim, gusts) the air mass accelerates and only this form counts the work the
+(the ramp-in after trim, in the lead-in or in a flight without one; gusts) the air mass accelerates and only this form counts the work the
 thrust really does. The floored form is ``sum_k max(E_k, 0)`` (:func:`planner.energy.floored_energy_J`).
 
 The split of these energies by flight segment (straight, turn, accelerating, decelerating) is

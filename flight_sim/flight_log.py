@@ -7,7 +7,8 @@ see :data:`COLUMNS`. ``drag_power_W`` includes the speed brake, ``brake_power_W`
 ``track_error_m`` the horizontal distance to it (tracking mode: the scheduled point of the plan;
 mission mode: the nearest point of the planned path). ``wind_east_mps, wind_north_mps`` is the
 horizontal wind acting on the airframe at that step (JSBSim's total wind: the steady wind, ramped
-in after trim, plus any turbulence; the direction it blows towards), so that the air-relative
+in after trim, before the plan starts unless a flight has no lead-in (:mod:`flight_sim.fly`), plus
+any turbulence; the direction it blows towards), so that the air-relative
 velocity is ``(ve - wind_east, vn - wind_north)`` (MODEL.md "Steady wind"). These two come after
 CONTRACT.md's columns; a log written before they existed reads them as zeros (still air, which is
 what every model energy of such a log assumed).

@@ -20,6 +20,12 @@ wind, and jsbsim 1.3.3's initial-condition wind did not do what it was asked (se
 :meth:`flight_sim.jsbsim_boundary.JSBSimModel.set_initial_conditions`), so the flight is trimmed
 in still air at the plan's ground velocity and the wind is ramped in linearly over
 ``WIND_RAMP_S`` = 5 s after trim (a step would change the airspeed at once by the wind speed).
+That ramp happens before the plan starts: a flight in wind is trimmed ``WIND_LEAD_IN_S`` = 10 s
+before the plan's start point and flies a straight lead-in into it (tracking mode: at the plan's
+start velocity, :class:`flight_sim.guidance.LeadInPath`; mission mode: along the first leg at
+its airspeed), neither logged nor measured, so that at the plan's t = 0 the aircraft flies in a
+steady wind: the ramp is no part of the plan (flown at its start, it cost a flight-aware plan
+in 5 m/s of wind 0.7 kJ, 3 % of its positive thrust work, and 4 m RMS of track error).
 The turbulence is switched on after trim. The log records the wind that acted at each step
 (JSBSim's total wind, steady plus turbulence), and the model energies are evaluated on the
 air-relative velocities it gives (MODEL.md "Steady wind").
@@ -45,7 +51,8 @@ from planner.waypoints import WaypointPlan
 from .autopilot import STATE_PROPERTIES, InnerLoops
 from .energy_meter import MeasuredEnergy, electrical_power_W, predict_energies, trapezoid_J
 from .flight_log import FlightLog
-from .guidance import AIRSPEED_FLOOR_MARGIN, AircraftState, GuidanceCommand, MissionGuidance, ReferencePath, TrackingGuidance
+from .guidance import (AIRSPEED_FLOOR_MARGIN, AircraftState, GuidanceCommand, LeadInPath, MissionGuidance, ReferencePath,
+                       TrackingGuidance)
 from .jsbsim_boundary import (
     DEFAULT_DT_S,
     FT_TO_M,
@@ -69,6 +76,7 @@ SPIN_YAW_RATE_RAD_S = 1.5       # a stall with this yaw rate is a spin
 GROUND_CLEARANCE_M = 0.3
 CONTACT_CHECK_AGL_FT = 10.0     # contact points are polled only this close to the ground
 WIND_RAMP_S = 5.0               # the steady wind grows from 0 over this long after trim
+WIND_LEAD_IN_S = 10.0           # a flight in wind starts this long before its plan (module docstring)
 NOT_TRACKED = "not tracked"     # the status prefix of a finished flight that did not fly its plan
 #: Tracking mode: a track error (distance to the scheduled point) RMS above this [m] is not
 #: tracking. 15 m is one slot of the paper's plan (0.6 s) at 25 m/s: further off, the flight no
@@ -105,7 +113,8 @@ class FlightResult:
     thrust-power energy (a finding, not a target). ``energy_balance_residual_J`` is the energy
     meter's closure error (thrust work - drag work - change of kinetic and potential energy,
     ``kinetic_change_J`` and ``potential_change_J``) from ``balance_start_s`` to the end: the start
-    in still air, the end of the wind's ramp-in otherwise (while the air mass accelerates, the
+    in still air or after a wind lead-in, the end of the wind's ramp-in when it is flown without one
+    (``wind_lead_in_s`` = 0 of :func:`fly`; while the air mass accelerates, the
     air-relative work-energy balance does not hold); the measured energies are the whole flight's.
     It closes only in a steady wind: turbulence keeps the air mass accelerating.
     ``path_error_*_m`` is the distance to the nearest point of the planned path (the schedule
@@ -197,6 +206,7 @@ class _Spec:
     stall_protection: bool
     max_seconds: float | None
     braking: str
+    wind_lead_in_s: float
 
     @property
     def tick_s(self) -> float:
@@ -223,6 +233,7 @@ def fly(
     max_seconds: float | None = None,
     braking: str = "speed_brake",
     timeout_s: float = 900.0,
+    wind_lead_in_s: float = WIND_LEAD_IN_S,
 ) -> FlightResult:
     """Fly ``trajectory`` on ``aircraft`` in JSBSim and measure its energy.
 
@@ -239,6 +250,9 @@ def fly(
     the airframe's speed brake; "propeller" disables it (``uav/cd-brake-max`` = 0), so the only
     brake is the windmilling propeller at closed throttle, whose shaft power the motor turns into
     electrical power (negative: regeneration). ``timeout_s`` bounds the worker's wall time.
+    ``wind_lead_in_s`` [s]: in wind, the lead-in flown before the plan's t = 0 (module docstring;
+    0 or at least ``WIND_RAMP_S``); 0 ramps the wind in during the plan's first ``WIND_RAMP_S``,
+    which the log then shows (the energy balance starts after it). Still air has no lead-in.
     """
     if braking not in BRAKING:
         raise InputError(f"fly: braking = {braking!r}, expected one of {BRAKING}")
@@ -259,9 +273,11 @@ def fly(
         from planner.waypoints import thin_trajectory
 
         waypoints = thin_trajectory(trajectory)
+    if not (math.isfinite(wind_lead_in_s) and (wind_lead_in_s == 0.0 or wind_lead_in_s >= WIND_RAMP_S)):
+        raise InputError(f"fly: wind_lead_in_s = {wind_lead_in_s!r}, expected 0 or at least the wind's ramp, {WIND_RAMP_S} s")
     spec = _Spec(trajectory, aircraft, mode, waypoints, tuple(float(w) for w in wind_ned_mps), turbulence_seed,
                  turbulence_wind_20ft_mps, turbulence_severity, laps, identified_c1_c2, str(root), dt_s,
-                 steps_per_guidance, stall_protection, max_seconds, braking)
+                 steps_per_guidance, stall_protection, max_seconds, braking, float(wind_lead_in_s))
     try:
         return run_in_worker(_fly_worker, spec, timeout_s=timeout_s)
     except FlightModelError as exc:
@@ -297,6 +313,27 @@ def _start_state(spec: _Spec) -> tuple[float, float, float, float]:
     heading = math.atan2(b.north_m - a.north_m, b.east_m - a.east_m)
     speed = b.airspeed_mps
     return a.east_m, a.north_m, speed * math.cos(heading), speed * math.sin(heading)
+
+
+def _lead_in_start(spec: _Spec, east_m: float, north_m: float, ve_mps: float, vn_mps: float,
+                   lead_s: float) -> tuple[float, float]:
+    """Where a flight in wind is trimmed [m] to reach the start point (``east_m``, ``north_m``)
+    after a lead-in of ``lead_s`` [s] at the start velocity (``ve``, ``vn``) [m/s] (module docstring).
+
+    Tracking mode holds that ground velocity through the wind's ramp: ``lead_s`` of it back along
+    it. Mission mode holds the first leg's airspeed ``V`` along the leg (unit ``u``), so its ground
+    speed grows linearly over the ramp from ``V`` to the steady ``gs = w.u + sqrt(V^2 - (w x u)^2)``:
+    ``gs lead_s - (gs - V) WIND_RAMP_S / 2`` back along the leg.
+    """
+    if spec.mode == "tracking":
+        return east_m - ve_mps * lead_s, north_m - vn_mps * lead_s
+    speed = math.hypot(ve_mps, vn_mps)
+    ux, uy = ve_mps / speed, vn_mps / speed
+    wn, we, _ = spec.wind_ned_mps
+    across = we * uy - wn * ux
+    gs = we * ux + wn * uy + math.sqrt(max(speed * speed - across * across, 0.0))
+    back = gs * lead_s - (gs - speed) * WIND_RAMP_S / 2.0
+    return east_m - ux * back, north_m - uy * back
 
 
 # -- the parts of a flight that fly() and flight_sim.live share ------------------------------------
@@ -402,8 +439,9 @@ class FlightLoop:
         # moved to the end of the wind ramp by observe()
         self.balance = _BalanceStart(0.0, self.e_start, self.v_air_start, self.h_start)
         # The energy balance starts at the first logged step whose preceding simulation steps all ran
-        # in the full wind (the wind is set at the start of a tick, so one tick after the ramp's last).
-        self._balance_tick = self.ramp_ticks + 1 if self.wind_on else 0
+        # in the full wind (the wind is set at the start of a tick, so one tick after the ramp's last;
+        # without a ramp, a flight that starts in the wind already: at once).
+        self._balance_tick = self.ramp_ticks + 1 if self.ramp_ticks else 0
 
     def energies(self) -> list[float]:
         """The energy integrators (``_ENERGY_PROPS``) now, JSBSim's ft lbf."""
@@ -471,13 +509,16 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     scen: Scenario = spec.trajectory.scenario
     home = scen.home
     e0, n0, ve0, vn0 = _start_state(spec)
-    try:
-        model, params, _airspeed0 = trimmed_model(spec.aircraft, spec.root, spec.dt_s, spec.braking, home,
-                                                  scen.altitude_m, e0, n0, ve0, vn0)
-    except TrimFailure as exc:
-        return _failed_result(spec, f"failed: {exc}")
     wn, we, wd = spec.wind_ned_mps
     wind_on = any(w != 0.0 for w in spec.wind_ned_mps)
+    lead_ticks = int(round(spec.wind_lead_in_s / spec.tick_s)) if wind_on else 0
+    lead_s = lead_ticks * spec.tick_s
+    start_en = _lead_in_start(spec, e0, n0, ve0, vn0, lead_s) if lead_ticks else (e0, n0)
+    try:
+        model, params, _airspeed0 = trimmed_model(spec.aircraft, spec.root, spec.dt_s, spec.braking, home,
+                                                  scen.altitude_m, *start_en, ve0, vn0)
+    except TrimFailure as exc:
+        return _failed_result(spec, f"failed: {exc}")
     if spec.turbulence_seed is not None:
         model.set_turbulence(spec.turbulence_seed, spec.turbulence_wind_20ft_mps, spec.turbulence_severity)
 
@@ -489,7 +530,8 @@ def _fly_worker(spec: _Spec) -> FlightResult:
     if spec.mode == "tracking":
         ref = ReferencePath(spec.trajectory, spec.laps)
         guidance: TrackingGuidance | MissionGuidance = TrackingGuidance(
-            ref, params, g, scen.altitude_m, wind_en_mps=(we, wn), stall_speed_1g_mps=protect)
+            LeadInPath(ref, lead_s) if lead_ticks else ref, params, g, scen.altitude_m, wind_en_mps=(we, wn),
+            stall_speed_1g_mps=protect)
         duration = ref.duration_s
     else:
         ref = ReferencePath(spec.trajectory, 1)
@@ -500,8 +542,21 @@ def _fly_worker(spec: _Spec) -> FlightResult:
 
     loops = inner_loops(model, home.alt_m, v_stall, spec.stall_protection)
     ramp_ticks = int(round(WIND_RAMP_S / spec.tick_s)) if wind_on else 0
+    if lead_ticks:  # the wind's ramp, then steady wind, before the plan's t = 0: neither logged nor measured
+        lead = FlightLoop(model, params, loops, guidance, home, scen.altitude_m, spec.steps_per_guidance, v_stall,
+                          spec.wind_ned_mps, ramp_ticks, start_en_m=start_en)
+        try:
+            for _ in range(lead_ticks):
+                cmd = lead.observe()
+                if cmd is None or not lead.act(cmd):
+                    break
+        except Exception as exc:  # a run-time error inside the model (e.g. a bad XML function)
+            lead.status = lead.error_status(exc)
+        if lead.status != "ok":
+            return _failed_result(spec, lead.status.replace("failed: ", "failed: wind lead-in: ", 1))
+        ramp_ticks = 0
     flight = FlightLoop(model, params, loops, guidance, home, scen.altitude_m, spec.steps_per_guidance, v_stall,
-                        spec.wind_ned_mps, ramp_ticks, start_en_m=(e0, n0))
+                        spec.wind_ned_mps, ramp_ticks, start_en_m=None if lead_ticks else (e0, n0))
     n_ticks = int(math.ceil(duration / spec.tick_s - 1e-9))
     is_mission = isinstance(guidance, MissionGuidance)
     wall0 = time.perf_counter()

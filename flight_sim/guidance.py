@@ -34,6 +34,7 @@ __all__ = [
     "AircraftState",
     "GuidanceCommand",
     "ReferencePath",
+    "LeadInPath",
     "bank_limit_rad",
     "drag_and_alpha",
     "TrackingGuidance",
@@ -125,6 +126,29 @@ class ReferencePath:
         return np.array([self.sample(t)[:2] for t in ts])
 
 
+class LeadInPath:
+    """A :class:`ReferencePath` flown after a straight lead-in of ``lead_s`` seconds.
+
+    For ``t < lead_s`` the reference runs at the plan's start velocity ``v[0]`` on the straight
+    line that reaches the plan's start point at ``lead_s`` (``q = q[0] + v[0] (t - lead_s)``,
+    no acceleration); from ``lead_s`` on it is the plan at ``t - lead_s``. :func:`flight_sim.fly.fly`
+    flies a flight in wind on it, so the wind has ramped in and settled before the plan's t = 0.
+    """
+
+    def __init__(self, ref: ReferencePath, lead_s: float) -> None:
+        self.ref = ref
+        self.lead_s = lead_s
+        self._start = ref.sample(0.0)[:4]
+
+    def sample(self, t_s: float) -> tuple[float, float, float, float, float, float]:
+        """``(east, north, ve, vn, ae, an)`` at time ``t_s`` [m, m/s, m/s^2] (the class docstring)."""
+        t = t_s - self.lead_s
+        if t >= 0.0:
+            return self.ref.sample(t)
+        qe, qn, ve, vn = self._start
+        return (qe + ve * t, qn + vn * t, ve, vn, 0.0, 0.0)
+
+
 def bank_limit_rad(airspeed_mps: float, stall_speed_1g_mps: float, margin: float = STALL_SPEED_MARGIN,
                    hard_limit_rad: float = BANK_HARD_LIMIT_RAD) -> float:
     """Largest bank that keeps ``V >= margin * V_stall(n)`` at the current airspeed [rad].
@@ -177,7 +201,7 @@ class TrackingGuidance:
     error are always the *scheduled* point's (the plan at the flight time).
     """
 
-    def __init__(self, ref: ReferencePath, params: AirframeParams, g_mps2: float, up_m: float,
+    def __init__(self, ref: ReferencePath | LeadInPath, params: AirframeParams, g_mps2: float, up_m: float,
                  wind_en_mps: tuple[float, float] = (0.0, 0.0), k_along: float = 0.35,
                  k_cross: float = 0.6, k_cross_rate: float = 1.2, stall_speed_1g_mps: float | None = None,
                  max_along_m: float = 25.0, max_roll_rate_rad_s: float = ROLL_COMMAND_RATE_LIMIT_RAD_S) -> None:

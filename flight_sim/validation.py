@@ -709,8 +709,8 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
     computed here on the flown air-relative velocities (:func:`flight_sim.energy_meter.predict_energies`, which
     needs ``scenario``: the plan's). Extras: ``timing_error`` (tracking mode, :func:`timing_error`)
     and ``timing_error_s`` (its RMS lag; None in mission mode), ``breakdown`` and ``stall_check`` when given,
-    ``energy_balance_residual_J`` (from ``balance_start_s``, the end of the wind's ramp-in; 0 in
-    still air), ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``; with ``scenario``
+    ``energy_balance_residual_J`` (from ``balance_start_s``: 0, or the end of the wind's ramp-in
+    for a flight in wind without a lead-in), ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``; with ``scenario``
     (the plan's), the plan's own energy model (:attr:`planner.scenario.Scenario.energy_model`, its
     recovery efficiency ``own_model_eta``) on the flown air-relative track,
     ``own_model_energy_J`` (:func:`flight_sim.energy_meter.model_energy_on_log_J`; for a

@@ -9,7 +9,8 @@ A straight eastward leg of 600 m:
 Wind is given as north, east, down [m/s], the direction it blows towards. The model energies of a
 flight in wind are evaluated on its air-relative velocities (MODEL.md "Steady wind"): checked on
 the straight leg and on a racetrack in 5 m/s wind, and the kinetic term's form through the wind's
-ramp-in (an accelerating air mass).
+ramp-in (an accelerating air mass; a flight in wind flies that ramp in a lead-in before its
+plan starts, unless asked not to).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import json
 import numpy as np
 import pytest
 
+from planner.errors import InputError
 from planner.scenario import load_scenario
 from planner.trajectory import Trajectory
 from planner.waypoints import Waypoint, WaypointPlan
@@ -65,6 +67,12 @@ def test_mission_mode_tailwind_raises_ground_speed_and_saves_energy(straight, le
     assert gs_tail == pytest.approx(SPEED + 5.0, abs=1.0)
     assert gs_head == pytest.approx(SPEED - 5.0, abs=1.0)
     assert tail.flight_seconds < head.flight_seconds
+    # The lead-in (the wind's ramp, before the mission starts) ends at the first waypoint
+    # (measured: within 1.6 m), at the steady ground speed.
+    for r in (tail, head):
+        assert abs(r.log.east_m[0]) < 5.0 and abs(r.log.north_m[0]) < 5.0
+    assert tail.log.groundspeed_mps[0] == pytest.approx(SPEED + 5.0, abs=1.0)
+    assert head.log.groundspeed_mps[0] == pytest.approx(SPEED - 5.0, abs=1.0)
     assert tail.measured_energy_J["thrust_power"] < head.measured_energy_J["thrust_power"]
     assert tail.measured_energy_J["electrical"] < head.measured_energy_J["electrical"]
     # At a fixed airspeed the air-relative model meets the thrust work (measured: +0.7 % with the
@@ -116,44 +124,61 @@ def test_turbulence_is_seeded(straight):
 
 
 @pytest.fixture(scope="module")
-def windy_racetrack():
-    """A gentle racetrack (20 to 22 m/s, 80 m turns, 0.2 m/s^2: no braking in calm air) flown in
-    tracking mode in a 5 m/s wind blowing west (about 0.3 s of wall time)."""
-    plan = racetrack_trajectory(load_scenario("paper"), slow_mps=20.0, fast_mps=22.0, radius_m=80.0, accel_mps2=0.2)
-    return plan, fly(plan, mode="tracking", wind_ned_mps=HEAD)
+def gentle_racetrack():
+    """A gentle racetrack (20 to 22 m/s, 80 m turns, 0.2 m/s^2: no braking in calm air)."""
+    return racetrack_trajectory(load_scenario("paper"), slow_mps=20.0, fast_mps=22.0, radius_m=80.0, accel_mps2=0.2)
+
+
+@pytest.fixture(scope="module")
+def windy_racetrack(gentle_racetrack):
+    """The gentle racetrack flown in tracking mode in a 5 m/s wind blowing west (about 0.3 s of
+    wall time), after the lead-in in which the wind ramps in."""
+    return gentle_racetrack, fly(gentle_racetrack, mode="tracking", wind_ned_mps=HEAD)
+
+
+@pytest.fixture(scope="module")
+def ramped_racetrack(gentle_racetrack):
+    """The same without a lead-in: the wind ramps in over the plan's first 5 s."""
+    return fly(gentle_racetrack, mode="tracking", wind_ned_mps=HEAD, wind_lead_in_s=0.0)
 
 
 def test_model_energy_in_wind_uses_the_air_relative_velocities(windy_racetrack):
     """At a constant ground speed in wind the airspeed swings by +-5 m/s around each turn, so the
     airframe brakes with the wind and the paper's model (free braking) misses; its floored form
-    on the air-relative velocities meets the thrust work (measured +1.3 %; -0.3 % in calm air),
-    on the ground velocities it misses by -12.9 % (the drag follows the airspeed)."""
+    on the air-relative velocities meets the positive thrust work, the work it predicts (measured
+    +1.1 %; +2.5 % against the net thrust work, which counts the windmilling propeller's braking;
+    -0.3 % in calm air), on the ground velocities it misses by -11 % (the drag follows the
+    airspeed)."""
     plan, r = windy_racetrack
     assert r.ok, r.status
     log = r.log
-    # The log's wind is the wind that acted: ramped in over 5 s, then steady (no turbulence), and
-    # the logged airspeed is |v_ground - wind| (vertical speed included).
-    ramp_end = log.t_s > 5.0 + 1e-6  # the row at 5 s still shows the wind of the step before it
-    np.testing.assert_allclose(log.wind_east_mps[ramp_end], -5.0, atol=1e-9)
+    # The log's wind is the wind that acted: steady from the plan's start (it ramped in during
+    # the lead-in; no turbulence), and the logged airspeed is |v_ground - wind| (vertical speed
+    # included).
+    np.testing.assert_allclose(log.wind_east_mps, -5.0, atol=1e-9)
     np.testing.assert_allclose(log.wind_north_mps, 0.0, atol=1e-9)
-    assert log.wind_east_mps[0] == pytest.approx(0.0, abs=1e-9)
     air = np.sqrt((log.ve_mps - log.wind_east_mps) ** 2 + (log.vn_mps - log.wind_north_mps) ** 2 + log.vd_mps**2)
     np.testing.assert_allclose(air, log.airspeed_mps, atol=1e-6)
-    thrust = r.measured_energy_J["thrust_power"]
-    assert r.model_energy_floored_J == pytest.approx(thrust, rel=0.03)
+    positive = r.measured_energy_J["thrust_positive"]
+    assert r.model_energy_floored_J == pytest.approx(positive, rel=0.03)
     ground = predict_energies(log.t_s, log.ve_mps, log.vn_mps, plan.scenario)
-    assert abs(ground.floored_J - thrust) > 0.08 * thrust
+    assert abs(ground.floored_J - positive) > 0.08 * positive
     assert r.model_energy_J != pytest.approx(ground.model_J, rel=0.01)
 
 
-def test_the_model_counts_the_work_of_an_accelerating_air_mass(windy_racetrack):
+def test_the_model_counts_the_work_of_an_accelerating_air_mass(ramped_racetrack):
     """While the wind ramps in the air mass accelerates: the thrust work is ``D V + m a.v_air``
     with ``a`` the ground velocity's acceleration (flight_sim.energy_meter's docstring), not the
-    change of the air-relative kinetic energy. Step by step over the ramp (the logged thrust and
-    drag power, trapezoids): the first closes within a few joules, the second misses by the
-    kinetic energy the wind itself gave (measured: 4 J against 1190 J)."""
-    _, r = windy_racetrack
+    change of the air-relative kinetic energy. Step by step over the ramp (a flight without a
+    lead-in, so that its log holds the ramp; the logged thrust and drag power, trapezoids): the
+    first closes within a few joules, the second misses by the kinetic energy the wind itself
+    gave (measured: 4 J against 1195 J)."""
+    r = ramped_racetrack
     log = r.log
+    # the wind that acted: ramped in over the first 5 s, then steady
+    ramp_end = log.t_s > 5.0 + 1e-6  # the row at 5 s still shows the wind of the step before it
+    np.testing.assert_allclose(log.wind_east_mps[ramp_end], -5.0, atol=1e-9)
+    assert log.wind_east_mps[0] == pytest.approx(0.0, abs=1e-9)
     dt = float(log.t_s[1] - log.t_s[0])
     ramp = slice(0, int(round(5.0 / dt)))
     m, g = 10.0, r.gravity_mps2
@@ -169,19 +194,36 @@ def test_the_model_counts_the_work_of_an_accelerating_air_mass(windy_racetrack):
     assert abs(air_kinetic[ramp].sum() - work) > 200.0
 
 
-def test_energy_balance_in_wind_starts_after_the_ramp(windy_racetrack):
-    """The work-energy balance (thrust - drag - dK - dU, air-mass frame) holds only while the air
-    mass is inertial: from the end of the wind's 5 s ramp-in. Measured on this racetrack: 0.0001 %
-    of the thrust work from there, against -15.5 % over the whole flight (the ramp's air-relative
-    kinetic energy, which the thrust never supplied); the measured energies stay the whole flight's."""
-    _, r = windy_racetrack
-    log = r.log
-    thrust = r.measured_energy_J["thrust_power"]
-    assert r.balance_start_s == pytest.approx(5.0 + log.t_s[1], abs=1e-6)   # one tick after the ramp's last
-    assert abs(r.energy_balance_residual_J) < 1e-3 * thrust
+def _whole_flight_balance_J(r) -> float:
+    """thrust - drag - dK - dU over the whole logged flight [J] (air-mass frame)."""
+    log, e = r.log, r.measured_energy_J
     m, g = 10.0, r.gravity_mps2
-    whole = (thrust - r.measured_energy_J["drag_power"] - 0.5 * m * (log.airspeed_mps[-1] ** 2 - log.airspeed_mps[0] ** 2)
-             - m * g * (log.alt_m[-1] - log.alt_m[0]))
-    assert abs(whole) > 0.01 * thrust
+    return (e["thrust_power"] - e["drag_power"] - 0.5 * m * (log.airspeed_mps[-1] ** 2 - log.airspeed_mps[0] ** 2)
+            - m * g * (log.alt_m[-1] - log.alt_m[0]))
+
+
+def test_energy_balance_in_wind_holds_from_the_plans_start_after_the_lead_in(windy_racetrack, ramped_racetrack):
+    """The work-energy balance (thrust - drag - dK - dU, air-mass frame) holds only while the air
+    mass is inertial. After the lead-in (fly's module docstring) the wind is steady from the plan's
+    start, so it holds over the whole logged flight (measured: 0.0002 % of the thrust work).
+    Without one it starts one tick after the end of the wind's 5 s ramp-in (measured 0.0001 %
+    from there, against -16.1 % over the whole flight: the ramp's air-relative kinetic energy,
+    which the thrust never supplied); the measured energies stay the whole flight's."""
+    _, r = windy_racetrack
+    thrust = r.measured_energy_J["thrust_power"]
+    assert r.balance_start_s == 0.0
+    assert abs(r.energy_balance_residual_J) < 1e-3 * thrust
+    assert abs(_whole_flight_balance_J(r)) < 1e-3 * thrust
+    ramped = ramped_racetrack
+    log = ramped.log
+    thrust = ramped.measured_energy_J["thrust_power"]
+    assert ramped.balance_start_s == pytest.approx(5.0 + log.t_s[1], abs=1e-6)   # one tick after the ramp's last
+    assert abs(ramped.energy_balance_residual_J) < 1e-3 * thrust
+    assert abs(_whole_flight_balance_J(ramped)) > 0.01 * thrust
     # The whole-flight thrust work is the log's (trapezoid at 20 Hz, within 1 % of the 120 Hz meter).
     assert thrust == pytest.approx(float(np.sum(0.5 * np.diff(log.t_s) * (log.thrust_power_W[1:] + log.thrust_power_W[:-1]))), rel=0.01)
+
+
+def test_a_lead_in_shorter_than_the_winds_ramp_is_refused(gentle_racetrack):
+    with pytest.raises(InputError, match="wind_lead_in_s = 2.0, expected 0 or at least"):
+        fly(gentle_racetrack, wind_ned_mps=HEAD, wind_lead_in_s=2.0)
