@@ -10,7 +10,8 @@ Wind is given as north, east, down [m/s], the direction it blows towards. The mo
 flight in wind are evaluated on its air-relative velocities (MODEL.md "Steady wind"): checked on
 the straight leg and on a racetrack in 5 m/s wind, and the kinetic term's form through the wind's
 ramp-in (an accelerating air mass; a flight in wind flies that ramp in a lead-in before its
-plan starts, unless asked not to).
+plan starts, unless asked not to). A flight-aware plan made for a 5 m/s wind and flown in it meets
+its own model within 3 % (issue 8).
 """
 
 from __future__ import annotations
@@ -21,12 +22,14 @@ import numpy as np
 import pytest
 
 from planner.errors import InputError
+from planner.algorithms import algorithm1
 from planner.scenario import load_scenario
 from planner.trajectory import Trajectory
 from planner.waypoints import Waypoint, WaypointPlan
-from flight_sim.energy_meter import predict_energies
+from flight_sim.energy_meter import model_energy_on_log_J, predict_energies, trapezoid_J
 from flight_sim.fly import fly, racetrack_trajectory
-from flight_sim.validation import flight_entry
+from flight_sim.identify import identify
+from flight_sim.validation import airframe_scenario, flight_entry
 
 SPEED = 16.0
 LEG = 600.0
@@ -222,6 +225,47 @@ def test_energy_balance_in_wind_holds_from_the_plans_start_after_the_lead_in(win
     assert abs(_whole_flight_balance_J(ramped)) > 0.01 * thrust
     # The whole-flight thrust work is the log's (trapezoid at 20 Hz, within 1 % of the 120 Hz meter).
     assert thrust == pytest.approx(float(np.sum(0.5 * np.diff(log.t_s) * (log.thrust_power_W[1:] + log.thrust_power_W[:-1]))), rel=0.01)
+
+
+@pytest.fixture(scope="module")
+def flight_aware_in_wind():
+    """A flight-aware plan for a 5 m/s wind blowing east (Algorithm 1 with eta = 0 and paper_uav's
+    identified c1, c2, mass and limits, as ``uavrelay validate`` plans it; the paper preset at
+    N = 100, 15 iterations: about 10 s of planning), flown in that wind on paper_uav, tracking."""
+    ident = identify("paper_uav")
+    own = airframe_scenario(load_scenario("paper").with_changes(slots=100, wind_en_mps=(5.0, 0.0)), ident,
+                            recovery_efficiency=0.0)
+    plan = algorithm1(own, max_iterations=15)
+    return own, ident, plan, fly(plan, aircraft="paper_uav", mode="tracking", wind_ned_mps=TAIL)
+
+
+def test_a_plan_made_for_the_wind_flown_in_it_meets_its_model_within_3_percent(flight_aware_in_wind):
+    """Issue 8's goal: a plan in 5 m/s wind flown in that wind meets its own model within 3 %:
+    the eta = 0 model on the flown air-relative track against the positive thrust work, the work
+    such a model predicts (flight_sim.validation.matched_thrust_work_J). Measured: -1.5 %, track
+    1.5 m RMS (the same in calm air: +0.6 %, 0.6 m; at 30 iterations, winds from the four compass
+    points: -1.1 to +1.5 %). The plan flies its slow turns at 1.3 times the stall speed
+    air-relative (12 % of its slots). There the alpha limiter used to hold the wing at 9.6 deg and
+    the guidance fed the plan's acceleration forward along the ground track, 27 deg off the
+    air-relative velocity: the aircraft sank 16 m, was tracked at 4.6 m RMS and traded height for
+    thrust work between the flight's halves, where the model missed by +19 % and -8 % (the total,
+    +0.8 %, hid it); now the halves are within +0.3 and -2.5 % and the height within -4.0..+5.0 m.
+    """
+    own, ident, plan, r = flight_aware_in_wind
+    assert r.ok, r.status
+    air_speed = np.hypot(*own.air_velocity_mps(plan.v_mps).T)
+    assert np.mean(air_speed < own.v_min_mps + 0.05) > 0.05   # it does fly at v_min in the wind
+    entry = flight_entry(r, "flight_aware_paper_uav", "paper_uav", "tracking", identification=ident, scenario=own)
+    assert entry["own_model_eta"] == 0.0
+    assert entry["own_model_measured_J"] == r.measured_energy_J["thrust_positive"]
+    assert abs(entry["own_model_error_pct"]) < 3.0, entry["own_model_error_pct"]
+    assert r.track_error_rms_m < 3.0
+    assert float(r.log.up_m.min()) > own.altitude_m - 6.0
+    # Each half of the flight meets the model too: no energy traded with height in between.
+    n = len(r.log)
+    for half in (r.log.slice(0, n // 2 + 1), r.log.slice(n // 2, n)):
+        positive = trapezoid_J(half.t_s, np.maximum(half.thrust_power_W, 0.0))
+        assert model_energy_on_log_J(half, own.energy_model) == pytest.approx(positive, rel=0.06)
 
 
 def test_a_lead_in_shorter_than_the_winds_ramp_is_refused(gentle_racetrack):
