@@ -4,7 +4,7 @@ an SCA loop of sequential convex solves can get)."""
 from __future__ import annotations
 
 import pickle
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from typing import Callable, Iterator, Mapping
@@ -18,15 +18,30 @@ __all__ = ["PlanFn", "plan_in_parallel"]
 PlanFn = Callable[[Scenario], Trajectory]
 
 
-def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1) -> Iterator[tuple[str, Trajectory]]:
+def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1, *,
+                     executor: Executor | None = None) -> Iterator[tuple[str, Trajectory]]:
     """Run ``fn(scenario)`` for every ``key -> (fn, scenario)``; yield ``(key, plan)`` as each finishes.
 
+    ``executor``: any :class:`concurrent.futures.Executor` to submit the tasks to (uavrelay passes
+    its Dask engine's, :mod:`uavrelay.engine`; the planner imports no engine); ``jobs`` is then
+    not used, every ``fn`` must be picklable for it, and one plan's exception cancels the
+    others' futures and propagates. Without one:
     ``jobs = 1`` (or a single task) plans in this process, in order. Otherwise ``jobs`` worker
     processes are started with the ``spawn`` method (no forked solver, viewer or progress
     threads), so every ``fn`` must be picklable: a module-level function. A worker that dies
     (spawned workers re-import the main module: run from a file or the ``uavrelay`` command, not
     from stdin) is a RuntimeError; one plan's exception cancels the others and propagates.
     """
+    if executor is not None:
+        futures = {executor.submit(fn, scenario): key for key, (fn, scenario) in tasks.items()}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        except BaseException:  # one plan failed or Ctrl-C: the others are not waited for
+            for fut in futures:
+                fut.cancel()
+            raise
+        return
     if jobs < 1:
         raise InputError(f"plan_in_parallel: jobs = {jobs}, expected >= 1")
     if jobs == 1 or len(tasks) <= 1:

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import cloudpickle
+import numpy as np
 import pytest
 
 from uavrelay.cli import main
@@ -232,3 +233,37 @@ def test_sweep_error_is_an_input_error() -> None:
     from planner.errors import InputError
 
     assert issubclass(SweepError, InputError)
+
+
+def test_a_case_plans_through_the_plan_cache(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("UAVRELAY_CACHE_DIR", str(tmp_path / "cache"))
+    spec = load_sweep(_write(tmp_path, PLAN_ONLY.format(radii="[45.0]")))
+    case, = expand_cases(spec)
+    first, second = run_case(case), run_case(case)
+    assert [r["plan_cached"] for r in first.rows] == [False] and [r["plan_cached"] for r in second.rows] == [True]
+    assert second.rows[0]["ee_bit_per_J"] == first.rows[0]["ee_bit_per_J"]
+    uncached, = expand_cases(spec, cache=False)
+    assert uncached.key == case.key and run_case(uncached).rows[0]["plan_cached"] is False
+
+
+def test_figures_and_validate_plan_on_the_same_dask_engine(tmp_path: Path) -> None:
+    """planner.parallel.plan_in_parallel takes any Executor; uavrelay's DaskExecutor starts its
+    LocalCluster at the first task and gives the plans planning in this process gives."""
+    from planner.algorithms import algorithm1
+    from planner.scenario import load_scenario
+    from uavrelay.engine import DaskExecutor
+    from uavrelay.figures import run_plans, with_radius
+
+    base = load_scenario("paper").with_changes(slots=40, horizon_s=60.0)
+    scenarios = {f"r{r:g}": with_radius(base, r) for r in (15.0, 35.0)}
+    executor = DaskExecutor(workers=2)
+    assert executor.engine is None  # nothing started yet
+    with executor:
+        on_dask = run_plans(algorithm1, scenarios, executor=executor)
+        assert executor.engine is not None and "LocalCluster of 2" in executor.engine.description
+    assert executor.engine is None
+    here = run_plans(algorithm1, scenarios, jobs=1)
+    assert list(on_dask) == list(scenarios)
+    for key in scenarios:
+        assert on_dask[key].iterations == here[key].iterations
+        np.testing.assert_allclose(on_dask[key].q_m, here[key].q_m, rtol=1e-9, atol=1e-9)

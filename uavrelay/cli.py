@@ -76,8 +76,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scenario = _scenario(args.scenario)
     algorithms = tuple(args.algorithm) if args.algorithm else tuple(ALGORITHMS)
     out = Path(args.out) if args.out else Path("runs") / scenario.name
-    with RichReporter() as reporter:
-        run = run_plan(scenario, out, algorithms, reporter, jobs=_jobs(args.jobs), cache=args.cache)
+    with RichReporter() as reporter, _planning_executor(_jobs(args.jobs)) as executor:
+        run = run_plan(scenario, out, algorithms, reporter, jobs=_jobs(args.jobs), cache=args.cache, executor=executor)
     print(f"wrote {out}/ ({len(run.plans)} plans)")
     return 0
 
@@ -228,11 +228,26 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / scenario.name / "paper_figures"
     reporter = RichReporter()
     reporter.note(f"planning the paper's sweeps in {args.jobs} worker process(es)")
-    paths = paper_figures(scenario, algorithm1, out, jobs=_jobs(args.jobs),
-                          progress=lambda key, traj: reporter.note(f"done {key}: {traj.iterations} iterations"))
+    with _planning_executor(_jobs(args.jobs)) as executor:
+        paths = paper_figures(scenario, algorithm1, out, jobs=_jobs(args.jobs), executor=executor,
+                              progress=lambda key, traj: reporter.note(f"done {key}: {traj.iterations} iterations"))
     for p in paths:
         print(f"wrote {p}")
     return 0
+
+
+def _planning_executor(jobs: int):
+    """What independent plans run on: for ``jobs`` > 1 the Dask engine of ``uavrelay sweep``
+    (:class:`uavrelay.engine.DaskExecutor`: ``jobs`` LocalCluster workers, or the scheduler at
+    ``$DASK_SCHEDULER_ADDRESS``; started at the first plan, so a run whose plans all come from the
+    plan cache starts none), else this process (None). A context manager."""
+    import contextlib
+
+    if jobs <= 1:
+        return contextlib.nullcontext()
+    from .engine import DaskExecutor
+
+    return DaskExecutor(workers=jobs)
 
 
 def _jobs(jobs: int) -> int:
@@ -257,9 +272,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     scenario = _scenario(args.scenario)
     aircraft = tuple(_aircraft(a) for a in (args.aircraft or DEFAULT_AIRCRAFT))
     out = Path(args.out) if args.out else Path("runs") / scenario.name
-    with RichReporter() as reporter:
+    with RichReporter() as reporter, _planning_executor(_jobs(args.jobs)) as executor:
         run = run_validate(scenario, out, aircraft=aircraft, options=_flight_options(args), reporter=reporter,
-                           jobs=_jobs(args.jobs), cache=args.cache)
+                           jobs=_jobs(args.jobs), cache=args.cache, executor=executor)
     flight = run.summary.get("flight", {})
     print(f"wrote {out}/: {len(run.summary['plans'])} plans, {len(run.summary.get('flights', []))} flights, report.md")
     if flight.get("status") == "ok":
@@ -329,7 +344,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import RichSweepReporter, case_summary, expand_cases, load_sweep, run_sweep
 
     spec = load_sweep(args.sweep)
-    cases = expand_cases(spec)  # every case validated before any work starts
+    cases = expand_cases(spec, cache=args.cache)  # every case validated before any work starts
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: expected at least 1 worker process")
     if args.workers is not None and (args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")):
@@ -491,6 +506,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: one per core)")
     sp.add_argument("--out", metavar="DIR", help="sweep directory (default: runs/sweep-NAME); a second run resumes it")
     sp.add_argument("--dashboard", action="store_true", help="serve and print the Dask dashboard address (127.0.0.1)")
+    cache_arg(sp)
     sp.set_defaults(func=_cmd_sweep)
     return p
 

@@ -26,13 +26,14 @@ from __future__ import annotations
 
 import logging
 import os
-from contextlib import contextmanager
+from concurrent.futures import Executor, Future
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import Any, Iterator
 
 from planner.errors import RunFailure
 
-__all__ = ["SCHEDULER_ENV", "Engine", "EngineError", "dask_executor"]
+__all__ = ["SCHEDULER_ENV", "DaskExecutor", "Engine", "EngineError", "dask_executor"]
 
 #: The environment variable naming an existing scheduler (Dask's own name for it).
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
@@ -106,3 +107,32 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
     finally:
         if cluster is not None:
             cluster.close()
+
+
+class DaskExecutor(Executor):
+    """A :class:`concurrent.futures.Executor` on :func:`dask_executor`'s engine, started at the
+    first :meth:`submit` (a command whose every plan comes from the plan cache starts no cluster)
+    and closed by :meth:`shutdown` (or the end of a ``with`` block). ``uavrelay figures``,
+    ``plan`` and ``validate`` plan on it (:func:`planner.parallel.plan_in_parallel`), as
+    ``uavrelay sweep`` runs its cases, so every command uses the one engine.
+    """
+
+    def __init__(self, scheduler: str | None = None, *, workers: int | None = None, memory_limit: str | float = "auto") -> None:
+        self._options = dict(scheduler=scheduler, workers=workers, memory_limit=memory_limit)
+        self._stack: ExitStack | None = None
+        self.engine: Engine | None = None
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> Future:
+        if self.engine is None:
+            stack = ExitStack()
+            opts = dict(self._options)
+            self.engine = stack.enter_context(dask_executor(opts.pop("scheduler"), **opts))
+            self._stack = stack
+        return self.engine.executor.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        if self._stack is not None:
+            if self.engine is not None:
+                self.engine.executor.shutdown(wait=wait and not cancel_futures)
+            self._stack.close()
+        self._stack, self.engine = None, None

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import io
 import math
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -205,14 +206,15 @@ def with_radius(scenario: Scenario, radius_m: float) -> Scenario:
 
 
 def run_plans(plan_fn: PlanFn, scenarios: Mapping[str, Scenario], jobs: int = 1,
-              progress: Callable[[str, Trajectory], None] | None = None) -> dict[str, Trajectory]:
+              progress: Callable[[str, Trajectory], None] | None = None,
+              executor: Executor | None = None) -> dict[str, Trajectory]:
     """Plan every scenario with ``plan_fn``, independent optimisations in ``jobs`` worker processes
-    (:func:`planner.parallel.plan_in_parallel`: ``plan_fn`` must be a module-level function when
-    ``jobs > 1``). ``progress(key, trajectory)`` is called as each plan finishes. Returns
-    key -> plan, in the order of ``scenarios``.
+    or on ``executor`` (:func:`planner.parallel.plan_in_parallel`: ``plan_fn`` must be a
+    module-level function when ``jobs > 1`` or with an executor). ``progress(key, trajectory)`` is
+    called as each plan finishes. Returns key -> plan, in the order of ``scenarios``.
     """
     done: dict[str, Trajectory] = {}
-    for key, traj in plan_in_parallel({key: (plan_fn, sc) for key, sc in scenarios.items()}, jobs):
+    for key, traj in plan_in_parallel({key: (plan_fn, sc) for key, sc in scenarios.items()}, jobs, executor=executor):
         done[key] = traj
         if progress is not None:
             progress(key, traj)
@@ -419,8 +421,9 @@ def run_figures(out_dir: str | Path, scenario: Scenario, plans: Mapping[str, Tra
 def paper_figures(scenario: Scenario, plan_fn: PlanFn, out_dir: str | Path, jobs: int = 1,
                   radii_m: Sequence[float] = PAPER_RADII_M, peak_powers_W: Sequence[float] = PAPER_PEAK_POWERS_W,
                   progress: Callable[[str, Trajectory], None] | None = None,
-                  plans: Mapping[str, Trajectory] | None = None) -> list[Path]:
-    """Every figure of the paper, with all the optimisations it needs run in one pool of ``jobs``.
+                  plans: Mapping[str, Trajectory] | None = None, executor: Executor | None = None) -> list[Path]:
+    """Every figure of the paper, with all the optimisations it needs run in one pool of ``jobs``
+    (or on ``executor``: :func:`run_plans`).
 
     One plan per radius (both adversaries the same radius; R = 0 is the non-robust plan) and one
     per UAV peak power (the scenario's other fields unchanged), each saved as
@@ -433,7 +436,7 @@ def paper_figures(scenario: Scenario, plan_fn: PlanFn, out_dir: str | Path, jobs
     for p in peak_powers_W:
         scenarios[_peak_key(p)] = scenario.with_changes(uav_peak_W=float(p), uav_avg_W=min(scenario.uav_avg_W, float(p)),
                                                         name=f"{scenario.name}-peak{p:g}W")
-    computed = run_plans(plan_fn, scenarios, jobs, progress)
+    computed = run_plans(plan_fn, scenarios, jobs, progress, executor=executor)
     for key, traj in computed.items():
         traj.save(out / "plans" / f"{key}.json")
     sweep = _sweep_of(scenario, computed, radii_m)

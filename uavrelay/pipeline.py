@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -74,9 +75,10 @@ class PlanRun:
 def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS,
              reporter: Reporter | None = None, *, jobs: int = DEFAULT_JOBS,
              extra: dict[str, tuple[Callable[[Scenario], Trajectory], Scenario]] | None = None,
-             cache: bool = True) -> PlanRun:
+             cache: bool = True, executor: Executor | None = None) -> PlanRun:
     """Plan every requested algorithm (and ``extra`` name -> (function, scenario) tasks) in ``jobs``
-    worker processes, and write the run directory's planning files.
+    worker processes, or on ``executor`` when given (:func:`planner.parallel.plan_in_parallel`; the
+    CLI passes :class:`uavrelay.engine.DaskExecutor`), and write the run directory's planning files.
 
     Writes ``scenario.toml`` first, then each ``plans/NAME.json`` as soon as it is computed
     (a later failure loses nothing already written), ``trajectory.json`` (Algorithm 1) and
@@ -120,7 +122,8 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
             hits[name] = hit
     misses = {name: task for name, task in tasks.items() if name not in hits}
     if misses:
-        rep.start(f"planning {', '.join(misses)} in {min(jobs, len(misses))} worker process(es)")
+        rep.start(f"planning {', '.join(misses)} " + ("on the engine" if executor is not None
+                                                       else f"in {min(jobs, len(misses))} worker process(es)"))
     planned = {}
 
     def finished(name: str, traj: Trajectory, cached: bool) -> None:
@@ -145,7 +148,7 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
 
     for name, traj in hits.items():
         finished(name, traj, cached=True)
-    for name, traj in plan_in_parallel(misses, jobs):
+    for name, traj in plan_in_parallel(misses, jobs, executor=executor):
         finished(name, traj, cached=False)
         if len(planned) < len(tasks):
             rep.start(f"planning: {len(planned)}/{len(tasks)} done, waiting for "
@@ -194,7 +197,8 @@ class ValidateRun:
 
 def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str, ...] = DEFAULT_AIRCRAFT,
                  algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS, options: FlightOptions = FlightOptions(),
-                 reporter: Reporter | None = None, jobs: int = DEFAULT_JOBS, cache: bool = True) -> ValidateRun:
+                 reporter: Reporter | None = None, jobs: int = DEFAULT_JOBS, cache: bool = True,
+                 executor: Executor | None = None) -> ValidateRun:
     """The main job (CONTRACT.md ``uavrelay validate``), writing the whole run directory.
 
     1. identify each airframe's c1, c2 and stall speed from JSBSim trims;
@@ -239,7 +243,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
         except ValueError as exc:
             rep.note(f"no flight-aware plan for {name}: {exc}")
             replan_notes[name] = {"status": f"failed: {exc}"}
-    plan_run = run_plan(scenario, out, algorithms, rep, jobs=jobs, cache=cache,
+    plan_run = run_plan(scenario, out, algorithms, rep, jobs=jobs, cache=cache, executor=executor,
                         extra={plan_name: (algorithm1, own) for plan_name, own in replans.values()})
     summary = plan_run.summary
     summary["airframes"] = {name: {**i.to_summary(), "mass_kg": i.mass_kg} for name, i in idents.items()}

@@ -45,7 +45,9 @@ keyed by :func:`case_key`: a hash of its resolved scenario and options (the plan
 skips every case with a file. A plan the solver fails on, a flight that JSBSim aborts, are rows
 with ``status`` "failed" and their ``reason`` in the case's file; a case whose worker dies (or
 whose task raised) is one row with ``plan`` null, in ``results.parquet`` but not in ``cases/``,
-so the next run tries it again. ``results.parquet`` is the union for the sweep's cases.
+so the next run tries it again. ``results.parquet`` is the union for the sweep's cases. Plans go
+through the plan cache (:mod:`planner.plan_cache`, as validate's do), so a plan two cases share
+(a flight-aware plan ignores the case's ``eta``) is planned once.
 
 The engine is any :class:`concurrent.futures.Executor` (:func:`run_sweep`; the CLI passes
 :func:`uavrelay.engine.dask_executor`'s), or none: every case in this process, in order.
@@ -86,12 +88,12 @@ name = "default"
 base = "paper"
 algorithms = ["algorithm1", "non_robust"]
 aircraft = ["paper_uav", "aerosonde"]
-modes = ["tracking"]
+modes = ["tracking", "mission"]
 flight_aware = true
 
 [axes]
-"adversary.0.radius_m" = [0.0, 30.0, 60.0]
 "uav.recovery_efficiency" = [1.0, 0.0]
+"adversary.0.radius_m" = [0.0, 30.0, 60.0]
 "mission.slots" = [60]
 
 [sample]
@@ -348,6 +350,7 @@ class SweepCase:
     aircraft: tuple[str, ...]
     modes: tuple[str, ...]
     flight_aware: bool
+    cache: bool = True  # look plans up in (and add them to) the plan cache; not part of the key
 
     @property
     def case_id(self) -> str:
@@ -410,9 +413,11 @@ def case_key(scenario: Scenario, algorithms: Sequence[str], aircraft: Sequence[s
     return plan_key(f"sweep case {options}", run_case, scenario)
 
 
-def expand_cases(spec: SweepSpec) -> list[SweepCase]:
+def expand_cases(spec: SweepSpec, *, cache: bool = True) -> list[SweepCase]:
     """Every case of ``spec``, each scenario validated; raises :class:`SweepError` (one line naming
-    the axis and value) before any work starts."""
+    the axis and value) before any work starts. ``cache``: the cases plan through the plan cache
+    (:mod:`planner.plan_cache`; e.g. a flight-aware plan, which ignores the case's ``eta``, is
+    planned once for every ``uav.recovery_efficiency`` value)."""
     import numpy as np
 
     base_dict = scenario_to_dict(spec.base)
@@ -461,7 +466,7 @@ def expand_cases(spec: SweepSpec) -> list[SweepCase]:
             key = case_key(scenario, spec.algorithms, spec.aircraft, spec.modes, spec.flight_aware)
             values = dict(point) | dict(geometry)
             cases.append(SweepCase(len(cases), key, scenario, tuple((p, values.get(p)) for p in spec.columns),
-                                   sample_index, spec.algorithms, spec.aircraft, spec.modes, spec.flight_aware))
+                                   sample_index, spec.algorithms, spec.aircraft, spec.modes, spec.flight_aware, cache))
     seen: dict[str, SweepCase] = {}
     for case in cases:
         if case.key in seen:
@@ -494,7 +499,7 @@ def _draw(rng: Any, low: Any, high: Any) -> Any:
 FIXED_COLUMNS: tuple[tuple[str, str], ...] = (
     ("case_id", "string"), ("case_index", "int64"), ("case_key", "string"), ("sample_index", "int64"),
     ("plan", "string"), ("aircraft", "string"), ("mode", "string"), ("status", "string"), ("reason", "string"),
-    ("flight_aware", "bool"), ("plan_eta", "float64"), ("converged", "bool"),
+    ("flight_aware", "bool"), ("plan_eta", "float64"), ("plan_cached", "bool"), ("converged", "bool"),
     ("ee_bit_per_J", "float64"), ("secrecy_bits", "float64"), ("energy_J", "float64"),
     ("energy_paper_J", "float64"), ("energy_floored_J", "float64"), ("bound_ee_bit_per_J", "float64"),
     ("ratio_to_bound", "float64"),
@@ -530,7 +535,8 @@ def _pct(model: float | None, measured: float | None) -> float | None:
 def run_case(case: SweepCase) -> CaseResult:
     """Plan, fly and summarise one case (module docstring); never raises for a failed plan or flight.
 
-    Plans: ``ALGORITHMS[name](scenario)`` (:data:`uavrelay.pipeline.ALGORITHMS`), judged by
+    Plans: ``ALGORITHMS[name](scenario)`` (:data:`uavrelay.pipeline.ALGORITHMS`; from the plan cache
+    when ``case.cache`` and it holds the plan: ``plan_cached`` true, ``plan_seconds`` the look-up), judged by
     :func:`uavrelay.summary.plan_entry` against :func:`planner.bound.ee_upper_bound`; with airframes
     and ``flight_aware``, ``flight_aware_<airframe>`` = Algorithm 1 on
     :func:`flight_sim.validation.airframe_scenario` (``eta = 0``, the identified c1, c2, mass, limits).
@@ -548,8 +554,11 @@ def run_case(case: SweepCase) -> CaseResult:
     from .pipeline import ALGORITHMS, flight_aware_plan_name, flight_summary, flight_wind_ned_mps
     from .summary import plan_entry
 
+    from planner.plan_cache import PlanCache, plan_key
+
     t_case = time.perf_counter()
     s = case.scenario
+    store = PlanCache()
     bound = ee_upper_bound(s).ee_max_bit_per_J
     common = {"case_id": case.case_id, "case_index": case.index, "case_key": case.key, "sample_index": case.sample_index,
               "bound_ee_bit_per_J": bound}
@@ -559,9 +568,20 @@ def run_case(case: SweepCase) -> CaseResult:
 
     def plan(name: str, fn: Callable[[Scenario], Any], scenario: Scenario, flight_aware: bool) -> None:
         t0 = time.perf_counter()
-        row = {**common, "plan": name, "flight_aware": flight_aware, "plan_eta": scenario.recovery_efficiency}
+        row = {**common, "plan": name, "flight_aware": flight_aware, "plan_eta": scenario.recovery_efficiency,
+               "plan_cached": False}
         try:
-            traj = fn(scenario).replace(algorithm=name)
+            key = plan_key(name, fn, scenario) if case.cache else None
+            traj = store.get(key) if key is not None else None
+            if traj is not None:
+                row["plan_cached"] = True
+            else:
+                traj = fn(scenario).replace(algorithm=name)
+                if key is not None:
+                    try:
+                        store.put(key, traj)
+                    except OSError:  # a cache that cannot be written costs time, not results
+                        pass
             entry = plan_entry(traj, ee_max_bit_per_J=bound)
         except Exception as exc:  # a solver failure is a row, and the case goes on (module docstring)
             row.update(status="failed", reason=f"planning: {type(exc).__name__}: {exc}".replace("\n", " "),
@@ -741,7 +761,8 @@ def _case_failed(rows: Sequence[Mapping[str, Any]]) -> bool:
 
 def run_sweep(spec: SweepSpec, out_dir: str | Path, *, executor: Executor | None = None,
               case_fn: Callable[[SweepCase], CaseResult] = run_case, reporter: SweepReporter | None = None,
-              engine: str = "this process", report: bool = True, cases: Sequence[SweepCase] | None = None) -> SweepRun:
+              engine: str = "this process", report: bool = True, cases: Sequence[SweepCase] | None = None,
+              cache: bool = True) -> SweepRun:
     """Run every case of ``spec`` not already done in ``out_dir``; write ``results.parquet`` and
     (with ``report``) ``sweep_report.md`` and ``figures/``.
 
@@ -750,11 +771,12 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, executor: Executor | None
     first (:func:`expand_cases`: a :class:`SweepError` before anything is written). A case's file
     is written as soon as its task returns; Ctrl-C cancels what has not run, and the next call
     resumes. A task that raises or whose worker died (``KilledWorker``) is one failed row.
-    ``cases``: :func:`expand_cases` of ``spec`` when the caller has them already.
+    ``cases``: :func:`expand_cases` of ``spec`` when the caller has them already; else they are
+    expanded here, planning through the plan cache unless ``cache`` is False.
     """
     t0 = time.perf_counter()
     rep = reporter or SweepReporter()
-    cases = list(expand_cases(spec) if cases is None else cases)
+    cases = list(expand_cases(spec, cache=cache) if cases is None else cases)
     out = Path(out_dir)
     schema = _schema(spec, cases)
     atomic_write_text(out / "sweep.toml", spec.text or "")
