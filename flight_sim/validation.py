@@ -59,7 +59,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from planner.energy import propulsion_power_W, required_power_W
+from planner.energy import propulsion_power_W, required_power_W, substep_energies_J
 from planner.errors import InputError
 from planner.evaluate import evaluate, slot_rates
 from planner.scenario import AirframeLimits, Scenario
@@ -763,32 +763,31 @@ def deceleration_profile(plan: Trajectory, c1_kg_per_m: float, c2_kg_m3_per_s4: 
     """A plan's decelerations against what the airframe's drag alone can shed (MODEL.md
     "What the energy model leaves out").
 
-    Per slot, the along-track acceleration ``a_t = a.v_air / |v_air|`` [m/s^2] and the deceleration
-    drag gives with the thrust at zero, ``P(v, a) / (m |v_air|)`` (``P`` the exact propulsion power
-    with the airframe's c1, c2: the drag power, turns included). A slot decelerating harder needs
-    a brake (or a regenerating propeller). Returns ``max_decel_mps2`` (the hardest planned),
-    ``drag_decel_at_mean_speed_mps2`` (the straight-flight drag deceleration at the mean airspeed),
-    ``fraction_beyond_drag`` (the share of slots decelerating more than 10 % harder than drag
-    alone: they need braking; the margin keeps out coasting slots, which the planner's |a|^2
-    bound of the induced power puts slightly beyond the exact drag limit), ``braking_J`` (the
-    energy the brakes must take: the required energy's negative part on the airframe's
-    coefficients) and ``coasting_fraction`` (slots within 10 % of the drag limit: the plan glides
-    with the thrust off).
+    On the airframe's coefficients, each quarter slot's required energy ``E_nj`` (drag work plus
+    the exact kinetic increment, :func:`planner.energy.substep_energies_J`, air-relative) is
+    negative exactly when the plan slows down faster than drag alone does: then a brake (or a
+    regenerating propeller) must take ``-E_nj``. Returns ``max_decel_mps2`` (the hardest planned
+    along-track deceleration), ``drag_decel_at_mean_speed_mps2`` (the straight-flight drag
+    deceleration ``(c1 v^3 + c2 / v) / (m v)`` at the mean airspeed), ``fraction_beyond_drag``
+    (the share of the time with ``E_nj`` below -10 % of the drag work: braking needed; the margin
+    keeps out coasting, which the planner's ``|a|^2`` bound of the induced power puts a little
+    below zero), ``coasting_fraction`` (the share with ``|E_nj|`` within 10 % of the drag work:
+    gliding at the drag limit with the thrust off)
+    and ``braking_J`` (``sum max(-E_nj, 0)``: what the brakes must take per lap).
     """
     s = plan.scenario
     v_air = s.air_velocity_mps(plan.v_mps)
     a = plan.a_mps2
     speed = np.hypot(v_air[:, 0], v_air[:, 1])
     along = np.sum(a * v_air, axis=1) / speed
-    drag_W = propulsion_power_W(v_air, a, c1_kg_per_m, c2_kg_m3_per_s4, s.g_mps2)
-    drag_decel = drag_W / (mass_kg * speed)
-    required = s.dt_s * required_power_W(v_air, a, s.dt_s, c1_kg_per_m, c2_kg_m3_per_s4, s.g_mps2, mass_kg)
+    e = substep_energies_J(v_air, a, s.dt_s, c1_kg_per_m, c2_kg_m3_per_s4, s.g_mps2, mass_kg)
+    drag = (s.dt_s / e.shape[1]) * propulsion_power_W(v_air, a, c1_kg_per_m, c2_kg_m3_per_s4, s.g_mps2)[:, None]
     mean_v = float(speed.mean())
     straight = (c1_kg_per_m * mean_v**3 + c2_kg_m3_per_s4 / mean_v) / (mass_kg * mean_v)
     return {
         "max_decel_mps2": float(max(0.0, -along.min())),
         "drag_decel_at_mean_speed_mps2": float(straight),
-        "fraction_beyond_drag": float(np.mean(-along > drag_decel * 1.1)),
-        "coasting_fraction": float(np.mean(np.abs(-along - drag_decel) <= 0.1 * drag_decel)),
-        "braking_J": float(np.sum(np.maximum(-required, 0.0))),
+        "fraction_beyond_drag": float(np.mean(e < -0.1 * drag)),
+        "coasting_fraction": float(np.mean(np.abs(e) <= 0.1 * drag)),
+        "braking_J": float(np.sum(np.maximum(-e, 0.0))),
     }

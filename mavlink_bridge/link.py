@@ -39,6 +39,16 @@ def normalise_url(url: str) -> tuple[str, int]:
             url = scheme + ":" + url[len(scheme) + 3:]
             break
     baud = 57600
+    scheme, sep, address = url.partition(":")
+    if url.startswith("/dev/"):
+        return url, baud
+    if not sep or scheme not in ("udpin", "udpout", "udp", "tcpin", "tcp", "serial"):
+        raise LinkError(f"connection URL {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT, udp:, tcp:HOST:PORT, "
+                        "tcpin:HOST:PORT, serial:DEVICE[:BAUD] or a /dev/ device")
+    if scheme != "serial":
+        host, sep, port = address.rpartition(":")
+        if not (sep and host and port.isdigit() and 0 <= int(port) <= 65535):
+            raise LinkError(f"connection URL {url!r}: expected {scheme}:HOST:PORT with a port in 0..65535")
     if url.startswith("serial:"):
         rest = url[len("serial:"):]
         device, sep, tail = rest.rpartition(":")
