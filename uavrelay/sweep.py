@@ -621,14 +621,22 @@ def run_case(case: SweepCase) -> CaseResult:
         names = [n for n in plans if not plan_rows[n]["flight_aware"] or n == flight_aware_plan_name(aircraft)]
         for mode in case.modes:
             results, entries, seconds = {}, {}, {}
-            for name in names:
+            flying = list(names)
+            for name in list(flying):
                 t0 = time.perf_counter()
-                res = fly(plans[name], aircraft=aircraft, mode=mode, wind_ned_mps=wind_ned,
-                          identified_c1_c2=(ident.c1, ident.c2))
+                try:
+                    res = fly(plans[name], aircraft=aircraft, mode=mode, wind_ned_mps=wind_ned,
+                              identified_c1_c2=(ident.c1, ident.c2))
+                    results[name], entries[name] = res, flight_summary(res, plans[name], name, ident)
+                except Exception as exc:  # fly reports a JSBSim abort in its status; anything else lands here
+                    flying.remove(name)
+                    rows.append({**plan_rows[name], "aircraft": aircraft, "mode": mode, "status": "failed",
+                                 "reason": f"flight: {type(exc).__name__}: {exc}".replace("\n", " ")[:500],
+                                 "fly_seconds": time.perf_counter() - t0})
+                    continue
                 seconds[name] = time.perf_counter() - t0
-                results[name], entries[name] = res, flight_summary(res, plans[name], name, ident)
-            ranking = ee_ranking({n: plans[n] for n in names}, results).as_dict()["plans"] if names else {}
-            for name in names:
+            ranking = ee_ranking({n: plans[n] for n in flying}, results).as_dict()["plans"] if flying else {}
+            for name in flying:
                 e = entries[name]
                 status, reason = _status(e["status"])
                 thrust = e["measured_energy_J"]["thrust_power"] if results[name].finished else None
