@@ -267,3 +267,16 @@ def test_figures_and_validate_plan_on_the_same_dask_engine(tmp_path: Path) -> No
     for key in scenarios:
         assert on_dask[key].iterations == here[key].iterations
         np.testing.assert_allclose(on_dask[key].q_m, here[key].q_m, rtol=1e-9, atol=1e-9)
+
+
+def test_the_command_runs_on_an_existing_scheduler(tmp_path: Path, engine, monkeypatch, capsys) -> None:
+    """The cluster form: $DASK_SCHEDULER_ADDRESS (here the fixture's LocalCluster) instead of a new cluster."""
+    address = engine.client.scheduler.address
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", address)
+    path = _write(tmp_path, PLAN_ONLY.format(radii="[25.0]"))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "2"]) == 2  # its own workers
+    assert "--workers with a scheduler" in capsys.readouterr().err
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 0
+    assert f"the Dask scheduler at {address}" in capsys.readouterr().err
+    rows = read_results(tmp_path / "out" / "results.parquet")
+    assert [(r["plan"], r["status"]) for r in rows] == [("algorithm1", "ok")]

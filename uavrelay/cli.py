@@ -90,9 +90,9 @@ def _signing_key(path: str | None) -> bytes | None:
 
 def _aircraft(name: str) -> str:
     """An airframe name that exists under aircraft/ (a typo is bad input, not a failed flight)."""
-    from flight_sim.jsbsim_boundary import MODELS_ROOT
+    from .sweep import known_aircraft
 
-    known = sorted(p.parent.name for p in (MODELS_ROOT / "aircraft").glob("*/*.xml") if p.stem == p.parent.name)
+    known = known_aircraft()
     if name not in known:
         raise UsageError(f"unknown aircraft '{name}': choose from {', '.join(known)}")
     return name

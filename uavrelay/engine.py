@@ -94,8 +94,9 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
             try:
                 client = Client(address, timeout="10s")
             except (OSError, TimeoutError) as exc:
-                raise EngineError(f"no Dask scheduler at {address} ({exc}); start one with 'dask scheduler' "
-                                  f"or unset {SCHEDULER_ENV}") from None
+                given = "--scheduler" if scheduler else f"${SCHEDULER_ENV}"
+                raise EngineError(f"no Dask scheduler at {address} ({exc}); start one there with 'dask scheduler', "
+                                  f"or drop {given} for a LocalCluster on this machine") from None
             n = len(client.scheduler_info().get("workers", {}))
             description = f"the Dask scheduler at {address} ({n} workers now)"
         link = client.dashboard_link if dashboard and _dashboard_available() else None

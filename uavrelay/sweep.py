@@ -537,7 +537,8 @@ def run_case(case: SweepCase) -> CaseResult:
 
     Plans: ``ALGORITHMS[name](scenario)`` (:data:`uavrelay.pipeline.ALGORITHMS`; from the plan cache
     when ``case.cache`` and it holds the plan: ``plan_cached`` true, ``plan_seconds`` the look-up), judged by
-    :func:`uavrelay.summary.plan_entry` against :func:`planner.bound.ee_upper_bound`; with airframes
+    :func:`uavrelay.summary.plan_entry` against :func:`planner.bound.ee_upper_bound` of the scenario
+    the plan was made for (for a flight-aware plan: its airframe's c1, c2, mass and limits); with airframes
     and ``flight_aware``, ``flight_aware_<airframe>`` = Algorithm 1 on
     :func:`flight_sim.validation.airframe_scenario` (``eta = 0``, the identified c1, c2, mass, limits).
     Flights: :func:`flight_sim.fly.fly` in the scenario's wind (:func:`uavrelay.pipeline.flight_wind_ned_mps`),
@@ -582,7 +583,10 @@ def run_case(case: SweepCase) -> CaseResult:
                         store.put(key, traj)
                     except OSError:  # a cache that cannot be written costs time, not results
                         pass
-            entry = plan_entry(traj, ee_max_bit_per_J=bound)
+            # the bound of the model the plan was made with: a flight-aware plan's c1, c2 are its airframe's
+            own_bound = bound if scenario is s else ee_upper_bound(scenario).ee_max_bit_per_J
+            row["bound_ee_bit_per_J"] = own_bound
+            entry = plan_entry(traj, ee_max_bit_per_J=own_bound)
         except Exception as exc:  # a solver failure is a row, and the case goes on (module docstring)
             row.update(status="failed", reason=f"planning: {type(exc).__name__}: {exc}".replace("\n", " "),
                        plan_seconds=time.perf_counter() - t0)
