@@ -280,3 +280,23 @@ def test_the_command_runs_on_an_existing_scheduler(tmp_path: Path, engine, monke
     assert f"the Dask scheduler at {address}" in capsys.readouterr().err
     rows = read_results(tmp_path / "out" / "results.parquet")
     assert [(r["plan"], r["status"]) for r in rows] == [("algorithm1", "ok")]
+
+
+def test_the_report_pairs_flight_aware_with_the_paper_model_plan_only() -> None:
+    from uavrelay.sweep_report import distribution, flight_aware_pairs, robust_by_radius
+
+    d = distribution([5.0, 1.0, None, 3.0, 2.0, 4.0, float("nan")])
+    assert (d["n"], d["median"], d["min"], d["max"]) == (5, 3.0, 1.0, 5.0)
+    assert d["p10"] == pytest.approx(1.4)  # numpy's linear interpolation: 1 + 0.4 (2 - 1)
+
+    def flown(case, plan, eta, ee):
+        return {"case_id": case, "plan": plan, "aircraft": "paper_uav", "mode": "tracking", "plan_eta": eta,
+                "status": "ok", "flown_ee_bit_per_J": ee}
+
+    rows = [flown("a", "algorithm1", 1.0, 100.0), flown("a", "flight_aware_paper_uav", 0.0, 120.0),
+            flown("b", "algorithm1", 0.0, 110.0), flown("b", "flight_aware_paper_uav", 0.0, 120.0),  # eta 0: not paired
+            flown("c", "algorithm1", 1.0, None), flown("c", "flight_aware_paper_uav", 0.0, 130.0)]   # not tracked
+    assert flight_aware_pairs(rows) == {"paper_uav-tracking": [(100.0, 120.0)]}
+    planned = [{"case_id": "a", "plan": p, "aircraft": None, "status": "ok", "ee_bit_per_J": ee, "adversary.0.radius_m": 30.0}
+               for p, ee in (("algorithm1", 105.0), ("non_robust", 100.0))]
+    assert robust_by_radius(planned, "adversary.0.radius_m") == {30.0: [(100.0, 105.0)]}

@@ -101,14 +101,18 @@ def model_errors(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, dict[
 
 def flight_aware_pairs(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[tuple[float, float]]]:
     """Per airframe-mode: (paper-model plan's flown EE, flight-aware plan's flown EE) [bit/J] of every
-    case where both flew their plan."""
+    case where both flew their plan; the paper-model plan is Algorithm 1 planned with the paper's
+    free braking (``plan_eta`` 1: cases sweeping ``uav.recovery_efficiency`` pair only their eta = 1
+    cases)."""
     flown = {(r["case_id"], r["aircraft"], r["mode"], r["plan"]): r for r in _flown(rows)}
     out: dict[str, list[tuple[float, float]]] = defaultdict(list)
     for (case, aircraft, mode, plan), r in sorted(flown.items()):
         if plan != f"flight_aware_{aircraft}":
             continue
         paper = flown.get((case, aircraft, mode, PAPER_PLAN))
-        if paper is None or r["flown_ee_bit_per_J"] is None or paper["flown_ee_bit_per_J"] is None:
+        if paper is None or paper.get("plan_eta") != 1.0:
+            continue
+        if r["flown_ee_bit_per_J"] is None or paper["flown_ee_bit_per_J"] is None:
             continue
         out[f"{aircraft}-{mode}"].append((paper["flown_ee_bit_per_J"], r["flown_ee_bit_per_J"]))
     return dict(sorted(out.items()))
@@ -164,18 +168,20 @@ def sweep_report(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], *, n
     lines.append("")
 
     lines += ["## Flight-aware against paper-model plans (paired per case)", "",
-              f"Flown EE of `flight_aware_<airframe>` over the flown EE of `{PAPER_PLAN}` on the same case, "
-              "airframe and mode (both tracked); > 1: the flight-aware plan delivers more secret bits per joule.", ""]
+              f"Flown EE of `flight_aware_<airframe>` over the flown EE of `{PAPER_PLAN}` planned with the paper's "
+              "model (eta = 1) on the same case, airframe and mode (both tracked); > 1: the flight-aware plan "
+              "delivers more secret bits per joule.", ""]
     pairs = flight_aware_pairs(rows)
     table = []
     for group, ps in pairs.items():
         d, wins = _ratio_dist(ps)
         table.append([group, *_dist_cells(d, ".3f"), f"{wins} of {d['n']}"])
-    untracked = sum(1 for r in flown if r["plan"] == PAPER_PLAN and r["status"] == "not tracked")
+    paper_flown = [r for r in flown if r["plan"] == PAPER_PLAN and r.get("plan_eta") == 1.0]
+    untracked = sum(1 for r in paper_flown if r["status"] == "not tracked")
     lines += _table(["airframe-mode", "n", "median", "p10", "p90", "min", "max", "flight-aware better"], table) if table \
         else ["No case where both plans flew their track."]
-    lines += ["", f"`{PAPER_PLAN}` did not track its plan in {untracked} of "
-                  f"{sum(1 for r in flown if r['plan'] == PAPER_PLAN)} flights (no flown EE, not paired).", ""]
+    lines += ["", f"`{PAPER_PLAN}` (eta = 1) did not track its plan in {untracked} of {len(paper_flown)} flights "
+                  "(no flown EE, not paired).", ""]
 
     radius_col = _radius_column(columns)
     lines += ["## Robust against non-robust planning" + (f" by `{radius_col}`" if radius_col else ""), "",
@@ -261,7 +267,7 @@ def _figures(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], out: Pat
             ax.scatter(x, y, s=14, color=f"C{k}", label=f"{group} ({len(ps)})")
             lo, hi = min(lo, x.min(), y.min()), max(hi, x.max(), y.max())
         ax.plot([lo, hi], [lo, hi], color="k", lw=0.6, label="equal")
-        ax.set_xlabel(f"flown EE of {PAPER_PLAN} (paper model) [bit/J]")
+        ax.set_xlabel(f"flown EE of {PAPER_PLAN} (paper model, eta = 1) [bit/J]")
         ax.set_ylabel("flown EE of flight_aware_<airframe> [bit/J]")
         ax.set_title("Flight-aware against paper-model plans, paired per case")
         legend_beside(ax)
