@@ -80,9 +80,10 @@ class SweepError(InputError):
     """A sweep file breaks a rule; the message names the key or axis, the value and the rule."""
 
 
-#: The embedded default sweep (``uavrelay sweep`` with no file): uncertainty radius x energy model
-#: (eta 1: the paper's free braking, 0: none) x airframe, on the paper geometry and two random ones,
-#: at N = 60 slots (dt = 2 s). About 10 minutes on 2 cores (README "Sweeps").
+#: The embedded default sweep (``uavrelay sweep`` with no file): energy model (eta 1: the paper's free
+#: braking, 0: none) x uncertainty radius x airframe, on the paper geometry and three random ones, at
+#: N = 60 slots (dt = 2 s): 24 cases. eta comes first so that the eta = 0 cases find the flight-aware
+#: plans (which ignore eta) in the plan cache. About 5 minutes on 2 idle cores (README "Sweeps").
 DEFAULT_SWEEP_TOML = """\
 name = "default"
 base = "paper"
@@ -97,7 +98,7 @@ flight_aware = true
 "mission.slots" = [60]
 
 [sample]
-n = 2
+n = 3
 seed = 1
 include_base = true
 "nodes.user_m" = { low = [-100.0, -100.0], high = [100.0, 100.0] }
