@@ -11,8 +11,9 @@ on this machine's cores and on a cluster.
   worker has a memory limit (``memory_limit``, default an equal share of the machine's memory); the
   nanny restarts a worker that dies (a JSBSim abort, the limit), and the scheduler gives the task
   it was running one more try on a fresh worker before it fails it with ``KilledWorker``
-  (``distributed.scheduler.allowed-failures = 1``), so a killed worker loses only its task, and a
-  task that kills every worker it runs on is given up after two.
+  (``distributed.scheduler.allowed-failures = 1``), and a worker is sent only the one task it
+  runs (``distributed.scheduler.worker-saturation = 1.0``), so a killed worker loses only its
+  task, and a task that kills every worker it runs on is given up after two.
 - An address (``tcp://HOST:8786``, or ``$DASK_SCHEDULER_ADDRESS``): a client of that scheduler;
   its workers are whatever the cluster started (README "Sweeps": ``dask scheduler`` /
   ``dask worker``, or dask-jobqueue on Slurm and PBS). They must have uavrelay installed and run
@@ -79,7 +80,11 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
 
     address = scheduler or os.environ.get(SCHEDULER_ENV) or None
     cluster = None
-    dask.config.set({"distributed.worker.daemon": False, "distributed.scheduler.allowed-failures": ALLOWED_FAILURES})
+    # worker-saturation 1: a worker holds only the task it runs (with the default 1.1 a one-thread
+    # worker is sent a second task to queue, and when the first kills the worker the queued one is
+    # counted as having died with it, so it could fail too)
+    dask.config.set({"distributed.worker.daemon": False, "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                     "distributed.scheduler.worker-saturation": 1.0})
     try:
         if address is None:
             n = (os.cpu_count() or 1) if workers is None else workers
