@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 from pathlib import Path
 from typing import NoReturn, Sequence
@@ -75,7 +76,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
     scenario = _scenario(args.scenario)
     algorithms = tuple(args.algorithm) if args.algorithm else tuple(ALGORITHMS)
-    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    out = _out_dir(args.out, Path("runs") / scenario.name)
     with RichReporter() as reporter, _planning_executor(_jobs(args.jobs)) as executor:
         run = run_plan(scenario, out, algorithms, reporter, jobs=_jobs(args.jobs), cache=args.cache, executor=executor)
     print(f"wrote {out}/ ({len(run.plans)} plans)")
@@ -103,6 +104,10 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         return _cmd_identify_log(args)
     from flight_sim.identify import identify
 
+    if args.mass_kg is not None:
+        raise UsageError(f"--mass-kg {args.mass_kg}: only with --log (a trimmed identification uses the airframe's own mass)")
+    if args.out and Path(args.out).is_dir():
+        raise UsageError(f"--out {args.out}: is a directory, expected the JSON file to write")
     ident = identify(_aircraft(args.aircraft or "paper_uav"))
     print(f"{ident.aircraft}: identified at {ident.altitude_msl_m:.0f} m MSL, rho = {ident.density_kg_m3:.4f} kg/m^3, "
           f"g = {ident.gravity_mps2:.5f} m/s^2, mass {ident.mass_kg:.2f} kg")
@@ -163,6 +168,10 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     traj_path = Path(args.trajectory)
     suffix = {"plan": ".plan", "waypoints": ".waypoints", "geojson": ".geojson"}[args.format]
     out = Path(args.out) if args.out else traj_path.with_name("mission" + suffix)
+    if out.is_dir():
+        raise UsageError(f"--out {out}: is a directory, expected the mission file to write")
+    upload_url = _url(args.upload, "--upload") if args.upload else None
+    key = _signing_key(args.signing_key) if args.upload or args.signing_key else None
     flight = traj_path.with_name("flight.parquet")
     exp = export_mission(traj_path, out, format=args.format, flavour=args.flavour, takeoff=args.takeoff,
                          loop=not args.no_loop, bank_limit_deg=args.bank_limit_deg, tolerance_m=args.tolerance_m,
@@ -185,7 +194,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
         console = Console(stderr=True)
         with console.status("uploading") as status:
-            report = upload_mission(args.upload, exp.mission, signing_key=_signing_key(args.signing_key),
+            report = upload_mission(upload_url, exp.mission, signing_key=key,
                                     progress=lambda done, total: status.update(f"uploading: item {done}/{total}"))
         print(f"uploaded {report.items} items to {args.upload} in {report.seconds:.2f} s ({report.resent} resent)")
     return 0
@@ -194,13 +203,20 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 def _cmd_serve(args: argparse.Namespace) -> int:
     from mavlink_bridge import DEFAULT_LISTEN_URL, serve
 
-    listen = args.listen or DEFAULT_LISTEN_URL
+    listen = _url(args.listen or DEFAULT_LISTEN_URL, "--listen")
     aircraft = _aircraft(args.aircraft)
+    _positive(args.speed, "--speed")
+    _positive(args.duration, "--duration", allow_zero=True)
+    if args.run_dir is not None and not Path(args.run_dir).is_dir():
+        raise UsageError(f"run directory '{args.run_dir}': not found (expected a directory written by uavrelay validate)")
+    key = _signing_key(args.signing_key)
+    wind = _wind(args.wind_ned_mps)
+    out = _out_dir(args.out, Path(".")) if args.out else None
     what = f"a replay of {args.run_dir}" if args.replay else f"{args.aircraft} live" + (f" with {args.run_dir}'s mission" if args.run_dir else "")
     print(f"serving {what} on {listen} (speed x{args.speed:g}"
           f"{f', for {args.duration:g} s' if args.duration else ', until Ctrl-C'})", file=sys.stderr)
     report = serve(args.run_dir, listen, aircraft=aircraft, speed=args.speed, duration_s=args.duration,
-                   signing_key=_signing_key(args.signing_key), out_dir=args.out, wind_ned_mps=_wind(args.wind_ned_mps),
+                   signing_key=key, out_dir=out, wind_ned_mps=wind,
                    replay=args.replay)
     print(f"stopped ({report.stopped_by}) after {report.wall_s:.1f} s, {report.flight_s:.1f} s of flight"
           f"{f' ({report.flight_status})' if report.flight_status else ''}: {report.sent} messages sent, "
@@ -225,7 +241,8 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     from .figures import paper_figures
 
     scenario = _scenario(args.scenario)
-    out = Path(args.out) if args.out else Path("runs") / scenario.name / "paper_figures"
+    out = _out_dir(args.out, Path("runs") / scenario.name / "paper_figures")
+    _jobs(args.jobs)
     reporter = RichReporter()
     reporter.note(f"planning the paper's sweeps in {args.jobs} worker process(es)")
     with _planning_executor(_jobs(args.jobs)) as executor:
@@ -234,6 +251,46 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     for p in paths:
         print(f"wrote {p}")
     return 0
+
+
+def _out_dir(value: str | None, default: Path) -> Path:
+    """The run directory ``--out`` names (or ``default``): an existing regular file there is bad input."""
+    out = Path(value) if value else default
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: is a file, expected a directory (a new one, or a run directory to replace)")
+    return out
+
+
+def _url(value: str, option: str) -> str:
+    """A MAVLink connection string (mavlink_bridge.link.normalise_url checks its form)."""
+    from mavlink_bridge.link import normalise_url
+
+    normalise_url(value)
+    return value
+
+
+#: Turbulence seeds JSBSim takes as given: an int it does not wrap or clip (issue 12: -1 and
+#: 2^32 + 1 flew seed 1's turbulence).
+_SEED_RANGE = (0, 2**31 - 1)
+#: No airframe here flies faster than 40 m/s (their VNE): a wind at or above it cannot be flown.
+MAX_WIND_MPS = 40.0
+
+
+def _seed(seed: int | None) -> int | None:
+    if seed is not None and not _SEED_RANGE[0] <= seed <= _SEED_RANGE[1]:
+        raise UsageError(f"--turbulence-seed {seed}: expected a whole number in {_SEED_RANGE[0]}..{_SEED_RANGE[1]}")
+    return seed
+
+
+def _positive(value: float | None, option: str, *, allow_zero: bool = False) -> float | None:
+    """A finite number > 0 (>= 0 with ``allow_zero``), or None when the option was not given."""
+    import math
+
+    if value is None:
+        return None
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise UsageError(f"{option} {value}: expected a finite number {'>=' if allow_zero else '>'} 0")
+    return value
 
 
 def _planning_executor(jobs: int):
@@ -263,6 +320,9 @@ def _wind(values: list[float] | None) -> tuple[float, float, float]:
 
     if not all(math.isfinite(v) for v in values):
         raise UsageError(f"--wind-ned-mps {values}: every component must be finite")
+    if math.hypot(*values) >= MAX_WIND_MPS:
+        raise UsageError(f"--wind-ned-mps {values}: {math.hypot(*values):.0f} m/s of wind; no airframe here flies "
+                         f"{MAX_WIND_MPS:.0f} m/s (expected less)")
     return (values[0], values[1], values[2])
 
 
@@ -271,10 +331,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     scenario = _scenario(args.scenario)
     aircraft = tuple(_aircraft(a) for a in (args.aircraft or DEFAULT_AIRCRAFT))
-    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    out = _out_dir(args.out, Path("runs") / scenario.name)
+    options, jobs = _flight_options(args), _jobs(args.jobs)
     with RichReporter() as reporter, _planning_executor(_jobs(args.jobs)) as executor:
-        run = run_validate(scenario, out, aircraft=aircraft, options=_flight_options(args), reporter=reporter,
-                           jobs=_jobs(args.jobs), cache=args.cache, executor=executor)
+        run = run_validate(scenario, out, aircraft=aircraft, options=options, reporter=reporter,
+                           jobs=jobs, cache=args.cache, executor=executor)
     flight = run.summary.get("flight", {})
     print(f"wrote {out}/: {len(run.summary['plans'])} plans, {len(run.summary.get('flights', []))} flights, report.md")
     if flight.get("status") == "ok":
@@ -296,10 +357,11 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     aircraft = _aircraft(args.aircraft)
     if args.iterations < 1:
         raise UsageError(f"--iterations {args.iterations}: must be >= 1")
-    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-calibrate-{aircraft}"
+    out = _out_dir(args.out, Path("runs") / f"{scenario.name}-calibrate-{aircraft}")
+    options = _flight_options(args)
     with RichReporter() as reporter:
         run = run_calibrate(scenario, out, aircraft=aircraft, iterations=args.iterations, mode=args.mode,
-                            options=_flight_options(args), reporter=reporter)
+                            options=options, reporter=reporter)
     for r in run.iterations:
         flown = "n/a" if r["flown_ee_bit_per_J"] is None else f"{r['flown_ee_bit_per_J']:.1f}"
         err = "n/a" if r["own_model_error_pct"] is None else f"{r['own_model_error_pct']:+.1f} %"
@@ -319,10 +381,13 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     from .pipeline import run_fly
 
     source = Path(args.source)
-    out = Path(args.out) if args.out else Path("runs") / f"fly-{source.stem}-{args.aircraft}"
+    out = _out_dir(args.out, Path("runs") / f"fly-{source.stem}-{args.aircraft}")
+    if args.laps < 1:
+        raise UsageError(f"--laps {args.laps}: expected at least 1 lap")
+    aircraft, scenario, options = _aircraft(args.aircraft), _scenario(args.scenario), _flight_options(args)
     with RichReporter() as reporter:
-        entry = run_fly(source, out, aircraft=_aircraft(args.aircraft), mode=args.mode, scenario=_scenario(args.scenario),
-                        laps=args.laps, braking=args.braking, reporter=reporter, options=_flight_options(args))
+        entry = run_fly(source, out, aircraft=aircraft, mode=args.mode, scenario=scenario,
+                        laps=args.laps, braking=args.braking, reporter=reporter, options=options)
     print(f"wrote {out}/flight.parquet and flight.json")
     if entry["status"].startswith("failed"):
         print(f"uavrelay fly: the flight {entry['status']}", file=sys.stderr)
@@ -336,7 +401,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 def _flight_options(args: argparse.Namespace):
     from .pipeline import FlightOptions
 
-    return FlightOptions(wind_ned_mps=_wind(args.wind_ned_mps), turbulence_seed=args.turbulence_seed)
+    return FlightOptions(wind_ned_mps=_wind(args.wind_ned_mps), turbulence_seed=_seed(args.turbulence_seed))
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -349,7 +414,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--workers {args.workers}: expected at least 1 worker process")
     if args.workers is not None and (args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")):
         raise UsageError("--workers with a scheduler: an existing cluster has its own workers")
-    out = Path(args.out) if args.out else Path("runs") / f"sweep-{spec.name}"
+    out = _out_dir(args.out, Path("runs") / f"sweep-{spec.name}")
+    scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+    if scheduler and not re.fullmatch(r"(tcp|tls|ucx|inproc)://[^\s/]+(:\d+)?/?|[\w.-]+:\d+", scheduler):
+        raise UsageError(f"--scheduler {scheduler!r}: expected a Dask scheduler address, e.g. tcp://HOST:8786")
     print(f"sweep '{spec.name}': {case_summary(cases)} into {out}/", file=sys.stderr)
     with dask_executor(args.scheduler, workers=args.workers, dashboard=args.dashboard) as engine:
         if args.dashboard:
