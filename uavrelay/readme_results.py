@@ -284,7 +284,7 @@ def paper_model_paragraph(r: Results) -> str:
                  f"({err:+.0f} %). The model credits back the kinetic energy the plan sheds in its hard decelerations (it asks "
                  f"for up to {hardest:.1f} m/s^2, where the airframe's drag alone sheds {drag:.1f} m/s^2 at the plan's mean "
                  f"airspeed), so the airframe has to burn {brake / 1e3:.1f} kJ in its speed brake. The floored prediction (no energy "
-                 f"recovery, MODEL.md) misses by only {ferr:+.0f} %. Smooth plans (circular, out-and-back) fly within "
+                 f"recovery, docs/model.md) misses by only {ferr:+.0f} %. Smooth plans (circular, out-and-back) fly within "
                  f"{_within(max(abs(x) for x in smooth))} % of the model.")
 
 

@@ -925,7 +925,7 @@ def failures_section(summary: Mapping[str, Any]) -> str | None:
 
 
 _DEVIATIONS = """\
-uavrelay builds the corrected model of MODEL.md, not the paper's algebra; README.md, section
+uavrelay builds the corrected model of docs/model.md, not the paper's algebra; README.md, section
 "Deviations from the paper", lists all eleven points. The ones that shape the numbers above:
 
 - the worst-case eavesdropper distance is the exact minimum over the disk, not the paper's formula (item 1);
