@@ -300,3 +300,19 @@ def test_the_report_pairs_flight_aware_with_the_paper_model_plan_only() -> None:
     planned = [{"case_id": "a", "plan": p, "aircraft": None, "status": "ok", "ee_bit_per_J": ee, "adversary.0.radius_m": 30.0}
                for p, ee in (("algorithm1", 105.0), ("non_robust", 100.0))]
     assert robust_by_radius(planned, "adversary.0.radius_m") == {30.0: [(100.0, 105.0)]}
+
+
+def test_dashboard_is_served_on_loopback():
+    """``--dashboard``: a LocalCluster's dashboard answers on 127.0.0.1 (and only there)."""
+    import urllib.parse
+    import urllib.request
+
+    from uavrelay.engine import dask_executor
+
+    with dask_executor(None, workers=1, dashboard=True) as engine:
+        link = engine.dashboard_link
+        assert link is not None, "no dashboard (is bokeh installed?)"
+        url = urllib.parse.urlparse(link)
+        assert url.hostname == "127.0.0.1"
+        with urllib.request.urlopen(link, timeout=30) as page:
+            assert page.status == 200
