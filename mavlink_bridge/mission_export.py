@@ -190,8 +190,8 @@ def mission_geojson(mission: Mission, traj: Trajectory | None = None, track=None
 def write_run_outputs(run_dir: str | Path, traj: Trajectory | str | Path | None = None, *,
                       flavour: Flavour | str = Flavour.ARDUPILOT, takeoff: bool = False, loop: bool = True,
                       bank_limit_deg: float = 30.0, tolerance_m: float = 10.0) -> MissionExport:
-    """Write ``mission.plan``, ``mission.waypoints`` and (if ``flight.parquet`` exists)
-    ``flight.tlog`` into a run directory. ``traj`` defaults to ``run_dir/trajectory.json``."""
+    """Write ``mission.plan``, ``mission.waypoints``, the parameter file and (if ``flight.parquet``
+    exists) ``flight.tlog`` with the mission and those parameters in it into a run directory. ``traj`` defaults to ``run_dir/trajectory.json``."""
     d = Path(run_dir)
     exp = mission_from_trajectory(traj if traj is not None else d / "trajectory.json", flavour=flavour, takeoff=takeoff,
                                   loop=loop, bank_limit_deg=bank_limit_deg, tolerance_m=tolerance_m)
@@ -200,6 +200,7 @@ def write_run_outputs(run_dir: str | Path, traj: Trajectory | str | Path | None 
     write_waypoints(exp.mission, paths[1])
     write_mission_params(exp.mission, paths[2], flavour=flavour, bank_limit_deg=bank_limit_deg)
     if (d / "flight.parquet").exists():
-        write_tlog(d / "flight.parquet", d / "flight.tlog", mission=exp.mission, home=exp.mission.planned_home)
+        values, _notes = mission_params(exp.mission, flavour=flavour, bank_limit_deg=bank_limit_deg)
+        write_tlog(d / "flight.parquet", d / "flight.tlog", mission=exp.mission, home=exp.mission.planned_home, params=values)
         paths.append(d / "flight.tlog")
     return MissionExport(exp.mission, exp.plan, tuple(paths))

@@ -105,3 +105,54 @@ def test_tlog_takes_flight_sims_flight_log(tmp_path):
     vd[3] = np.nan
     with pytest.raises(FlightLogError, match=r"\['vd_mps'\] hold NaN"):
         load_flight(table.set_column(table.column_names.index("vd_mps"), "vd_mps", pa.array(vd)))
+
+
+def test_tlog_records_mission_params_and_statustext(tmp_path):
+    """validate's flight.tlog carries the exported mission (MISSION_COUNT + MISSION_ITEM_INT, read
+    back as pymavlink's mavmission.py does), the mission.param values as PARAM_VALUE and the
+    mission's STATUSTEXTs: started, each waypoint reached in order, complete."""
+    import pyarrow.parquet as pq_
+
+    from mavlink_bridge.mission_export import mission_params, write_run_outputs
+    from mavlink_bridge.params import read_params_file
+    from synthetic_run import circle_plan, flight_log, paper_scenario
+
+    scenario = paper_scenario(slots=40)
+    traj = circle_plan(scenario, center_m=(0.0, -70.0), radius_m=150.0)
+    traj.save(tmp_path / "trajectory.json")
+    pq_.write_table(flight_log(scenario, center_m=(0.0, -70.0), radius_m=150.0, duration_s=60.0), tmp_path / "flight.parquet")
+    exp = write_run_outputs(tmp_path, loop=False)
+    conn = mavutil.mavlink_connection(str(tmp_path / "flight.tlog"))
+    count, items, params, texts = None, {}, {}, []
+    while (m := conn.recv_match(type=["MISSION_COUNT", "MISSION_ITEM_INT", "PARAM_VALUE", "STATUSTEXT"])) is not None:
+        kind = m.get_type()
+        if kind == "MISSION_COUNT":
+            count = m.count
+        elif kind == "MISSION_ITEM_INT":
+            items[m.seq] = m
+        elif kind == "PARAM_VALUE":
+            params[m.param_id] = (m.param_value, m.param_index, m.param_count)
+        else:
+            texts.append((m._timestamp - DEFAULT_START_UNIX_S, m.text))
+    conn.close()
+    mission = exp.mission
+    assert count == len(mission.items) == len(items) and sorted(items) == list(range(count))
+    for seq, it in enumerate(mission.items):
+        m = items[seq]
+        assert (m.command, m.frame, m.x, m.y) == (it.command, it.frame, it.latitude_e7, it.longitude_e7)
+        assert m.z == pytest.approx(it.altitude_m) and m.param2 == pytest.approx(it.param2)
+    values, _ = mission_params(mission)
+    on_disk = read_params_file(tmp_path / "mission.param")
+    assert [name for name, _v, _k in values] == sorted(params, key=lambda n: params[n][1])
+    for index, (name, value, _kind) in enumerate(values):
+        assert params[name][0] == pytest.approx(value)
+        assert on_disk[name] == pytest.approx(value, rel=1e-5)   # the file holds 6 significant digits
+        assert params[name][1:] == (index, len(values))
+    assert texts[0][0] == 0.0 and texts[0][1].startswith("Mission: started at item ")
+    reached = [int(t.split("#")[1]) for _, t in texts if t.startswith("Reached waypoint #")]
+    nav = [s for s, it in enumerate(mission.items) if it.command == MavCmd.NAV_WAYPOINT and s > 0]
+    first = int(texts[0][1].rsplit(" ", 1)[1])
+    assert reached == nav[nav.index(first):][:len(reached)] and len(reached) >= 3   # in order from where it started
+    times = [t for t, _ in texts]
+    assert times == sorted(times)
+    assert (texts[-1][1] == "Mission complete") == (reached[-1] == nav[-1])
