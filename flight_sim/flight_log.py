@@ -27,7 +27,7 @@ import pyarrow.parquet as pq
 from planner.errors import InputError
 from planner.files import atomic_write_bytes
 
-__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "FlightLog", "FlightLogError"]
+__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "FlightLog", "FlightLogError", "read_parquet_table"]
 
 COLUMNS = (
     "t_s", "east_m", "north_m", "up_m", "lat_deg", "lon_deg", "alt_m", "airspeed_mps", "groundspeed_mps",
@@ -129,10 +129,16 @@ class FlightLog:
     @staticmethod
     def load(path: str | Path) -> "FlightLog":
         p = Path(path)
-        try:
-            table = pq.read_table(p)
-        except FileNotFoundError:
-            raise FlightLogError(f"flight log '{p}': not found") from None
-        except (pa.ArrowInvalid, OSError) as exc:
-            raise FlightLogError(f"flight log '{p}': not a readable Parquet file: {exc}") from None
-        return FlightLog.from_table(table, source=f"flight log '{p}'")
+        return FlightLog.from_table(read_parquet_table(p), source=f"flight log '{p}'")
+
+
+def read_parquet_table(path: str | Path, error: type[InputError] = FlightLogError) -> pa.Table:
+    """A flight log's Parquet table; a missing or unreadable file is ``error`` (an InputError)
+    naming the file and what is wrong with it."""
+    p = Path(path)
+    try:
+        return pq.read_table(p)
+    except FileNotFoundError:
+        raise error(f"flight log '{p}': not found") from None
+    except (pa.ArrowException, OSError) as exc:
+        raise error(f"flight log '{p}': not a readable Parquet file ({str(exc).splitlines()[0]})") from None

@@ -326,16 +326,10 @@ def read_parquet_series(path: str | Path) -> LogSeries:
     ``thrust_N`` and ``alpha_rad`` when present. Raises
     :class:`LogFitError` naming a missing column, or for a file that is not readable Parquet.
     """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    from .flight_log import read_parquet_table
 
     p = Path(path)
-    try:
-        table = pq.read_table(p)
-    except FileNotFoundError:
-        raise LogFitError(f"flight log '{p}': not found") from None
-    except (pa.ArrowException, OSError) as exc:
-        raise LogFitError(f"flight log '{p}': not a readable Parquet file ({str(exc).splitlines()[0]})") from None
+    table = read_parquet_table(p, LogFitError)
     def col(name: str) -> np.ndarray:
         try:
             return table.column(name).to_numpy(zero_copy_only=False).astype(float)
