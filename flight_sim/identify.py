@@ -24,6 +24,15 @@ declared ``uav/cl-max`` and JSBSim's weight and density, the lowest speed that s
 (bisection), and a check of the turn term of (1): the induced-power factor measured in
 coordinated-turn trims against ``1 / cos^2(phi)``.
 
+The **electrical fit** (what the battery delivers, for mission energy budgets): at every level
+and turn trim the motor's input power ``flight_sim.energy_meter.electrical_power_W(shaft, rpm)``
+is fitted, by least squares over all trims, as
+
+    P_el(v, n) = p0 + e1 v^3 + e2 n^2 / v,    n^2 = 1 + a_n^2 / g^2                   (2)
+
+(``p0`` [W] the motor's speed-independent losses, e1 [kg/m], e2 [kg m^3/s^4] the propulsion
+curve seen through the propeller and motor efficiency): :class:`ElectricalPowerModel`.
+
 Where: trims sit at the scenario's default home (:class:`planner.scenario.Home`), 100 m above
 its ground, in JSBSim's standard atmosphere; weight uses JSBSim's effective gravity there
 (:meth:`flight_sim.jsbsim_boundary.JSBSimModel.effective_gravity_mps2`, 9.807 m/s^2), so the
@@ -42,6 +51,7 @@ from typing import Any, Sequence
 import jsbsim
 import numpy as np
 
+from flight_sim.energy_meter import electrical_power_W
 from flight_sim.jsbsim_boundary import (
     FT_TO_M,
     FTLBF_PER_S_TO_W,
@@ -62,6 +72,8 @@ __all__ = [
     "Identification",
     "IdentificationError",
     "fit_power_curve",
+    "ElectricalPowerModel",
+    "fit_electrical_power",
     "identify",
 ]
 
@@ -93,7 +105,8 @@ class TrimmedFlights:
 
     ``load_factor`` is the aerodynamic one, ``L / W`` (lift over weight, W = m g_eff);
     ``thrust_power_W = T u_aero``; ``drag_power_W = D V`` (D the aerodynamic drag, JSBSim's
-    ``forces/fwx-aero-lbs``); ``shaft_power_W`` is the power the propeller absorbs.
+    ``forces/fwx-aero-lbs``); ``shaft_power_W`` is the power the propeller absorbs;
+    ``electrical_power_W`` the motor's input power for it (energy_meter.electrical_power_W).
     """
 
     airspeed_mps: np.ndarray
@@ -106,6 +119,7 @@ class TrimmedFlights:
     drag_power_W: np.ndarray
     thrust_power_W: np.ndarray
     shaft_power_W: np.ndarray
+    electrical_power_W: np.ndarray
 
     def __len__(self) -> int:
         return int(self.airspeed_mps.shape[0])
@@ -133,6 +147,40 @@ class TurnCheck:
 
 
 @dataclass(frozen=True)
+class ElectricalPowerModel:
+    """Electrical (battery) power of steady flight, eq. (2) of the module docstring:
+    ``P_el = p0_W + c1 v^3 + c2 n^2 / v`` [W] with v the airspeed [m/s] and n^2 = 1 + a_n^2/g^2;
+    ``fit_rms_W`` the fit's RMS residual over the trims it came from."""
+
+    p0_W: float
+    c1: float
+    c2: float
+    fit_rms_W: float
+
+    def power_W(self, airspeed_mps, load_factor_sq=1.0):
+        """Eq. (2) [W]; ``airspeed_mps`` > 0 (scalar or array), ``load_factor_sq`` = n^2 >= 1."""
+        v = np.asarray(airspeed_mps, dtype=float)
+        if np.any(~(v > 0)):
+            raise IdentificationError(f"electrical power: airspeed_mps = {v.tolist()}; must be > 0")
+        p = self.p0_W + self.c1 * v**3 + self.c2 * np.asarray(load_factor_sq, dtype=float) / v
+        return float(p) if np.ndim(p) == 0 else p
+
+    def to_summary(self) -> dict[str, float]:
+        return {"p0_W": float(self.p0_W), "c1": float(self.c1), "c2": float(self.c2), "fit_rms_W": float(self.fit_rms_W)}
+
+
+def fit_electrical_power(airspeed_mps: np.ndarray, load_factor_sq: np.ndarray, power_W: np.ndarray) -> ElectricalPowerModel:
+    """Least-squares eq. (2) over trims: (n,) airspeeds [m/s], n^2 and electrical powers [W], n >= 3."""
+    v, n2, p = (np.asarray(x, dtype=float) for x in (airspeed_mps, load_factor_sq, power_W))
+    if v.ndim != 1 or not v.shape == n2.shape == p.shape or v.shape[0] < 3 or np.any(v <= 0) or not np.all(np.isfinite(p)):
+        raise IdentificationError(f"fit_electrical_power: need >= 3 trims with positive speeds and finite powers; got v = {v.tolist()}, P = {p.tolist()}")
+    a = np.column_stack([np.ones_like(v), v**3, n2 / v])
+    coef, *_ = np.linalg.lstsq(a, p, rcond=None)
+    rms = float(np.sqrt(np.mean((a @ coef - p) ** 2)))
+    return ElectricalPowerModel(float(coef[0]), float(coef[1]), float(coef[2]), rms)
+
+
+@dataclass(frozen=True)
 class Identification:
     """c1, c2 of an airframe identified from trimmed JSBSim flights (see the module docstring).
 
@@ -144,7 +192,8 @@ class Identification:
     ``analytic_c1, analytic_c2``: ``rho S CD0 / 2`` and ``2 K W^2 / (rho S)`` from the airframe's
     declared ``uav/cd0`` and ``uav/k-induced``, at the same density and gravity.
     ``stall_speed_mps``: ``sqrt(2 m g / (rho S CLmax))``; ``min_trim_speed_mps``: the lowest
-    level speed that trims (bisection to ``0.05 m/s``).
+    level speed that trims (bisection to ``0.05 m/s``). ``electrical``: eq. (2) fitted to the
+    level and turn trims' electrical power (with n^2 = 1 / cos^2(bank), the model's a_n).
     """
 
     aircraft: str
@@ -167,9 +216,11 @@ class Identification:
     level: TrimmedFlights
     turns: TrimmedFlights
     turn_check: TurnCheck
+    electrical: ElectricalPowerModel
 
     def to_summary(self) -> dict[str, dict[str, float]]:
-        """The CONTRACT.md summary parts: ``identified`` (drag-power fit) and ``identified_thrust``."""
+        """The CONTRACT.md summary parts: ``identified`` (drag-power fit), ``identified_thrust`` and
+        ``identified_electrical`` (eq. (2): p0_W, c1, c2, fit_rms_W)."""
         return {
             "identified": {
                 "c1": float(self.c1),
@@ -182,6 +233,7 @@ class Identification:
                 "c2": float(self.thrust_c2),
                 "fit_rms_W": float(self.thrust_fit_rms_W),
             },
+            "identified_electrical": self.electrical.to_summary(),
         }
 
 
@@ -210,7 +262,7 @@ def fit_power_curve(
 # Worker side: everything below runs inside a JSBSim worker process.
 
 _MEASURED = ("airspeed_mps", "bank_rad", "alpha_rad", "throttle", "load_factor", "thrust_N", "drag_N",
-             "drag_power_W", "thrust_power_W", "shaft_power_W")
+             "drag_power_W", "thrust_power_W", "shaft_power_W", "electrical_power_W")
 
 
 class _Refused(Exception):
@@ -271,6 +323,8 @@ class _Trimmer:
             "thrust_power_W": thrust * u_aero,
             "shaft_power_W": m.get("propulsion/engine[0]/propeller-power-ftlbps") * FTLBF_PER_S_TO_W,
         }
+        values["electrical_power_W"] = float(electrical_power_W(values["shaft_power_W"], m.get("propulsion/engine[0]/propeller-rpm"),
+                                                                self.params))
         if not all(math.isfinite(x) for x in values.values()):
             raise FlightModelError(f"aircraft '{m.aircraft}': trim at {airspeed_mps:.2f} m/s, bank {bank_deg:.0f} deg "
                                    f"reported success but gave non-finite values {values}")
@@ -415,6 +469,9 @@ def identify(
         factor_predicted=1.0 / np.cos(turns.bank_rad) ** 2,
         load_factor_sq=turns.load_factor**2,
     )
+    both = [np.concatenate([level.airspeed_mps, turns.airspeed_mps]),
+            np.concatenate([np.ones(len(level)), 1.0 / np.cos(turns.bank_rad) ** 2]),
+            np.concatenate([level.electrical_power_W, turns.electrical_power_W])]
     return Identification(
         aircraft=aircraft, c1=c1, c2=c2, fit_rms_W=rms,
         stall_speed_mps=float(raw["stall_speed_mps"]), min_trim_speed_mps=float(raw["min_trim_speed_mps"]),
@@ -422,5 +479,5 @@ def identify(
         analytic_c1=float(raw["analytic_c1"]), analytic_c2=float(raw["analytic_c2"]),
         mass_kg=float(raw["mass_kg"]), gravity_mps2=float(raw["gravity_mps2"]),
         density_kg_m3=float(raw["density_kg_m3"]), altitude_msl_m=float(raw["altitude_msl_m"]),
-        level=level, turns=turns, turn_check=check,
+        level=level, turns=turns, turn_check=check, electrical=fit_electrical_power(*both),
     )

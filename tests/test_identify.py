@@ -112,11 +112,31 @@ def test_paper_uav_turn_term(paper):
 
 def test_summary_has_the_contract_keys(paper):
     s = paper.to_summary()
-    assert set(s) == {"identified", "identified_thrust"}
+    assert set(s) == {"identified", "identified_thrust", "identified_electrical"}
+    assert set(s["identified_electrical"]) == {"p0_W", "c1", "c2", "fit_rms_W"}
     assert set(s["identified"]) == {"c1", "c2", "fit_rms_W", "stall_speed_mps"}
     assert set(s["identified_thrust"]) == {"c1", "c2", "fit_rms_W"}
     assert s["identified"]["c1"] == paper.c1 and s["identified_thrust"]["c2"] == paper.thrust_c2
     assert all(isinstance(x, float) and math.isfinite(x) for part in s.values() for x in part.values())
+
+
+def test_paper_uav_electrical_fit(paper):
+    """Eq. (2) fitted to the trims' motor input power: the motor draws more than the propeller
+    absorbs; the three-term fit misses the propeller's falling efficiency near the stall (-18 %
+    at 1.15 V_s) but holds every trim above 1.5 V_s within 10 %; the turn costs more."""
+    e = paper.electrical
+    for f in (paper.level, paper.turns):
+        assert np.all(f.electrical_power_W > f.shaft_power_W) and np.all(f.shaft_power_W > 0)
+    v = np.concatenate([paper.level.airspeed_mps, paper.turns.airspeed_mps])
+    n2 = np.concatenate([np.ones(len(paper.level)), 1 / np.cos(paper.turns.bank_rad) ** 2])
+    measured = np.concatenate([paper.level.electrical_power_W, paper.turns.electrical_power_W])
+    err = e.power_W(v, n2) / measured - 1
+    assert np.all(np.abs(err) < 0.2) and np.all(np.abs(err[v > 1.5 * paper.stall_speed_mps]) < 0.1), err
+    assert e.fit_rms_W < 0.15 * measured.mean()
+    assert e.c1 > 0 and e.c2 > 0
+    assert e.power_W(15.0, 2.0) > e.power_W(15.0)
+    with pytest.raises(IdentificationError, match="airspeed_mps"):
+        e.power_W(0.0)
 
 
 # -- input and failure paths ------------------------------------------------------------------
