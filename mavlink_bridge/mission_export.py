@@ -11,6 +11,9 @@
   airspeed (stock ArduPlane's AIRSPEED_MAX of 22 m/s ignores faster DO_CHANGE_SPEEDs), the
   cruise airspeed, the acceptance radius and the bank limit the thinning assumed;
   :func:`write_mission_params` writes them as ArduPilot ``mission.param`` or QGC ``mission.params``.
+- with an ``energy_model`` (the airframe's identified electrical power, from the caller), both
+  exports also write ``mission_energy.csv`` beside the mission (mavlink_bridge.mission_energy:
+  predicted electrical energy [Wh] and battery share per leg and in total).
 - :func:`mission_geojson`: plan, mission and (optionally) flown track as a GeoJSON
   FeatureCollection (RFC 7946: WGS84 longitude, latitude, height above home), readable by any GIS.
 """
@@ -30,11 +33,12 @@ from planner.waypoints import WaypointPlan, thin_trajectory
 from .mission_file import write_mission, write_plan, write_waypoints
 from .geodesy import enu_to_latlon
 from .mission_items import Flavour, MavCmd, Mission, mission_from_plan, mission_waypoints_enu
+from .mission_energy import MISSION_ENERGY_FILE, capacity_Wh_from_params, mission_energy, write_mission_energy
 from .params import AIRSPEED_MAX_DEFAULT_MPS, PARAMETERS, ParamStore, write_params_file
 from .tlog import write_tlog
 
 __all__ = ["MissionExport", "mission_from_trajectory", "export_mission", "write_run_outputs", "mission_params",
-           "write_mission_params", "params_file_name", "mission_geojson", "FORMATS"]
+           "write_mission_params", "params_file_name", "mission_geojson", "write_energy_budget", "FORMATS"]
 
 FORMATS = ("plan", "waypoints", "geojson")
 AIRSPEED_MARGIN_MPS = 1.0   # AIRSPEED_MIN/MAX this far outside the slowest/fastest commanded airspeed
@@ -72,11 +76,12 @@ def mission_from_trajectory(traj: Trajectory | str | Path, *, flavour: Flavour |
 def export_mission(traj: Trajectory | str | Path, out_path: str | Path, *, format: str = "plan",
                    flavour: Flavour | str = Flavour.ARDUPILOT, takeoff: bool = False, loop: bool = True,
                    bank_limit_deg: float = 30.0, tolerance_m: float = 10.0, params: bool = True,
-                   flight: str | Path | None = None) -> MissionExport:
+                   flight: str | Path | None = None, energy_model=None) -> MissionExport:
     """Write the trajectory's mission as ``format`` ('plan', 'waypoints' or 'geojson') to
     ``out_path`` and, with ``params``, the parameter file beside it (:func:`write_mission_params`,
     ``mission.param`` / ``mission.params`` in the same directory). ``flight``: a flight.parquet
-    whose track the GeoJSON also carries."""
+    whose track the GeoJSON also carries. ``energy_model`` (flight_sim.identify.ElectricalPowerModel):
+    also ``mission_energy.csv`` beside it (:func:`write_energy_budget`)."""
     if not isinstance(traj, Trajectory):
         traj = Trajectory.load(traj)
     exp = mission_from_trajectory(traj, flavour=flavour, takeoff=takeoff, loop=loop,
@@ -96,7 +101,19 @@ def export_mission(traj: Trajectory | str | Path, out_path: str | Path, *, forma
     if params:
         paths.append(write_mission_params(exp.mission, Path(out_path).with_name(params_file_name(flavour)), flavour=flavour,
                                           bank_limit_deg=bank_limit_deg))
+    if energy_model is not None:
+        paths.append(write_energy_budget(exp.mission, energy_model, Path(out_path).with_name(MISSION_ENERGY_FILE),
+                                         flavour=flavour, bank_limit_deg=bank_limit_deg))
     return MissionExport(exp.mission, exp.plan, tuple(paths))
+
+
+def write_energy_budget(mission: Mission, energy_model, path: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT,
+                        bank_limit_deg: float = 30.0) -> Path:
+    """``mission_energy.csv`` for ``mission``: the budget (mission_energy.mission_energy) against
+    the battery capacity of the mission's parameter file (BATT_CAPACITY); the path."""
+    values, _notes = mission_params(mission, flavour=flavour, bank_limit_deg=bank_limit_deg)
+    budget = mission_energy(mission, energy_model, capacity_Wh=capacity_Wh_from_params(values), bank_limit_deg=bank_limit_deg)
+    return write_mission_energy(budget, path)
 
 
 def commanded_airspeeds_mps(mission: Mission) -> list[float]:
@@ -189,9 +206,10 @@ def mission_geojson(mission: Mission, traj: Trajectory | None = None, track=None
 
 def write_run_outputs(run_dir: str | Path, traj: Trajectory | str | Path | None = None, *,
                       flavour: Flavour | str = Flavour.ARDUPILOT, takeoff: bool = False, loop: bool = True,
-                      bank_limit_deg: float = 30.0, tolerance_m: float = 10.0) -> MissionExport:
+                      bank_limit_deg: float = 30.0, tolerance_m: float = 10.0, energy_model=None) -> MissionExport:
     """Write ``mission.plan``, ``mission.waypoints``, the parameter file and (if ``flight.parquet``
-    exists) ``flight.tlog`` with the mission and those parameters in it into a run directory. ``traj`` defaults to ``run_dir/trajectory.json``."""
+    exists) ``flight.tlog`` with the mission and those parameters in it into a run directory;
+    with ``energy_model``, ``mission_energy.csv`` too. ``traj`` defaults to ``run_dir/trajectory.json``."""
     d = Path(run_dir)
     exp = mission_from_trajectory(traj if traj is not None else d / "trajectory.json", flavour=flavour, takeoff=takeoff,
                                   loop=loop, bank_limit_deg=bank_limit_deg, tolerance_m=tolerance_m)
@@ -203,4 +221,7 @@ def write_run_outputs(run_dir: str | Path, traj: Trajectory | str | Path | None 
         values, _notes = mission_params(exp.mission, flavour=flavour, bank_limit_deg=bank_limit_deg)
         write_tlog(d / "flight.parquet", d / "flight.tlog", mission=exp.mission, home=exp.mission.planned_home, params=values)
         paths.append(d / "flight.tlog")
+    if energy_model is not None:
+        paths.append(write_energy_budget(exp.mission, energy_model, d / MISSION_ENERGY_FILE, flavour=flavour,
+                                         bank_limit_deg=bank_limit_deg))
     return MissionExport(exp.mission, exp.plan, tuple(paths))
