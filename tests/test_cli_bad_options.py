@@ -26,7 +26,7 @@ BAD: dict[str, dict[str, list[str]]] = {
     "identify": {"--aircraft": ["no_such_plane", "../paper_uav"], "--log": [MISSING], "--mass-kg": ["0", "-1", "nan", "inf"],
                  "--out": ["{dir}"]},
     "mission": {"trajectory": [MISSING, "{file}"], "--format": ["kml"], "--flavour": ["inav"], "--out": ["{dir}"],
-                "--upload": ["nonsense:nowhere"], "--takeoff": [], "--no-loop": [],
+                "--upload": ["nonsense:nowhere"], "--takeoff": [], "--no-loop": [], "--aircraft": ["no_such_plane"],
                 "--bank-limit-deg": ["0", "-5", "95", "nan"], "--tolerance-m": ["0", "-1", "nan", "inf"],
                 "--allow-deviation": [], "--signing-key": [MISSING]},
     "serve": {"run_dir": [MISSING], "--aircraft": ["no_such_plane"], "--listen": ["nonsense:nowhere", "udpin:127.0.0.1:99999"],

@@ -51,6 +51,19 @@ def test_mission_exits_1_after_writing_when_the_path_deviates(tmp_path, capsys):
     assert (tmp_path / "mission.plan").exists() and (tmp_path / "mission.param").exists()
     assert main(["mission", str(traj_path), "--tolerance-m", "0.5", "--allow-deviation"]) == 0
     assert main(["mission", str(traj_path)]) == 0   # the default tolerance holds on this plan
+    # and beside it the energy budget, predicted by paper_uav's identified electrical power (JSBSim trims)
+    import csv
+
+    from flight_sim.identify import identify
+    from mavlink_bridge.mission_energy import capacity_Wh_from_params, mission_energy
+    from mavlink_bridge.mission_export import mission_params
+
+    rows = list(csv.DictReader(open(tmp_path / "mission_energy.csv")))
+    mission = mission_from_trajectory(traj_path).mission
+    budget = mission_energy(mission, identify("paper_uav").electrical,
+                            capacity_Wh=capacity_Wh_from_params(mission_params(mission)[0]))
+    assert rows[-1]["leg"] == "total" and float(rows[-1]["energy_Wh"]) == pytest.approx(budget.energy_Wh, abs=1e-4)
+    assert 0 < budget.battery_pct < 100 and len(rows) == len(budget.legs) + 1
 
 
 def test_geojson_has_plan_mission_waypoints_and_flight(tmp_path):

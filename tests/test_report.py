@@ -372,3 +372,36 @@ def test_older_and_partial_summaries_render(summary, vsummary):
     partial["replanned"] = {"aerosonde": {"plan": "algorithm1_aerosonde"}}
     md = render_report(partial)
     assert "## Failed flights" in md and "n/a" in md
+
+
+def test_mission_energy_table_holds_the_csv(tmp_path, monkeypatch):
+    """report.md's mission energy budget shows mission_energy.csv's legs and total, no more than
+    MISSION_ENERGY_ROWS legs, and names the airframe whose model predicted it."""
+    import csv
+
+    from flight_sim.identify import ElectricalPowerModel
+    from mavlink_bridge.mission_export import write_run_outputs as write_mavlink_outputs
+    import uavrelay.report as report
+    from uavrelay.report import render_report
+
+    monkeypatch.setattr(report, "MISSION_ENERGY_ROWS", 4)
+    MISSION_ENERGY_ROWS = 4
+
+    sc = paper_scenario(40)
+    circle_plan(sc, radius_m=150.0).save(tmp_path / "trajectory.json")
+    assert "Mission energy budget" not in render_report(summary_dict({"algorithm1": circle_plan(sc)}), run_dir=tmp_path)
+    write_mavlink_outputs(tmp_path, energy_model=ElectricalPowerModel(40.0, 2e-3, 3000.0, 7.5))
+    rows = list(csv.DictReader(open(tmp_path / "mission_energy.csv")))
+    summary = summary_dict({"algorithm1": circle_plan(sc)})
+    summary["airframes"] = {"paper_uav": {"identified_electrical": {"p0_W": 40.0, "c1": 2e-3, "c2": 3000.0, "fit_rms_W": 7.5}}}
+    md = render_report(summary, run_dir=tmp_path)
+    section = md.split("## Mission energy budget", 1)[1].split("\n## ", 1)[0]
+    assert "paper_uav" in section and "RMS 7.5 W" in section
+    lines = [ln for ln in section.splitlines() if ln.startswith("| ")][2:]
+    legs = rows[:-1]
+    assert len(legs) > MISSION_ENERGY_ROWS   # the circle has more legs than the table shows
+    assert len(lines) == MISSION_ENERGY_ROWS + 2 and f"{len(legs) - MISSION_ENERGY_ROWS} more" in lines[-2]
+    first = [c.strip() for c in lines[0].strip("|").split("|")]
+    assert first[5] == f"{float(legs[0]['energy_Wh']):.2f}" and first[6] == f"{float(legs[0]['battery_pct']):.2f}"
+    total = [c.strip() for c in lines[-1].strip("|").split("|")]
+    assert total[5] == f"{float(rows[-1]['energy_Wh']):.2f}"

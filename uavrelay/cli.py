@@ -163,9 +163,11 @@ def _cmd_identify_log(args: argparse.Namespace) -> int:
 def _cmd_mission(args: argparse.Namespace) -> int:
     from mavlink_bridge import export_mission, upload_mission
 
+    from flight_sim.identify import identify
     from mavlink_bridge.mission_export import mission_params
 
     traj_path = Path(args.trajectory)
+    aircraft = _aircraft(args.aircraft)
     suffix = {"plan": ".plan", "waypoints": ".waypoints", "geojson": ".geojson"}[args.format]
     out = Path(args.out) if args.out else traj_path.with_name("mission" + suffix)
     if out.is_dir():
@@ -175,7 +177,8 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     flight = traj_path.with_name("flight.parquet")
     exp = export_mission(traj_path, out, format=args.format, flavour=args.flavour, takeoff=args.takeoff,
                          loop=not args.no_loop, bank_limit_deg=args.bank_limit_deg, tolerance_m=args.tolerance_m,
-                         flight=flight if args.format == "geojson" and flight.exists() else None)
+                         flight=flight if args.format == "geojson" and flight.exists() else None,
+                         energy_model=identify(aircraft).electrical)
     plan = exp.plan
     print(f"wrote {out}: {len(exp.mission.items)} mission items from {len(plan.waypoints)} waypoints "
           f"(min spacing {plan.min_spacing_m:.0f} m, max cross-track {plan.max_cross_track_m:.1f} m "
@@ -494,6 +497,8 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", metavar="FILE", help="mission file (default: mission.plan or mission.waypoints beside TRAJECTORY)")
     sp.add_argument("--upload", metavar="URL", help="also upload over this pymavlink connection, e.g. udpout:127.0.0.1:14540")
     sp.add_argument("--takeoff", action="store_true", help="start the mission with a takeoff item")
+    sp.add_argument("--aircraft", default="paper_uav",
+                    help="airframe whose identified electrical power gives mission_energy.csv (default: paper_uav)")
     sp.add_argument("--no-loop", action="store_true", help="no DO_JUMP back to the first waypoint for periodic plans")
     sp.add_argument("--bank-limit-deg", type=float, default=30.0, help="bank limit setting the minimum waypoint spacing")
     sp.add_argument("--tolerance-m", type=float, default=10.0, help="cross-track tolerance of the thinned path")

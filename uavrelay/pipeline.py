@@ -303,7 +303,8 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
 
     from mavlink_bridge import write_run_outputs as write_mavlink_outputs
 
-    exported = write_mavlink_outputs(out)
+    # mission_energy.csv from the first airframe's identified electrical power (the mission is the primary plan's)
+    exported = write_mavlink_outputs(out, energy_model=idents[aircraft[0]].electrical if aircraft else None)
     rep.note(f"mission: {len(exported.mission.items)} items; wrote " + ", ".join(p.name for p in exported.paths))
     from .report import write_run_outputs as write_looking_outputs
 

@@ -937,6 +937,49 @@ uavrelay builds the corrected model of docs/model.md, not the paper's algebra; R
   prediction and the flights measure what that assumption is worth."""
 
 
+MISSION_ENERGY_ROWS = 12   # legs shown in the report; the rest are in mission_energy.csv
+
+
+def mission_energy_section(summary: Mapping[str, Any], run_dir: str | Path) -> str | None:
+    """The mission's energy budget from ``run_dir/mission_energy.csv`` (mavlink_bridge.mission_energy):
+    per leg (the first MISSION_ENERGY_ROWS) and the total, predicted electrical energy [Wh] and
+    battery share [%]; None without the file."""
+    import csv
+
+    path = Path(run_dir) / "mission_energy.csv"
+    if not path.is_file():
+        return None
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    def number(text: Any) -> float | None:
+        try:
+            return float(text)
+        except (TypeError, ValueError):
+            return None
+
+    rows = [{k: (v if k in ("leg", "from_seq", "to_seq") else number(v)) for k, v in r.items()} for r in rows]
+    legs = [r for r in rows if r.get("leg") != "total"]
+    total = next((r for r in rows if r.get("leg") == "total"), None)
+    if not legs or total is None:
+        return None
+    table_rows = [[r["leg"], f"{r['from_seq']} -> {r['to_seq']}", _fmt(r["length_m"], fmt=".0f"), _fmt(r["airspeed_mps"], fmt=".1f"),
+                   _fmt(r["turn_deg"], fmt=".0f"), _fmt(r["energy_Wh"], fmt=".2f"), _fmt(r["battery_pct"], fmt=".2f")]
+                  for r in legs[:MISSION_ENERGY_ROWS]]
+    if len(legs) > MISSION_ENERGY_ROWS:
+        table_rows.append([f"... {len(legs) - MISSION_ENERGY_ROWS} more", "", "", "", "", "", ""])
+    table_rows.append(["**total**", "", _fmt(total["length_m"], fmt=".0f"), "", "", _fmt(total["energy_Wh"], fmt=".2f"),
+                       _fmt(total["battery_pct"], fmt=".2f")])
+    names = list(summary.get("airframes") or {})
+    model = _get(summary, "airframes", names[0], "identified_electrical") if names else None
+    source = (f"{names[0]}'s identified electrical power (p0 + e1 v^3 + e2 n^2/v fitted to its trims, RMS "
+              f"{_sig(model.get('fit_rms_W'))} W)" if isinstance(model, Mapping) else "the airframe's identified electrical power")
+    intro = (f"Predicted for the exported mission (`mission_energy.csv`; one lap of a looped mission) from {source}: "
+             "each leg straight at its commanded airspeed, then the turn onto the next leg at the bank limit; battery "
+             "share against `mission.param`'s BATT_CAPACITY.")
+    return intro + "\n\n" + _table(["leg", "items", "length [m]", "airspeed [m/s]", "turn [deg]", "energy [Wh]", "battery [%]"],
+                                    table_rows, text_columns=2)
+
+
 def _figure_lines(run_dir: Path, figures: Sequence[str | Path]) -> list[str]:
     lines = []
     for f in figures:
@@ -984,6 +1027,9 @@ def render_report(summary: Mapping[str, Any], figures: Sequence[str | Path] = ()
         text = section(summary)
         if text:
             out += [f"## {heading}", "", text, ""]
+    budget = mission_energy_section(summary, d)
+    if budget:
+        out += ["## Mission energy budget", "", budget, ""]
     out += ["## Deviations from the paper", "", _DEVIATIONS, ""]
     if figures:
         out += ["## Figures", ""] + _figure_lines(d, figures)
