@@ -65,6 +65,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .energy import EnergyModel
 from .errors import InputError
 
@@ -178,10 +180,8 @@ class Scenario:
     def has_wind(self) -> bool:
         return self.wind_en_mps != (0.0, 0.0)
 
-    def air_velocity_mps(self, v_ground_mps: Any) -> Any:
-        """Air-relative velocity ``v - wind`` (..., 2) [m/s] of ground velocities (MODEL.md "Steady wind")."""
-        import numpy as np
-
+    def air_velocity_mps(self, v_ground_mps: np.ndarray) -> np.ndarray:
+        """Air-relative velocity ``v - wind`` (..., 2) [m/s] of ground velocities (docs/model.md "Steady wind")."""
         return np.asarray(v_ground_mps, dtype=float) - np.asarray(self.wind_en_mps, dtype=float)
 
     @property
