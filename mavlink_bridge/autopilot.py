@@ -22,8 +22,12 @@ the mode, the mission and the parameters (:mod:`mavlink_bridge.params`):
   with a STATUSTEXT. After the last item: "Mission complete, changing mode to RTL".
   A position of 0, 0 means "here". Sequence numbers are the wire's (ArduPilot: home is 0 and
   never current). MISSION_ITEM_REACHED is sent for each navigation item completed.
-- A mission uploaded in flight replaces the old one; in AUTO the vehicle carries on with the
-  same sequence number when that is a navigation item of the new mission, else from the first.
+- A mission uploaded in flight replaces the old one as ArduPilot does (:meth:`LiveAutopilot.set_mission`):
+  in AUTO the active navigation command keeps flying its old target under its sequence number,
+  and once it is reached the mission goes on from the next sequence number of the new mission
+  (complete, RTL, if none is left); outside AUTO, entering AUTO resumes at the current sequence
+  number of the new mission, or starts it from the first item if the new one is shorter.
+  DO_JUMP counts survive an upload (they are reset only by a restart).
 - The commanded airspeed is always within [AIRSPEED_MIN, AIRSPEED_MAX] (ArduPlane's limits);
   a DO_CHANGE_SPEED above AIRSPEED_MAX is ignored with a STATUSTEXT (stock ArduPlane ignores
   mission speeds above its limit, hence mission.param). A parameter set takes effect at the next
@@ -261,9 +265,27 @@ class LiveAutopilot:
         return True
 
     def set_mission(self, items) -> None:
-        """A completed upload (or clear): replaces the mission (module docstring)."""
+        """A completed upload (or clear): replaces the mission as ArduPilot does.
+
+        ArduPilot (read in ArduPilot/ardupilot): MissionItemProtocol::handle_mission_count
+        truncates the stored mission to the new count and handle_mission_item replaces
+        (``replace_cmd``) or appends (``add_cmd``) each item in place; nothing resets the
+        running mission. AP_Mission::replace_cmd: "replacing the current active command will
+        have no effect until the command is restarted" (the active ``_nav_cmd`` is a copy), and
+        AP_Mission::update, once ``verify_command(_nav_cmd)`` holds, calls
+        ``advance_current_nav_cmd()``, which reads on from ``_nav_cmd.index + 1`` of the stored
+        (new) mission and calls ``complete()`` if no navigation command is left (ArduPlane:
+        "Mission complete, changing mode to RTL"). AP_Mission::resume (entering AUTO) re-reads
+        ``_nav_cmd.index`` from storage ("ensure cache coherence") and, if that index is beyond
+        the new mission, ``start()``s from the first command (resetting the jump counts).
+        MissionItemProtocol_Waypoints::complete sends "Flight plan received".
+        """
         self.items = tuple(items)
-        self._jumps.clear()
+        flying = self.mode is PlaneMode.AUTO and self.mission_state == mavlink2.MISSION_STATE_ACTIVE and self._nav is not None
+        if flying:
+            # the active command flies on (its cached copy, self._nav); tick() advances into the new items
+            self.text("Flight plan received")
+            return
         if not self._has_nav():
             self.mission_state = mavlink2.MISSION_STATE_NO_MISSION
             self.current = 0
@@ -272,13 +294,14 @@ class LiveAutopilot:
                 self._set_guidance(self._loiter_here())
                 self.text("Mission cleared: LOITER")
             return
-        keep = self._valid_seq(self.current) and self.items[self.current].is_nav
-        if not keep:
+        if not self._valid_seq(self.current):   # resume() cannot read the index: start() from the first
             self.current = self._first_seq()
+            self._jumps.clear()
         if self.mode is PlaneMode.AUTO:
             self._start(self.current)
-        else:
+        elif self.mission_state == mavlink2.MISSION_STATE_NO_MISSION:
             self.mission_state = mavlink2.MISSION_STATE_NOT_STARTED
+        # a stopped (ACTIVE outside AUTO) or completed mission keeps its state: AUTO resumes or restarts it
         self.text("Flight plan received")
 
     # -- mission execution -----------------------------------------------------------------------

@@ -358,3 +358,54 @@ def test_serve_flies_live_preloads_the_run_and_writes_out(tmp_path: Path):
     (run / "mission.param").write_text("AIRSPEED_MAX,-5\n")
     with pytest.raises(VehicleError, match="AIRSPEED_MAX"):
         serve(run, "udpin:127.0.0.1:0", duration_s=0.1)
+
+
+def test_mission_uploaded_in_flight_replaces_the_old_one_as_ardupilot_does():
+    """ArduPilot (AP_Mission::replace_cmd, ::update, ::resume): the active waypoint keeps its old
+    target under its sequence number; once it is reached the vehicle goes on with the next item of
+    the new mission; a new mission with nothing after the active item completes it (RTL)."""
+    old, new = square_mission(side_m=300.0), square_mission(side_m=500.0)
+    old_wp, new_wp = nav_positions(old), nav_positions(new)
+    ap = live_autopilot("paper_uav", HOME, mission=old)
+    assert ap.arm(True) == mavlink2.MAV_RESULT_ACCEPTED and ap.set_mode(10) == mavlink2.MAV_RESULT_ACCEPTED
+
+    def fly_until_reached(count, limit_s=200.0):
+        t0 = ap.flight.state.t_s
+        while len(ap.reached) < count:
+            assert ap.tick() and ap.flight.state.t_s - t0 < limit_s, (ap.reached, ap.mode)
+
+    fly_until_reached(1)
+    assert ap.reached[0][0] == 2 and ap.current == 4
+    ap.outbox.clear()
+    ap.set_mission(new.items)
+    assert ap.current == 4 and ap.mode == 10
+    assert any("Flight plan received" in m.text for m in ap.outbox if hasattr(m, "text"))
+    fly_until_reached(2)
+    seq, _t, e, n = ap.reached[1]
+    assert seq == 4 and math.hypot(e - old_wp[4][0], n - old_wp[4][1]) <= ACCEPT_M + 1.0   # the old target, kept
+    assert math.hypot(e - new_wp[4][0], n - new_wp[4][1]) > 200.0
+    assert ap.current == 6   # on into the new mission: its item 6
+    fly_until_reached(3)
+    seq, _t, e, n = ap.reached[2]
+    assert seq == 6 and math.hypot(e - new_wp[6][0], n - new_wp[6][1]) <= ACCEPT_M + 1.0
+    # a shorter mission: nothing after the active item 8 -> it is flown, then the mission completes (RTL)
+    ap.set_mission(old.items[:3])
+    assert ap.current == 8 and ap.mode == 10
+    ap.outbox.clear()
+    fly_until_reached(4)
+    assert ap.reached[3][0] == 8 and ap.mode == 11
+    assert any("Mission complete" in m.text for m in ap.outbox if hasattr(m, "text"))
+    # a completed mission restarts from its first item on AUTO (AP_Mission::resume -> start)
+    ap.set_mission(old.items)
+    assert ap.set_mode(10) == mavlink2.MAV_RESULT_ACCEPTED and ap.current == 2
+    fly_until_reached(5)
+    assert ap.current == 4
+    # stopped in LOITER: AUTO resumes at the current index of the new mission when it exists ...
+    ap.set_mode(12)
+    ap.set_mission(new.items)
+    assert ap.set_mode(10) == mavlink2.MAV_RESULT_ACCEPTED and ap.current == 4
+    assert ap.flight.guidance.inner is not None and ap._target[:2] == pytest.approx(new_wp[4], abs=1.0)
+    # ... and from the first item when the new mission is shorter than that index
+    ap.set_mode(12)
+    ap.set_mission(new.items[:4])
+    assert ap.set_mode(10) == mavlink2.MAV_RESULT_ACCEPTED and ap.current == 2
