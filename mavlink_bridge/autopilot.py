@@ -267,7 +267,9 @@ class LiveAutopilot:
     def set_mission(self, items) -> None:
         """A completed upload (or clear): replaces the mission as ArduPilot does.
 
-        ArduPilot (read in ArduPilot/ardupilot): MissionItemProtocol::handle_mission_count
+        ArduPilot (read in ArduPilot/ardupilot: libraries/AP_Mission/AP_Mission.cpp at 000acc46,
+        libraries/GCS_MAVLink/MissionItemProtocol.cpp at 018d33dc and
+        MissionItemProtocol_Waypoints.cpp at 08b63b03): MissionItemProtocol::handle_mission_count
         truncates the stored mission to the new count and handle_mission_item replaces
         (``replace_cmd``) or appends (``add_cmd``) each item in place; nothing resets the
         running mission. AP_Mission::replace_cmd: "replacing the current active command will
