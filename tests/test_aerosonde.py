@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from flight_sim.identify import Identification, identify
+from flight_sim.identify import Identification
 from flight_sim.jsbsim_boundary import FT_TO_M, LBF_TO_N, PSF_TO_PA, JSBSimModel, run_in_worker
 from planner.scenario import Home
 
@@ -39,8 +39,8 @@ def _bm_cl(alpha: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def ident() -> Identification:
-    return identify("aerosonde")
+def ident(aerosonde_identification) -> Identification:
+    return aerosonde_identification  # conftest: identified once per test run
 
 
 # -- worker functions (module level: they run in a JSBSim worker process) ------------------------

@@ -26,12 +26,11 @@ def paper():
 
 
 @pytest.fixture(scope="module")
-def plans(paper):
-    records = []
-    a1 = algorithm1(paper, progress=records.append)
+def plans(paper, paper_algorithm1):
+    a1, records = paper_algorithm1  # conftest: computed once per test run
     return {
         "algorithm1": a1,
-        "progress": records,
+        "progress": list(records),
         "algorithm2": algorithm2(paper),
         "non_robust": non_robust(paper),
         "zeng_ee": zeng_ee(paper),

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import pytest
 
-from planner.scenario import load_scenario
 from flight_sim.fly import fly
 from flight_sim.validation import energy_breakdown
 
@@ -22,8 +21,8 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def paper_plan():
-    return algorithms.algorithm1(load_scenario("paper"))
+def paper_plan(paper_algorithm1):
+    return paper_algorithm1[0]  # conftest: Algorithm 1 on paper, computed once per test run
 
 
 @pytest.fixture(scope="module")

@@ -28,7 +28,6 @@ from planner.trajectory import Trajectory
 from planner.waypoints import Waypoint, WaypointPlan
 from flight_sim.energy_meter import model_energy_on_log_J, predict_energies, trapezoid_J
 from flight_sim.fly import fly, racetrack_trajectory
-from flight_sim.identify import identify
 from flight_sim.validation import airframe_scenario, flight_entry
 
 SPEED = 16.0
@@ -228,11 +227,11 @@ def test_energy_balance_in_wind_holds_from_the_plans_start_after_the_lead_in(win
 
 
 @pytest.fixture(scope="module")
-def flight_aware_in_wind():
+def flight_aware_in_wind(paper_uav_identification):
     """A flight-aware plan for a 5 m/s wind blowing east (Algorithm 1 with eta = 0 and paper_uav's
     identified c1, c2, mass and limits, as ``uavrelay validate`` plans it; the paper preset at
     N = 100, 15 iterations: about 10 s of planning), flown in that wind on paper_uav, tracking."""
-    ident = identify("paper_uav")
+    ident = paper_uav_identification
     own = airframe_scenario(load_scenario("paper").with_changes(slots=100, wind_en_mps=(5.0, 0.0)), ident,
                             recovery_efficiency=0.0)
     plan = algorithm1(own, max_iterations=15)

@@ -35,8 +35,8 @@ PAPER_C2 = 2250.0    # kg m^3/s^4
 
 
 @pytest.fixture(scope="module")
-def paper() -> Identification:
-    return identify("paper_uav")
+def paper(paper_uav_identification) -> Identification:
+    return paper_uav_identification  # conftest: identified once per test run
 
 
 # -- the least-squares fit on its own --------------------------------------------------------

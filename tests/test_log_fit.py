@@ -18,7 +18,6 @@ the induced drag are higher than the model's load factor says; the drag-polar fi
 from __future__ import annotations
 
 import json
-import math
 import struct
 import subprocess
 import sys
@@ -30,7 +29,6 @@ import pytest
 from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 
 from flight_sim.fly import fly, racetrack_trajectory
-from flight_sim.identify import identify
 from flight_sim.log_fit import (LogFitError, fit_log, flight_log_series, load_factor_sq, read_parquet_series, run_mass,
                                 usable_samples)
 from mavlink_bridge.tlog import write_tlog
@@ -46,8 +44,8 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def trims():
-    return identify("paper_uav")
+def trims(paper_uav_identification):
+    return paper_uav_identification  # conftest: identified once per test run
 
 
 @pytest.fixture(scope="module")

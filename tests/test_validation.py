@@ -18,7 +18,6 @@ import pytest
 
 from flight_sim.fly import FlightResult, fly, racetrack_trajectory
 from flight_sim.flight_log import COLUMNS, FlightLog
-from flight_sim.identify import identify
 from flight_sim.validation import (
     SEGMENTS,
     ValidationError,
@@ -238,8 +237,8 @@ def test_stall_check_finds_the_slow_turns_of_a_racetrack(racetrack):
 
 # -- airframe scenario ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def identified():
-    return {name: identify(name) for name in ("paper_uav", "aerosonde")}
+def identified(paper_uav_identification, aerosonde_identification):
+    return {"paper_uav": paper_uav_identification, "aerosonde": aerosonde_identification}
 
 
 def test_airframe_scenario_carries_the_identified_airframe(scenario, identified):
