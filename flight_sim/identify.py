@@ -150,12 +150,30 @@ class TurnCheck:
 class ElectricalPowerModel:
     """Electrical (battery) power of steady flight, eq. (2) of the module docstring:
     ``P_el = p0_W + c1 v^3 + c2 n^2 / v`` [W] with v the airspeed [m/s] and n^2 = 1 + a_n^2/g^2;
-    ``fit_rms_W`` the fit's RMS residual over the trims it came from."""
+    ``fit_rms_W`` the fit's RMS residual over the trims it came from. For speed changes, the
+    airframe's ``mass_kg`` and its thrust-power fit ``P_T = thrust_c1 v^3 + thrust_c2 n^2 / v``
+    (0: unknown), so that a kinetic energy change can be costed at ``P_el / P_T`` per joule of
+    thrust work (:meth:`electrical_per_thrust`)."""
 
     p0_W: float
     c1: float
     c2: float
     fit_rms_W: float
+    mass_kg: float = 0.0
+    thrust_c1: float = 0.0
+    thrust_c2: float = 0.0
+
+    def thrust_power_W(self, airspeed_mps, load_factor_sq=1.0):
+        """The thrust-power fit ``thrust_c1 v^3 + thrust_c2 n^2 / v`` [W] (0 when not known)."""
+        v = np.asarray(airspeed_mps, dtype=float)
+        p = self.thrust_c1 * v**3 + self.thrust_c2 * np.asarray(load_factor_sq, dtype=float) / v
+        return float(p) if np.ndim(p) == 0 else p
+
+    def electrical_per_thrust(self, airspeed_mps: float) -> float:
+        """Electrical energy per joule of thrust work in level flight at ``airspeed_mps``:
+        ``P_el(v) / P_T(v)`` [-] (motor and propeller losses together); 0 if P_T is not known."""
+        pt = self.thrust_power_W(airspeed_mps)
+        return float(self.power_W(airspeed_mps)) / pt if pt > 0 else 0.0
 
     def power_W(self, airspeed_mps, load_factor_sq=1.0):
         """Eq. (2) [W]; ``airspeed_mps`` > 0 (scalar or array), ``load_factor_sq`` = n^2 >= 1."""
@@ -169,15 +187,18 @@ class ElectricalPowerModel:
         return {"p0_W": float(self.p0_W), "c1": float(self.c1), "c2": float(self.c2), "fit_rms_W": float(self.fit_rms_W)}
 
 
-def fit_electrical_power(airspeed_mps: np.ndarray, load_factor_sq: np.ndarray, power_W: np.ndarray) -> ElectricalPowerModel:
-    """Least-squares eq. (2) over trims: (n,) airspeeds [m/s], n^2 and electrical powers [W], n >= 3."""
+def fit_electrical_power(airspeed_mps: np.ndarray, load_factor_sq: np.ndarray, power_W: np.ndarray, *,
+                         mass_kg: float = 0.0, thrust_c1: float = 0.0, thrust_c2: float = 0.0) -> ElectricalPowerModel:
+    """Least-squares eq. (2) over trims: (n,) airspeeds [m/s], n^2 and electrical powers [W], n >= 3;
+    ``mass_kg`` and the thrust fit are carried into the model (for speed changes)."""
     v, n2, p = (np.asarray(x, dtype=float) for x in (airspeed_mps, load_factor_sq, power_W))
     if v.ndim != 1 or not v.shape == n2.shape == p.shape or v.shape[0] < 3 or np.any(v <= 0) or not np.all(np.isfinite(p)):
         raise IdentificationError(f"fit_electrical_power: need >= 3 trims with positive speeds and finite powers; got v = {v.tolist()}, P = {p.tolist()}")
     a = np.column_stack([np.ones_like(v), v**3, n2 / v])
     coef, *_ = np.linalg.lstsq(a, p, rcond=None)
     rms = float(np.sqrt(np.mean((a @ coef - p) ** 2)))
-    return ElectricalPowerModel(float(coef[0]), float(coef[1]), float(coef[2]), rms)
+    return ElectricalPowerModel(float(coef[0]), float(coef[1]), float(coef[2]), rms, float(mass_kg), float(thrust_c1),
+                                float(thrust_c2))
 
 
 @dataclass(frozen=True)
@@ -479,5 +500,5 @@ def identify(
         analytic_c1=float(raw["analytic_c1"]), analytic_c2=float(raw["analytic_c2"]),
         mass_kg=float(raw["mass_kg"]), gravity_mps2=float(raw["gravity_mps2"]),
         density_kg_m3=float(raw["density_kg_m3"]), altitude_msl_m=float(raw["altitude_msl_m"]),
-        level=level, turns=turns, turn_check=check, electrical=fit_electrical_power(*both),
+        level=level, turns=turns, turn_check=check, electrical=fit_electrical_power(*both, mass_kg=float(raw["mass_kg"]), thrust_c1=tc1, thrust_c2=tc2),
     )

@@ -7,12 +7,20 @@ the mission's cruise airspeed), straight over its length ``L``, then turns at it
 next leg by the heading change ``dpsi`` at the bank limit ``phi``:
 
     t_turn = dpsi v / (g tan phi),    n^2 = 1 + a_n^2 / g^2 = 1 / cos^2 phi
-    E_leg  = P_el(v, 1) L / v + (P_el(v, n^2) - P_el(v, 1)) t_turn                  [J]
+    E_steady = P_el(v, 1) L / v + (P_el(v, n^2) - P_el(v, 1)) t_turn                [J]
+
+and changes its speed from the previous item's commanded airspeed ``v_a`` to its own ``v``:
+the kinetic change ``dK = m (v^2 - v_a^2) / 2`` is paid by thrust, and a slowing leg's kinetic
+energy replaces thrust work, but never below none (no free braking: the thrust work of a leg is
+``E_T' = max(0, E_T + dK)`` with ``E_T`` the same leg's steady thrust work from the thrust fit):
+
+    E_leg = E_steady + (E_T' - E_T) P_el(v) / P_T(v)                                 [J]
 
 with ``P_el`` the airframe's identified electrical power model (flight_sim.identify
 .ElectricalPowerModel, eq. (2): ``p0 + e1 v^3 + e2 n^2 / v``), which the caller passes in (it
 comes from an identification; this package does not run one). The turn's path is counted inside
-``L`` (a fly-by turn); climbs, winds and the approach to the first item are left out. The battery
+``L`` (a fly-by turn); climbs, winds, the approach to the first item and the speed changes
+inside a leg (the thinned mission commands one airspeed per leg) are left out. The battery
 share is ``E / capacity`` with the capacity as the live vehicle takes it: BATT_CAPACITY [mAh] x
 the battery model's nominal voltage (telemetry.BatteryModel).
 """
@@ -55,6 +63,7 @@ class LegEnergy:
     airspeed_mps: float
     turn_deg: float
     time_s: float
+    kinetic_change_J: float
     energy_Wh: float
     battery_pct: float
 
@@ -74,11 +83,12 @@ class MissionEnergy:
         """``mission_energy.csv``: one row per leg, then a ``total`` row."""
         out = io.StringIO()
         w = csv.writer(out, lineterminator="\n")
-        w.writerow(["leg", "from_seq", "to_seq", "length_m", "airspeed_mps", "turn_deg", "time_s", "energy_Wh", "battery_pct"])
+        w.writerow(["leg", "from_seq", "to_seq", "length_m", "airspeed_mps", "turn_deg", "time_s", "kinetic_change_J",
+                    "energy_Wh", "battery_pct"])
         for g in self.legs:
             w.writerow([g.leg, g.from_seq, g.to_seq, f"{g.length_m:.1f}", f"{g.airspeed_mps:.2f}", f"{g.turn_deg:.1f}",
-                        f"{g.time_s:.1f}", f"{g.energy_Wh:.4f}", f"{g.battery_pct:.4f}"])
-        w.writerow(["total", "", "", f"{sum(g.length_m for g in self.legs):.1f}", "", "", f"{self.time_s:.1f}",
+                        f"{g.time_s:.1f}", f"{g.kinetic_change_J:.1f}", f"{g.energy_Wh:.4f}", f"{g.battery_pct:.4f}"])
+        w.writerow(["total", "", "", f"{sum(g.length_m for g in self.legs):.1f}", "", "", f"{self.time_s:.1f}", "",
                     f"{self.energy_Wh:.4f}", f"{self.battery_pct:.4f}"])
         return out.getvalue()
 
@@ -108,7 +118,8 @@ def _leg_airspeeds(mission: Mission, seqs: list[int]) -> list[float]:
 def mission_energy(mission: Mission, model, *, capacity_Wh: float, bank_limit_deg: float = 30.0,
                    g_mps2: float = G_MPS2) -> MissionEnergy:
     """The mission's energy budget (module docstring). ``model``: anything with
-    ``power_W(airspeed_mps, load_factor_sq)`` [W] (flight_sim.identify.ElectricalPowerModel)."""
+    ``power_W(airspeed_mps, load_factor_sq)`` [W], ``thrust_power_W`` [W], ``electrical_per_thrust``
+    and ``mass_kg`` (flight_sim.identify.ElectricalPowerModel; mass 0 leaves speed changes out)."""
     if not (capacity_Wh > 0 and math.isfinite(capacity_Wh)):
         raise MissionEnergyError(f"capacity_Wh = {capacity_Wh}: must be finite and > 0")
     if not 0.0 < bank_limit_deg < 90.0:
@@ -136,9 +147,13 @@ def mission_energy(mission: Mission, model, *, capacity_Wh: float, bank_limit_de
         t_turn = turn * v / (g_mps2 * tan_phi)
         p_level = float(model.power_W(v, 1.0))
         energy_J = p_level * t_straight + (float(model.power_W(v, n2_turn)) - p_level) * t_turn
+        d_kinetic = 0.5 * float(model.mass_kg) * (v**2 - speeds[a] ** 2)
+        pt_level = float(model.thrust_power_W(v, 1.0))
+        thrust_J = pt_level * t_straight + (float(model.thrust_power_W(v, n2_turn)) - pt_level) * t_turn
+        energy_J += (max(0.0, thrust_J + d_kinetic) - thrust_J) * model.electrical_per_thrust(v)
         wh = energy_J / 3600.0
         legs.append(LegEnergy(index + 1, int(seqs[a]), int(seqs[b]), length, float(v), math.degrees(turn), t_straight,
-                              wh, 100.0 * wh / capacity_Wh))
+                              d_kinetic, wh, 100.0 * wh / capacity_Wh))
     total = sum(g.energy_Wh for g in legs)
     return MissionEnergy(tuple(legs), total, 100.0 * total / capacity_Wh, sum(g.time_s for g in legs), float(capacity_Wh), loops)
 

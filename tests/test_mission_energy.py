@@ -44,6 +44,7 @@ def test_square_budget_by_hand():
         assert leg.battery_pct == pytest.approx(100 * wh / 400.0, rel=1e-4)
     assert [x.turn_deg for x in budget.legs] == pytest.approx([90.0, 90.0, 0.0], abs=0.01)
     assert budget.energy_Wh == pytest.approx(sum(expected), rel=1e-4)
+    assert all(x.kinetic_change_J == 0.0 for x in budget.legs)   # no mass in MODEL: speed changes left out
     with pytest.raises(MissionEnergyError, match="capacity_Wh = 0"):
         mission_energy(mission, MODEL, capacity_Wh=0.0)
 
@@ -66,3 +67,26 @@ def test_run_outputs_write_mission_energy_csv(tmp_path):
     # a looped circle: one lap, the closing leg back to the first waypoint included
     assert int(legs[-1]["to_seq"]) == int(legs[0]["from_seq"])
     assert sum(float(r["length_m"]) for r in legs) == pytest.approx(2 * math.pi * 150.0, rel=0.05)
+
+
+def test_speed_changes_pay_kinetic_energy_with_no_free_braking():
+    """Speeding up costs m dv^2/2 of thrust work at P_el/P_T; slowing down saves thrust work, but
+    a leg's thrust work never goes below zero."""
+    model = ElectricalPowerModel(40.0, 2.0e-3, 3000.0, 0.0, mass_kg=30.0, thrust_c1=1.0e-3, thrust_c2=1500.0)
+    steady = mission_energy(square((12.0, 12.0, 30.0, 12.0)), MODEL, capacity_Wh=400.0)
+    budget = mission_energy(square((12.0, 12.0, 30.0, 12.0)), model, capacity_Wh=400.0)
+    g, tan = 9.80665, math.tan(math.radians(30))
+    for leg, base, (va, v) in zip(budget.legs, steady.legs, [(12.0, 12.0), (12.0, 30.0), (30.0, 12.0)]):
+        dk = 0.5 * 30.0 * (v**2 - va**2)
+        assert leg.kinetic_change_J == pytest.approx(dk, rel=1e-4)
+        turn_s = math.radians(leg.turn_deg) * v / (g * tan)
+        pt = 1e-3 * v**3 + 1500 / v
+        thrust = pt * leg.length_m / v + 1500 * tan**2 / v * turn_s
+        ratio = (40 + 2e-3 * v**3 + 3000 / v) / pt
+        assert leg.energy_Wh == pytest.approx(base.energy_Wh + (max(0.0, thrust + dk) - thrust) * ratio / 3600, rel=1e-6)
+    assert budget.legs[0].energy_Wh == pytest.approx(steady.legs[0].energy_Wh, rel=1e-9)   # no speed change
+    assert budget.legs[1].energy_Wh > steady.legs[1].energy_Wh
+    # 30 -> 12 m/s with 30 kg: 11.3 kJ of kinetic energy exceeds the leg's straight thrust work
+    # (4.2 kJ): floored at none; costed at P_el/P_T, a leg without thrust work draws nothing
+    assert budget.legs[2].kinetic_change_J < -2 * 126.7 * 400 / 12
+    assert budget.legs[2].energy_Wh == pytest.approx(0.0, abs=1e-9)

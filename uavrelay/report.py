@@ -974,7 +974,8 @@ def mission_energy_section(summary: Mapping[str, Any], run_dir: str | Path) -> s
     source = (f"{names[0]}'s identified electrical power (p0 + e1 v^3 + e2 n^2/v fitted to its trims, RMS "
               f"{_sig(model.get('fit_rms_W'))} W)" if isinstance(model, Mapping) else "the airframe's identified electrical power")
     intro = (f"Predicted for the exported mission (`mission_energy.csv`; one lap of a looped mission) from {source}: "
-             "each leg straight at its commanded airspeed, then the turn onto the next leg at the bank limit; battery "
+             "each leg straight at its commanded airspeed, then the turn onto the next leg at the bank limit, its speed "
+             "change's kinetic energy paid by thrust (slowing down never below no thrust work); battery "
              "share against `mission.param`'s BATT_CAPACITY.")
     return intro + "\n\n" + _table(["leg", "items", "length [m]", "airspeed [m/s]", "turn [deg]", "energy [Wh]", "battery [%]"],
                                     table_rows, text_columns=2)
