@@ -17,7 +17,10 @@ Imports planner (Home, Trajectory, WaypointPlan, thin_trajectory) and flight_sim
 - ``telemetry``: the flight log (flight_sim.flight_log.FlightLog) as GLOBAL_POSITION_INT, ATTITUDE,
   VFR_HUD, GPS_RAW_INT, SYS_STATUS, BATTERY_STATUS (measured electrical power), MISSION_CURRENT.
 - ``vehicle``: ``SimulatedVehicle`` and ``serve(run_dir, listen_url, ...)``.
-- ``tlog``: ``write_tlog(flight, path)``, simulated time stamps.
+- ``tlog``: ``write_tlog(flight, path)``, simulated time stamps; the mission, parameters and
+  STATUSTEXTs after HOME_POSITION.
+- ``mission_energy``: a mission's predicted electrical energy and battery share per leg
+  (``mission_energy.csv``) from an identified ``ElectricalPowerModel`` the caller passes in.
 - ``tlog_reader``: any ``.tlog`` back into typed time series (pymavlink's reader) and the log
   fit's series (``tlog_series``, ``log_series``: Parquet or tlog), for ``identify --log``.
 - ``mission_export``: trajectory -> mission -> files (what the CLI calls).
