@@ -31,7 +31,9 @@ ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA, missions with home at sequence 0) or ``p
 - replay (``flight=`` a FlightLog, no ``aircraft``): streams the log at ``speed`` times real
   time, looping; without either it reports itself parked at home;
 - with a signing key, signs everything and drops unsigned or wrongly signed frames; a mission
-  upload or clear refused that way is answered with MISSION_ACK MAV_MISSION_DENIED;
+  upload or clear refused that way is answered with MISSION_ACK MAV_MISSION_DENIED; correctly
+  signed replays (duplicated or reordered datagrams) are dropped silently, and no frame whose
+  signature fails changes the link's timestamps (mavlink_bridge.signing.check_signature);
 - stops after ``duration_s`` wall seconds, on :meth:`SimulatedVehicle.stop`, or on
   SIGINT/SIGTERM (when run in the main thread); with ``out_dir`` it then writes the live
   flight's ``flight.parquet``, ``flight.tlog`` (every frame it sent, the mission it held and its

@@ -235,7 +235,7 @@ def test_vehicle_closes_its_link_when_it_cannot_start_or_never_runs():
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        with pytest.raises(SigningKeyError, match="not hexadecimal"):
+        with pytest.raises(SigningKeyError, match="length 9, expected 32 bytes"):
             SimulatedVehicle("udpin:127.0.0.1:0", home=HOME, signing_key=b"too short")
         SimulatedVehicle("udpin:127.0.0.1:0", home=HOME).stop()
         gc.collect()
