@@ -23,6 +23,9 @@ Imports planner (Home, Trajectory, WaypointPlan, thin_trajectory) and flight_sim
   (``mission_energy.csv``) from an identified ``ElectricalPowerModel`` the caller passes in.
 - ``tlog_reader``: any ``.tlog`` back into typed time series (pymavlink's reader) and the log
   fit's series (``tlog_series``, ``log_series``: Parquet or tlog), for ``identify --log``.
+- ``tlog_recording``: any ``.tlog`` (uavrelay's, ArduPilot's, PX4's) as a Rerun recording
+  beside it (``write_tlog_recording``; track, attitude, airspeed, battery, mission), for
+  ``uavrelay view FILE.tlog``.
 - ``mission_export``: trajectory -> mission -> files (what the CLI calls).
 - ``udp_proxy``: a seeded lossy loopback UDP proxy (tests, bench/); ``synthetic``: a circle flight.
 

@@ -653,6 +653,6 @@ def resolve_recording(target: str | Path) -> Path:
         return rrd
     if p.is_file():
         if p.suffix != ".rrd":
-            raise RecordingError(f"'{p}': not a Rerun recording (expected a run directory or a .rrd file)")
+            raise RecordingError(f"'{p}': not a Rerun recording (expected a run directory, a .rrd file or a MAVLink .tlog)")
         return p
     raise RecordingError(f"'{p}': no such run directory or .rrd file")

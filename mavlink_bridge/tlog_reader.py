@@ -10,12 +10,21 @@ quantity the log fit needs as a :class:`TimeSeries` at the time stamps of its ow
 (``msg._timestamp``):
 
 - airspeed [m/s], throttle [0..1] (from percent) and altitude [m] from VFR_HUD;
-- roll [rad] from ATTITUDE;
-- ground velocity north, east, down [m/s] from GLOBAL_POSITION_INT ``vx, vy, vz`` [cm/s];
+- roll, pitch, yaw [rad] from ATTITUDE;
+- ground velocity north, east, down [m/s] from GLOBAL_POSITION_INT ``vx, vy, vz`` [cm/s], and
+  its position: latitude, longitude [deg] (``lat, lon`` [1e-7 deg]), altitude above home [m]
+  (``relative_alt`` [mm]) and above mean sea level [m] (``alt`` [mm]);
 - battery voltage [V] and current [A] from BATTERY_STATUS (the first battery id seen; the sum
   of its valid cell voltages, ``voltages`` then ``voltages_ext``, UINT16_MAX meaning none;
   ``current_battery`` [cA], -1 meaning unknown), else from SYS_STATUS (``voltage_battery``
   [mV], ``current_battery`` [cA]).
+
+and, from any system (an upload comes from the ground station, a download from the vehicle), the
+last mission transferred: MISSION_COUNT starts a transfer, MISSION_ITEM_INT (or the older
+MISSION_ITEM, degrees as floats) items of ``mission_type`` 0 fill it by ``seq``; the last
+complete transfer wins, else the items of the last one seen. As
+:class:`~mavlink_bridge.mission_items.MissionItem` (a non-finite parameter, PX4's "unchanged",
+becomes 0).
 
 :func:`tlog_series` resamples them onto the VFR_HUD time base (linear interpolation; a base time
 farther than :data:`GAP_FACTOR` x a stream's median interval from that stream's samples is left
@@ -35,7 +44,9 @@ from pymavlink import mavutil
 
 from flight_sim.log_fit import LogSeries
 
+from .geodesy import deg_to_e7
 from .link import mavlink2
+from .mission_items import MissionError, MissionItem
 from planner.errors import InputError
 
 __all__ = ["TlogError", "TimeSeries", "TlogTelemetry", "read_tlog", "tlog_series", "log_series"]
@@ -43,6 +54,7 @@ __all__ = ["TlogError", "TimeSeries", "TlogTelemetry", "read_tlog", "tlog_series
 GAP_FACTOR = 3.0
 _UINT16_MAX = 65535
 _WANTED = ("VFR_HUD", "ATTITUDE", "GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS")
+_MISSION = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM")
 
 
 class TlogError(InputError):
@@ -101,6 +113,13 @@ class TlogTelemetry:
     vd_mps: TimeSeries | None
     voltage_V: TimeSeries | None
     current_A: TimeSeries | None
+    pitch_rad: TimeSeries | None = None
+    yaw_rad: TimeSeries | None = None
+    lat_deg: TimeSeries | None = None
+    lon_deg: TimeSeries | None = None
+    rel_alt_m: TimeSeries | None = None
+    amsl_alt_m: TimeSeries | None = None
+    mission: tuple[MissionItem, ...] = ()
 
 
 def _series(field: str, rows: list[tuple[float, float]]) -> TimeSeries | None:
@@ -137,7 +156,9 @@ def read_tlog(path: str | Path) -> TlogTelemetry:
     conn.WIRE_PROTOCOL_VERSION = "2.0"
     conn.first_byte = False
     rows: dict[str, list[tuple[float, float]]] = {k: [] for k in (
-        "airspeed", "throttle", "alt", "roll", "vn", "ve", "vd", "bs_voltage", "bs_current", "ss_voltage", "ss_current")}
+        "airspeed", "throttle", "alt", "roll", "pitch", "yaw", "vn", "ve", "vd", "lat", "lon", "rel_alt", "amsl_alt",
+        "bs_voltage", "bs_current", "ss_voltage", "ss_current")}
+    missions = _Missions()
     frames = bad = 0
     vehicle: int | None = None
     battery_id: int | None = None
@@ -155,6 +176,9 @@ def read_tlog(path: str | Path) -> TlogTelemetry:
                 bad += 1
                 continue
             frames += 1
+            if kind in _MISSION:
+                missions.add(msg)
+                continue
             if kind not in _WANTED:
                 continue
             if vehicle is None:
@@ -186,7 +210,53 @@ def read_tlog(path: str | Path) -> TlogTelemetry:
         vd_mps=_series("GLOBAL_POSITION_INT.vz", rows["vd"]),
         voltage_V=_series(v_field, rows[v_key]),
         current_A=_series(i_field, rows[i_key]),
+        pitch_rad=_series("ATTITUDE.pitch", rows["pitch"]),
+        yaw_rad=_series("ATTITUDE.yaw", rows["yaw"]),
+        lat_deg=_series("GLOBAL_POSITION_INT.lat", rows["lat"]),
+        lon_deg=_series("GLOBAL_POSITION_INT.lon", rows["lon"]),
+        rel_alt_m=_series("GLOBAL_POSITION_INT.relative_alt", rows["rel_alt"]),
+        amsl_alt_m=_series("GLOBAL_POSITION_INT.alt", rows["amsl_alt"]),
+        mission=missions.items(),
     )
+
+
+class _Missions:
+    """The mission transfers of a log (module docstring): ``add`` each MISSION_* message in order."""
+
+    def __init__(self) -> None:
+        self.count: int | None = None
+        self.current: dict[int, MissionItem] = {}
+        self.complete: tuple[MissionItem, ...] | None = None
+
+    def add(self, msg) -> None:
+        if int(getattr(msg, "mission_type", 0) or 0) != 0:   # fences and rally points are other transfers
+            return
+        if msg.get_type() == "MISSION_COUNT":
+            self.count, self.current = int(msg.count), {}
+            return
+        if msg.get_type() == "MISSION_ITEM_INT":
+            lat_e7, lon_e7 = int(msg.x), int(msg.y)
+        else:
+            try:
+                lat_e7, lon_e7 = deg_to_e7(float(msg.x)), deg_to_e7(float(msg.y))
+            except ValueError:
+                return
+        finite = lambda v: float(v) if np.isfinite(v) else 0.0  # noqa: E731
+        try:
+            item = MissionItem(command=int(msg.command), frame=int(msg.frame), param1=finite(msg.param1),
+                               param2=finite(msg.param2), param3=finite(msg.param3), param4=finite(msg.param4),
+                               latitude_e7=lat_e7, longitude_e7=lon_e7, altitude_m=finite(msg.z),
+                               autocontinue=bool(msg.autocontinue))
+        except MissionError:
+            return   # an item no autopilot would fly (e.g. latitude beyond 90 deg) is not drawn
+        self.current[int(msg.seq)] = item
+        if self.count is not None and set(self.current) >= set(range(self.count)):
+            self.complete = tuple(self.current[k] for k in range(self.count))
+
+    def items(self) -> tuple[MissionItem, ...]:
+        if self.complete is not None:
+            return self.complete
+        return tuple(self.current[k] for k in sorted(self.current))
 
 
 def _keep(msg, vehicle: int, battery_id: int | None, rows: dict[str, list[tuple[float, float]]]) -> int | None:
@@ -201,7 +271,14 @@ def _keep(msg, vehicle: int, battery_id: int | None, rows: dict[str, list[tuple[
         rows["alt"].append((t, float(msg.alt)))
     elif kind == "ATTITUDE":
         rows["roll"].append((t, float(msg.roll)))
+        rows["pitch"].append((t, float(msg.pitch)))
+        rows["yaw"].append((t, float(msg.yaw)))
     elif kind == "GLOBAL_POSITION_INT":
+        if msg.lat != 0 or msg.lon != 0:   # 0, 0: no fix yet
+            rows["lat"].append((t, msg.lat / 1e7))
+            rows["lon"].append((t, msg.lon / 1e7))
+            rows["rel_alt"].append((t, msg.relative_alt / 1000.0))
+            rows["amsl_alt"].append((t, msg.alt / 1000.0))
         rows["vn"].append((t, msg.vx / 100.0))
         rows["ve"].append((t, msg.vy / 100.0))
         rows["vd"].append((t, msg.vz / 100.0))

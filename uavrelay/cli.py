@@ -234,7 +234,13 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from mavlink_bridge.viewer import view, viewer_ports
 
     viewer_ports(args.port, web=args.web)  # a bad --port is said before the recording is read
-    rrd = resolve_recording(args.target)
+    target = Path(args.target)
+    if target.is_file() and target.suffix.lower() == ".tlog":   # any MAVLink telemetry log, converted first
+        from mavlink_bridge.tlog_recording import write_tlog_recording
+
+        target = write_tlog_recording(target)
+        print(f"wrote {target}", file=sys.stderr)
+    rrd = resolve_recording(target)
     print(read_recording(rrd).describe(), file=sys.stderr)
     return view(rrd, web=args.web, port=args.port)
 
@@ -522,8 +528,8 @@ def _parser() -> argparse.ArgumentParser:
     signing_arg(sp)
     sp.set_defaults(func=_cmd_serve)
 
-    sp = sub.add_parser("view", help="open the Rerun recording")
-    sp.add_argument("target", metavar="RUN_DIR_OR_RRD")
+    sp = sub.add_parser("view", help="open the Rerun recording (of a run, or of any MAVLink .tlog, converted to FILE.rrd)")
+    sp.add_argument("target", metavar="RUN_DIR_OR_RRD_OR_TLOG")
     sp.add_argument("--web", action="store_true",
                     help="serve the web viewer on 127.0.0.1 (loopback only) and print (and open) its address")
     sp.add_argument("--port", type=int, metavar="N",
