@@ -476,7 +476,7 @@ def _parser() -> argparse.ArgumentParser:
 
     def signing_arg(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--signing-key", metavar="FILE",
-                        help="MAVLink 2 signing key file (64 hex characters or 32 bytes); default: $UAVRELAY_SIGNING_KEY if set")
+                        help="MAVLink 2 signing key file (64 hex characters: a 32-byte key); default: $UAVRELAY_SIGNING_KEY if set")
 
     sp = sub.add_parser("plan", help="planning only: Algorithm 1, Algorithm 2 and the baselines")
     scenario_arg(sp)
