@@ -36,8 +36,12 @@ def same(a, b) -> bool:
 
 @pytest.fixture
 def vehicle():
+    # The vehicle gives up a transfer after retries x timeout_s of silence from the ground station:
+    # 6 x 0.1 s was shorter than a loaded CI machine's scheduling stalls (a 100-item upload through
+    # the lossy proxy was once abandoned by the vehicle mid-way); 8 x 0.2 s still lets the tests
+    # below see it give up well within their 3 s and 5 s deadlines.
     v = SimulatedVehicle("udpin:127.0.0.1:0", home=HOME, mission=mission(5, lat0=47.0),
-                         mission_settings=TransferSettings(timeout_s=0.1, retries=6)).start()
+                         mission_settings=TransferSettings(timeout_s=0.2, retries=8)).start()
     yield v
     v.stop()
 
