@@ -271,10 +271,14 @@ def _out_dir(value: str | None, default: Path) -> Path:
 
 
 def _url(value: str, option: str) -> str:
-    """A MAVLink connection string (mavlink_bridge.link.normalise_url checks its form)."""
-    from mavlink_bridge.link import normalise_url
+    """A MAVLink connection string (mavlink_bridge.link.normalise_url checks its form); the error
+    names the option it came from."""
+    from mavlink_bridge.link import LinkError, normalise_url
 
-    normalise_url(value)
+    try:
+        normalise_url(value)
+    except LinkError as exc:
+        raise UsageError(f"{option}: {exc}") from None
     return value
 
 
