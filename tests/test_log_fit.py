@@ -18,7 +18,6 @@ the induced drag are higher than the model's load factor says; the drag-polar fi
 from __future__ import annotations
 
 import json
-import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -34,6 +33,7 @@ from flight_sim.log_fit import (LogFitError, fit_log, flight_log_series, load_fa
 from mavlink_bridge.tlog import write_tlog
 from mavlink_bridge.tlog_reader import TlogError, tlog_series
 from planner.scenario import load_scenario, scenario_to_toml
+from tlog_builder import TlogBuilder
 
 CONTRACT_FIT_KEYS = {"c1", "c2", "p0_W", "fit_rms_W", "mean_measured_W", "mean_predicted_W", "c1_ci95", "c2_ci95",
                      "model", "bins"}
@@ -208,12 +208,8 @@ def write_foreign_tlog(path: Path, *, battery: bool = True) -> None:
     d = synthetic_flight()
     vehicle = mavlink1.MAVLink(None, srcSystem=7, srcComponent=1)
     gcs = mavlink1.MAVLink(None, srcSystem=255, srcComponent=190)
-    start_us = 1_700_000_000_000_000
-    out = bytearray()
-
-    def put(t: float, msg, mav=vehicle) -> None:
-        out.extend(struct.pack(">Q", start_us + int(round(t * 1e6))))
-        out.extend(msg.pack(mav))
+    log = TlogBuilder(1_700_000_000_000_000, vehicle)
+    put = log.put
 
     ground_s, glide = 10.0, (120.0, 140.0)
     voltage = 22.2
@@ -243,7 +239,7 @@ def write_foreign_tlog(path: Path, *, battery: bool = True) -> None:
             current_cA = int(round(power / voltage * 100))
             put(d["t"][j], mavlink1.MAVLink_sys_status_message(0, 0, 0, 500, int(voltage * 1000), current_cA, 80,
                                                                0, 0, 0, 0, 0, 0))
-    path.write_bytes(bytes(out))
+    log.write(path)
 
 
 @pytest.fixture(scope="module")

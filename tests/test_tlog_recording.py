@@ -10,7 +10,6 @@ PX4's NaN "unchanged" yaw. Read back with mavlink_bridge.recording.read_column.
 
 from __future__ import annotations
 
-import struct
 import subprocess
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from mavlink_bridge.recording import SIM_TIME, read_column, read_recording
 from mavlink_bridge.tlog_reader import TlogError
 from mavlink_bridge.tlog_recording import tlog_recording_path, write_tlog_recording
 from planner.scenario import Home
+from tlog_builder import TlogBuilder
 
 HOME = Home(47.3977420, 8.5455940, 488.0)
 R_M, V_MPS, ALT_M, PITCH_RAD = 200.0, 20.0, 80.0, 0.05
@@ -51,12 +51,8 @@ def truth(t_s: np.ndarray) -> dict[str, np.ndarray]:
 def write_px4_tlog(path: Path) -> None:
     vehicle = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
     gcs = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
-    start_us = 1_760_000_000_000_000
-    out = bytearray()
-
-    def put(t: float, msg, mav=vehicle) -> None:
-        out.extend(struct.pack(">Q", start_us + int(round(t * 1e6))))
-        out.extend(msg.pack(mav))
+    log = TlogBuilder(1_760_000_000_000_000, vehicle)
+    put = log.put
 
     put(0.0, mav2.MAVLink_mission_count_message(1, 1, len(MISSION_ENU), 0), gcs)
     for seq, (e, n, u) in enumerate(MISSION_ENU):
@@ -80,7 +76,7 @@ def write_px4_tlog(path: Path) -> None:
         if k % 2 == 0:
             cells = [int(VOLTAGE_V * 1000 / 4)] * 4 + [65535] * 6
             put(t, mav2.MAVLink_battery_status_message(0, 0, 0, 2500, cells, int(CURRENT_A * 100), -1, -1, 80))
-    path.write_bytes(bytes(out))
+    log.write(path)
 
 
 @pytest.fixture(scope="module")
