@@ -5,7 +5,7 @@
 
 Prints (1) Algorithm 1 on the `paper` preset: wall time, iterations, exact EE, and the share of
 wall time spent inside Clarabel (cvxpy's solver_stats.solve_time, summed by
-planner.power_step.clarabel_seconds); (2) one trajectory step (P2) for N = 100 ... 1600, each in
+planner.solver.clarabel_seconds); (2) one trajectory step (P2) for N = 100 ... 1600, each in
 a fresh process so that its peak memory (ru_maxrss) is its own: time of the first solve (build +
 compile + solve), of a second solve at the same iterate, Clarabel's share, and the fitted growth
 exponent of the per-step time against N (and its ratio to the N = 100 step, the baseline measured
@@ -72,17 +72,17 @@ def run_step_subprocess(n: int, reuse: bool | None) -> dict:
 
 
 def bench_algorithm1() -> None:
-    from planner import power_step as ps
+    from planner import solver
     from planner.algorithms import algorithm1
     from planner.evaluate import evaluate
     from planner.scenario import load_scenario
 
     s = load_scenario("paper")
-    c0 = ps.clarabel_seconds()
+    c0 = solver.clarabel_seconds()
     t0 = time.perf_counter()
     plan = algorithm1(s)
     wall = time.perf_counter() - t0
-    inside = ps.clarabel_seconds() - c0
+    inside = solver.clarabel_seconds() - c0
     m = evaluate(plan)
     print("== Algorithm 1 on 'paper' (N = %d)" % s.slots)
     print(f"wall {wall:.2f} s, iterations {plan.iterations - 1} (+ the initial point), converged {plan.converged} "

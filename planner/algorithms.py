@@ -43,7 +43,8 @@ from .channel import spectral_efficiency, squared_distance_m2
 from .circular import constant_powers
 from .evaluate import PlanMetrics, evaluate, slot_rates
 from .initial import initial_trajectory
-from .power_step import CLARABEL_ATTEMPTS, solve_power_step
+from .power_step import solve_power_step
+from .solver import CLARABEL_ATTEMPTS
 from .scenario import Scenario
 from .trajectory import IterationRecord, Trajectory
 from .trajectory_step import RobustForm, TrajectoryStepProblem, trajectory_step_problem

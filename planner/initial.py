@@ -41,7 +41,8 @@ from .bound import best_secrecy_point, secrecy_se_map
 from .circular import constant_powers
 from .energy import propulsion_power_W
 from .evaluate import evaluate
-from .power_step import solve_clarabel, solve_power_step
+from .power_step import solve_power_step
+from .solver import solve_clarabel
 from .scenario import Scenario
 from .trajectory import Trajectory
 from .trajectory_step import LENGTH_UNIT_M, kinematics_constraints

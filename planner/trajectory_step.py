@@ -55,7 +55,7 @@ Numerics (MODEL.md "Numerics"): lengths in units of ``LENGTH_UNIT_M = 100 m`` in
 problem, everything vectorised over slots (the only Python loop is over adversaries), and the
 problem is built ONCE per (scenario, mode, form) with cvxpy Parameters for every
 iterate-dependent number (it is DPP). Decision, from bench/plan.py's measurements: DPP re-use
-(compile once, then a sparse product per solve) only for N <= planner.power_step.DPP_REUSE_MAX_SLOTS;
+(compile once, then a sparse product per solve) only for N <= planner.solver.DPP_REUSE_MAX_SLOTS;
 its first compile grows like N^2.3 in time and memory (P2 at N = 400: 51 s and 9.5 GB), while a
 fresh compile of the same built problem (cvxpy ``ignore_dpp``) costs about 0.1-0.2 s per solve at
 N = 200-400 and grows linearly. Slots in which the UAV does not transmit (``p_u = 0``) are masked out of
@@ -75,7 +75,8 @@ import cvxpy as cp
 import numpy as np
 
 from .channel import squared_distance_m2
-from .power_step import CLARABEL_ATTEMPTS, DPP_REUSE_MAX_SLOTS, LN2, SolveOutcome, causality_constraints, solve_clarabel
+from .power_step import LN2, causality_constraints
+from .solver import CLARABEL_ATTEMPTS, DPP_REUSE_MAX_SLOTS, SolveOutcome, solve_clarabel
 from .scenario import Scenario
 from .errors import InputError
 
@@ -396,7 +397,7 @@ class TrajectoryStepProblem:
               a_mps2: np.ndarray | None = None) -> TrajectoryStep:
         """P2 at the iterate ``(q_m, v_mps)`` [m, m/s] with powers ``p_b_W``, ``p_u_W`` (N,) [W]
         and Dinkelbach ratio ``lam`` [(bit/s/Hz slot) per J] (0: secrecy or rate only);
-        ``attempts``: the Clarabel settings tried in turn (planner.power_step.solve_clarabel);
+        ``attempts``: the Clarabel settings tried in turn (planner.solver.solve_clarabel);
         ``launch_mps`` (2,): the launch velocity of a non-periodic mission (default ``v_mps[0]``);
         ``end_mps`` (2,): the iterate's end velocity ``v[N] + a[N] dt`` of a non-periodic mission
         [m/s] (default ``v_mps[-1]``), where the end's speed slack is linearised (see
