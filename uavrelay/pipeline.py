@@ -4,23 +4,36 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import Executor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from planner.algorithms import algorithm1, algorithm2, non_robust, zeng_ee
 from planner.circular import circular_plan
 from planner.errors import InputError
-from planner.files import atomic_write_text
 from planner.out_and_back import out_and_back_plan
 from planner.power_step import solve_power_step
-from planner.scenario import Scenario, scenario_to_toml
+from planner.scenario import Scenario
 from planner.trajectory import IterationRecord, Trajectory
+from mavlink_bridge.run_directory import RunDirectory
 
 from .summary import bound_entry, json_clean, plan_entry, write_summary
 
 __all__ = ["ALGORITHMS", "DEFAULT_ALGORITHMS", "PlanRun", "run_plan", "Reporter", "UnknownAlgorithmError"]
+
+
+@contextmanager
+def claimed(out: str | Path | RunDirectory, command: str, force: bool = False) -> Iterator[RunDirectory]:
+    """The run directory a stage writes: ``out`` itself when a caller already claimed it (validate
+    passes its directory to :func:`run_plan`), else ``out`` claimed for ``command``
+    (:meth:`mavlink_bridge.run_directory.RunDirectory.claim`: locked, never mixing two runs)."""
+    if isinstance(out, RunDirectory):
+        yield out
+        return
+    with RunDirectory.claim(out, command, force=force) as run_dir:
+        yield run_dir
 
 
 class UnknownAlgorithmError(InputError):
@@ -72,10 +85,10 @@ class PlanRun:
     summary: dict[str, Any] = field(default_factory=dict)
 
 
-def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS,
+def run_plan(scenario: Scenario, out_dir: str | Path | RunDirectory, algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS,
              reporter: Reporter | None = None, *, jobs: int = DEFAULT_JOBS,
              extra: dict[str, tuple[Callable[[Scenario], Trajectory], Scenario]] | None = None,
-             cache: bool = True, executor: Executor | None = None) -> PlanRun:
+             cache: bool = True, executor: Executor | None = None, force: bool = False) -> PlanRun:
     """Plan every requested algorithm (and ``extra`` name -> (function, scenario) tasks) in ``jobs``
     worker processes, or on ``executor`` when given (:func:`planner.parallel.plan_in_parallel`; the
     CLI passes :class:`uavrelay.engine.DaskExecutor`), and write the run directory's planning files.
@@ -90,17 +103,25 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
     planner's code); only misses go to the workers, and each is stored when done. A plan's summary
     entry says ``"cached": true`` when it came from the cache; its ``seconds`` is then the original
     planning time, not the time of this run.
+
+    ``out_dir`` is claimed for ``plan`` (:func:`claimed`; ``force`` replaces another command's run).
     """
     unknown = [a for a in algorithms if a not in ALGORITHMS]
     if unknown:
         raise UnknownAlgorithmError(f"unknown algorithm '{unknown[0]}': choose from {', '.join(ALGORITHMS)}")
+    with claimed(out_dir, "plan", force) as run_dir:
+        return _plan_into(run_dir, scenario, algorithms, reporter, jobs=jobs, extra=extra, cache=cache, executor=executor)
+
+
+def _plan_into(out: RunDirectory, scenario: Scenario, algorithms: tuple[str, ...], reporter: Reporter | None, *, jobs: int,
+               extra: dict[str, tuple[Callable[[Scenario], Trajectory], Scenario]] | None, cache: bool,
+               executor: Executor | None) -> PlanRun:
     from planner.bound import ee_upper_bound
     from planner.parallel import plan_in_parallel
     from planner.plan_cache import PlanCache, PlanCacheError, plan_key
 
     rep = reporter or Reporter()
-    out = Path(out_dir)
-    atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
+    out.write_scenario(scenario)
 
     run = PlanRun(scenario)
     t0 = time.perf_counter()
@@ -128,9 +149,7 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
 
     def finished(name: str, traj: Trajectory, cached: bool) -> None:
         traj = traj.replace(algorithm=name)
-        traj.save(out / "plans" / f"{name}.json")
-        if name == "algorithm1":
-            traj.save(out / "trajectory.json")
+        out.write_plan(name, traj, primary=name == "algorithm1")
         if store is not None and not cached and name in keys:
             try:
                 store.put(keys[name], traj)
@@ -140,7 +159,7 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
         entry = plan_entry(traj, ee_max_bit_per_J=bound.ee_max_bit_per_J if name in algorithms else None)
         entry["cached"] = cached
         run.summary["plans"][name] = entry
-        write_summary(out / "summary.json", run.summary)
+        write_summary(out.summary_path, run.summary)
         rep.done(name, (f"cached {keys[name][:12]}: " if cached else "")
                  + f"EE {entry['ee_bit_per_J']:.1f} bit/J, {entry['iterations']} iterations, "
                    f"{entry['seconds']:.1f} s{' when planned' if cached else ''}, "
@@ -156,7 +175,7 @@ def run_plan(scenario: Scenario, out_dir: str | Path, algorithms: tuple[str, ...
     run.plans = {name: planned[name] for name in tasks}  # in the order asked for
     run.summary["plans"] = {name: run.summary["plans"][name] for name in tasks}
     run.summary["planning_wall_seconds"] = time.perf_counter() - t0  # bound, cache look-ups and planning
-    write_summary(out / "summary.json", run.summary)
+    write_summary(out.summary_path, run.summary)
     rep.note(f"planning: {len(planned)} plans ({len(hits)} from the cache) in {run.summary['planning_wall_seconds']:.1f} s")
     return run
 
@@ -198,7 +217,7 @@ class ValidateRun:
 def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str, ...] = DEFAULT_AIRCRAFT,
                  algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS, options: FlightOptions = FlightOptions(),
                  reporter: Reporter | None = None, jobs: int = DEFAULT_JOBS, cache: bool = True,
-                 executor: Executor | None = None) -> ValidateRun:
+                 executor: Executor | None = None, force: bool = False) -> ValidateRun:
     """The main job (CONTRACT.md ``uavrelay validate``), writing the whole run directory.
 
     1. identify each airframe's c1, c2 and stall speed from JSBSim trims;
@@ -214,15 +233,23 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
 
     A failed flight is recorded with its reason and the run goes on; nothing written is lost.
     ``summary.json`` gains ``wall_seconds`` (this call, imports and outputs included) and
-    ``planning_wall_seconds`` (:func:`run_plan`'s share of it).
+    ``planning_wall_seconds`` (:func:`run_plan`'s share of it). ``out_dir`` is claimed for
+    ``validate`` (:func:`claimed`; ``force`` replaces another command's run).
     """
+    with claimed(out_dir, "validate", force) as run_dir:
+        return _validate_into(run_dir, scenario, aircraft=aircraft, algorithms=algorithms, options=options,
+                              reporter=reporter, jobs=jobs, cache=cache, executor=executor)
+
+
+def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str, ...], algorithms: tuple[str, ...],
+                   options: FlightOptions, reporter: Reporter | None, jobs: int, cache: bool,
+                   executor: Executor | None) -> ValidateRun:
     t_run = time.perf_counter()
     from flight_sim.fly import fly
     from flight_sim.identify import identify
     from flight_sim.validation import airframe_scenario, ee_ranking
 
     rep = reporter or Reporter()
-    out = Path(out_dir)
     if PRIMARY_PLAN not in algorithms:
         algorithms = (PRIMARY_PLAN, *algorithms)
 
@@ -287,7 +314,7 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
                 results[plan_name] = res
                 entry = flight_summary(res, traj, plan_name, ident)
                 primary = (plan_name, name, mode) == (PRIMARY_PLAN, PRIMARY_AIRCRAFT, PRIMARY_MODE)
-                res.log.save(out / "flight.parquet" if primary else out / "flights" / f"{entry['name']}.parquet")
+                res.log.save(out.flight_path(entry["name"], primary=primary))
                 if primary:
                     summary["flight"] = entry
                 entries.append(entry)
@@ -296,24 +323,24 @@ def run_validate(scenario: Scenario, out_dir: str | Path, *, aircraft: tuple[str
                 rep.done(entry["name"], _flight_line(entry))
             summary["flights"] = entries
             summary["rankings"][f"{name}-{mode}"] = ee_ranking(plans_for[name], results).as_dict()
-            write_summary(out / "summary.json", summary)
+            write_summary(out.summary_path, summary)
     if "flight" not in summary and entries:
         summary["flight"] = entries[0]
-    write_summary(out / "summary.json", summary)
+    write_summary(out.summary_path, summary)
 
     from mavlink_bridge import write_run_outputs as write_mavlink_outputs
 
     # mission_energy.csv from the first airframe's identified electrical power (the mission is the primary plan's)
-    exported = write_mavlink_outputs(out, energy_model=idents[aircraft[0]].electrical if aircraft else None)
+    exported = write_mavlink_outputs(out.root, energy_model=idents[aircraft[0]].electrical if aircraft else None)
     rep.note(f"mission: {len(exported.mission.items)} items; wrote " + ", ".join(p.name for p in exported.paths))
     from .report import write_run_outputs as write_looking_outputs
 
-    looked = write_looking_outputs(out, primary=PRIMARY_PLAN)
+    looked = write_looking_outputs(out.root, primary=PRIMARY_PLAN)
     rep.note(f"recording, {len(looked.figures)} figures and report.md written "
              f"({looked.recording_s + looked.figures_s + looked.report_s:.1f} s)")
     summary["wall_seconds"] = time.perf_counter() - t_run  # the whole run, outputs included
-    write_summary(out / "summary.json", summary)
-    return ValidateRun(plan_run, summary, failed, out)
+    write_summary(out.summary_path, summary)
+    return ValidateRun(plan_run, summary, failed, out.root)
 
 
 def flight_wind_ned_mps(scenario: Scenario, options: FlightOptions = FlightOptions()) -> tuple[float, float, float]:
@@ -378,29 +405,38 @@ def load_flight_source(source: str | Path, scenario: Scenario) -> tuple[Trajecto
 
 def run_fly(source: str | Path, out_dir: str | Path, *, aircraft: str = PRIMARY_AIRCRAFT, mode: str | None = None,
             scenario: Scenario | None = None, laps: int = 1, options: FlightOptions = FlightOptions(),
-            braking: str = "speed_brake", reporter: Reporter | None = None) -> dict[str, Any]:
+            braking: str = "speed_brake", reporter: Reporter | None = None, force: bool = False) -> dict[str, Any]:
     """Fly one trajectory or mission file; write ``flight.parquet`` and ``flight.json`` (its
     CONTRACT.md ``flight`` entry) into ``out_dir``; return the entry.
 
-    ``mode`` defaults to tracking for a trajectory and mission for a mission file.
+    ``mode`` defaults to tracking for a trajectory and mission for a mission file. ``out_dir`` is
+    claimed for ``fly`` (:func:`claimed`) before the flight starts.
     """
-    from flight_sim.fly import fly
-    from flight_sim.identify import identify
     from planner.scenario import load_scenario
 
     rep = reporter or Reporter()
     traj, waypoints = load_flight_source(source, scenario or load_scenario("paper"))
+    with claimed(out_dir, "fly", force) as out:
+        return _fly_into(out, traj, waypoints, Path(source).name, aircraft=aircraft, mode=mode, laps=laps,
+                         options=options, braking=braking, reporter=rep)
+
+
+def _fly_into(out: RunDirectory, traj: Trajectory, waypoints: Any, source_name: str, *, aircraft: str, mode: str | None,
+              laps: int, options: FlightOptions, braking: str, reporter: Reporter) -> dict[str, Any]:
+    from flight_sim.fly import fly
+    from flight_sim.identify import identify
+
+    rep = reporter
     mode = mode or ("mission" if waypoints is not None else "tracking")
     ident = identify(aircraft)
-    rep.start(f"flying {Path(source).name} on {aircraft}, {mode} mode")
+    rep.start(f"flying {source_name} on {aircraft}, {mode} mode")
     res = fly(traj, aircraft=aircraft, mode=mode, waypoints=waypoints, laps=laps, wind_ned_mps=options.wind_ned_mps,
               turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2), braking=braking)
     entry = flight_summary(res, traj, traj.algorithm, ident)
-    out = Path(out_dir)
-    res.log.save(out / "flight.parquet")
+    res.log.save(out.flight_log_path)
     import json
 
-    atomic_write_text(out / "flight.json", json.dumps(json_clean(entry), indent=1))
+    out.write_text(out.flight_entry_path, json.dumps(json_clean(entry), indent=1))
     rep.done(entry["name"], _flight_line(entry))
     return entry
 
@@ -425,7 +461,8 @@ class CalibrateRun:
 
 def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "aerosonde",
                   iterations: int = DEFAULT_CALIBRATION_ITERATIONS, mode: str = PRIMARY_MODE,
-                  options: FlightOptions = FlightOptions(), reporter: Reporter | None = None) -> CalibrateRun:
+                  options: FlightOptions = FlightOptions(), reporter: Reporter | None = None,
+                  force: bool = False) -> CalibrateRun:
     """The calibration loop of the flight-aware planning issue, writing a run directory.
 
     Iteration k plans Algorithm 1 flight-aware for ``aircraft`` (``eta = 0``, its stall speed,
@@ -440,19 +477,26 @@ def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "a
     own model's error against the measured thrust work that matches it (eta = 0: the positive)
     and the fitted coefficients go to ``summary.json`` ``calibration`` and ``report.md``.
     A flight that fails or a log the fit cannot use ends the loop with that iteration's status.
+    ``out_dir`` is claimed for ``calibrate`` (:func:`claimed`).
     """
+    if iterations < 1:
+        raise InputError(f"calibrate: iterations = {iterations!r}, expected >= 1")
+    with claimed(out_dir, "calibrate", force) as out:
+        return _calibrate_into(out, scenario, aircraft=aircraft, iterations=iterations, mode=mode, options=options,
+                               reporter=reporter)
+
+
+def _calibrate_into(out: RunDirectory, scenario: Scenario, *, aircraft: str, iterations: int, mode: str,
+                    options: FlightOptions, reporter: Reporter | None) -> CalibrateRun:
     from flight_sim.fly import fly
     from flight_sim.identify import identify
     from flight_sim.log_fit import LogFitError, fit_log, read_parquet_series
     from flight_sim.validation import airframe_scenario, flight_entry, flown_secrecy_bits, supplied_energy_J
 
-    if iterations < 1:
-        raise InputError(f"calibrate: iterations = {iterations!r}, expected >= 1")
     rep = reporter or Reporter()
-    out = Path(out_dir)
     t_run = time.perf_counter()
     ident = identify(aircraft)
-    atomic_write_text(out / "scenario.toml", scenario_to_toml(scenario))
+    out.write_scenario(scenario)
     c1, c2 = scenario.c1_kg_per_m, scenario.c2_kg_m3_per_s4
     summary: dict[str, Any] = {"scenario": scenario.name, "aircraft": aircraft, "mode": mode, "plans": {},
                                "flights": [], "calibration": []}
@@ -465,13 +509,13 @@ def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "a
         name = f"calibration_{k}"
         rep.start(f"calibration {k + 1}/{iterations}: planning with c1 = {c1:.4g}, c2 = {c2:.4g}")
         plan = algorithm1(own, initial=previous).replace(algorithm=name)
-        plan.save(out / "plans" / f"{name}.json")
+        out.write_plan(name, plan)
         summary["plans"][name] = plan_entry(plan)
         rep.start(f"calibration {k + 1}/{iterations}: flying {name} on {aircraft}, {mode} mode")
         res = fly(plan, aircraft=aircraft, mode=mode, wind_ned_mps=options.wind_ned_mps,
                   turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2))
         entry = flight_entry(res, name, aircraft, mode, identification=ident, scenario=own)
-        log_path = out / "flights" / f"{entry['name']}.parquet"
+        log_path = out.flight_path(entry["name"])
         res.log.save(log_path)
         summary["flights"].append(entry)
         record: dict[str, Any] = {
@@ -489,7 +533,7 @@ def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "a
         except LogFitError as exc:
             record["status"] = f"failed: log fit: {exc}"
             fit = None
-        write_summary(out / "summary.json", summary)
+        write_summary(out.summary_path, summary)
         if fit is None or fit.thrust is None or record["flown_ee_bit_per_J"] is None:
             rep.note(f"calibration stopped at iteration {k}: {record['status']}")
             break
@@ -498,7 +542,7 @@ def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "a
                             "fit_rms_W": fit.thrust.fit_rms_W, "samples_used": fit.samples_used}
         rep.done(name, f"plan EE {record['plan_ee_bit_per_J']:.1f} bit/J, flown EE {record['flown_ee_bit_per_J']:.1f} bit/J, "
                        f"own model {record['own_model_error_pct']:+.1f} %; fitted c1 = {fit.thrust.c1:.4g}, c2 = {fit.thrust.c2:.4g}")
-        write_summary(out / "summary.json", summary)
+        write_summary(out.summary_path, summary)
         if k > 0:
             before = records[k - 1]["flown_ee_bit_per_J"]
             if abs(record["flown_ee_bit_per_J"] - before) < CALIBRATION_TOL * abs(before):
@@ -507,8 +551,8 @@ def run_calibrate(scenario: Scenario, out_dir: str | Path, *, aircraft: str = "a
         c1, c2, previous = fit.thrust.c1, fit.thrust.c2, plan
     summary["calibration_converged"] = converged
     summary["wall_seconds"] = time.perf_counter() - t_run
-    write_summary(out / "summary.json", summary)
+    write_summary(out.summary_path, summary)
     from .report import calibration_report
 
-    atomic_write_text(out / "report.md", calibration_report(summary))
-    return CalibrateRun(records, converged, summary, out)
+    out.write_text(out.report_path, calibration_report(summary))
+    return CalibrateRun(records, converged, summary, out.root)
