@@ -60,7 +60,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -69,6 +68,7 @@ import numpy as np
 
 from .energy import EnergyModel
 from .errors import InputError
+from .files import parse_toml_limited, read_text_limited
 
 __all__ = [
     "AirframeLimits",
@@ -79,6 +79,14 @@ __all__ = [
     "ScenarioError",
     "PRESETS",
     "load_scenario",
+    "MAX_SLOTS",
+    "MAX_HORIZON_S",
+    "MAX_POSITION_M",
+    "MAX_SPEED_MPS",
+    "MAX_ALTITUDE_M",
+    "MAX_MAGNITUDE",
+    "MAX_SCENARIO_FILE_BYTES",
+    "check_name",
     "scenario_from_dict",
     "scenario_to_dict",
     "scenario_to_toml",
@@ -87,6 +95,76 @@ __all__ = [
 
 class ScenarioError(InputError):
     """A scenario field breaks a rule; the message names the field, the value and the rule."""
+
+
+# -- limits (README "Reliability"): each refused at load with its range --------------------------
+MAX_SLOTS = 5000
+"""Most slots N a scenario may have. Every planner step is one convex problem with O(N)
+variables and constraints (MODEL.md); at the paper's N = 200 one Algorithm 1 run takes tens of
+seconds, and 100,000 slots ran for minutes at 1.7 GB before the first iteration (issue 12).
+5000 keeps a step within what the two-core CI machine solves in minutes and a trajectory file
+within 3 MB."""
+
+MAX_HORIZON_S = 3600.0
+"""Longest mission horizon T [s]: one hour, a small fixed-wing's endurance, and what a JSBSim
+flight of the plan must then simulate (at 120 Hz: 432,000 steps)."""
+
+MAX_POSITION_M = 100_000.0
+"""Largest |east| or |north| [m] of any point (nodes, start, adversaries, a plan's positions):
+the east-north tangent plane around home, which the missions, the flight's guidance and the
+recording share, is a local frame (the tangent plane departs from the ellipsoid by d^2 / 2R =
+0.8 km at 100 km). A point at 1e308 m is refused, not turned into a one-waypoint mission."""
+
+MAX_SPEED_MPS = 340.0
+"""Largest uav.v_max_mps [m/s]: the speed of sound at sea level; the power model (c1 v^3 +
+c2 / v) is a subsonic one and no airframe of the project flies faster."""
+
+MAX_ALTITUDE_M = 10_000.0
+"""Largest uav.altitude_m above home and |home.alt_m| [m]: within JSBSim's standard atmosphere
+and far above any small UAV's ceiling."""
+
+MAX_MAGNITUDE = 1e12
+"""Largest magnitude of any other number of a scenario (SI units; dB fields: 300 dB): beyond
+any physical value here, and small enough that the energy model (c1 v^3) and the rates stay
+far inside the double range (10 ** (1e5 / 10) raised OverflowError before)."""
+
+MAX_DB = 300.0
+"""Largest |noise_dBm| and |beta0_dB| (10^30 in linear units)."""
+
+MAX_SCENARIO_FILE_BYTES = 2**20
+"""Largest scenario TOML file [bytes] (1 MiB; a resolved scenario is about 3 kB)."""
+
+MAX_NAME_CHARS = 64
+"""Longest scenario name a file may give (it names a run directory; the names derived from it,
+``NAME-non-robust`` and ``NAME-AIRFRAME``, must stay within the file systems' 255 bytes, and
+:func:`validate` allows those up to :data:`MAX_DERIVED_NAME_CHARS`)."""
+
+MAX_DERIVED_NAME_CHARS = 200
+
+
+def check_name(value: Any, field_name: str = "name", error: type[InputError] | None = None, *,
+               max_chars: int = MAX_NAME_CHARS, what: str = "scenario field") -> str:
+    """``value`` if it is a valid file name (a run's name is a directory under ``runs/``, not a
+    path): a non-empty string of at most ``max_chars`` characters, no ``/`` or ``\\``,
+    not ``.`` or ``..``, no control character (NUL included), not starting with ``-`` (it would
+    read as an option) and no leading or trailing space. Raises ``error`` (default
+    :class:`ScenarioError`) naming the field (``what 'field_name'``), the value and the rule."""
+    err = error or ScenarioError
+    rule = None
+    if not isinstance(value, str) or not value:
+        rule = "must be a non-empty string"
+    elif len(value) > max_chars:
+        rule = f"must have at most {max_chars} characters (it has {len(value)})"
+    elif "/" in value or "\\" in value or value in (".", ".."):
+        rule = "must be a file name, not a path (no '/', '\\', '.' or '..'): it names the run directory"
+    elif any(ord(c) < 32 or ord(c) == 127 for c in value):
+        rule = "must not hold control characters (NUL included)"
+    elif value.startswith("-") or value != value.strip():
+        rule = "must not start with '-' or begin or end with a space"
+    if rule is not None:
+        shown = value if not isinstance(value, str) or len(value) <= 120 else value[:120] + "..."
+        raise err(f"{what} '{field_name}' = {shown!r}: {rule}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -298,7 +376,10 @@ def _fail(field_name: str, value: Any, rule: str) -> ScenarioError:
 def _number(path: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _fail(path, value, "must be a number (units are in the key's name)")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:
+        raise _fail(path, value, "is outside the range of a double") from None
     if not math.isfinite(x):
         raise _fail(path, value, "must be finite (no NaN or infinity)")
     return x
@@ -316,9 +397,7 @@ def _convert(path: str, kind: str, value: Any) -> Any:
             raise _fail(path, value, "must be true or false")
         return value
     if kind == "str":
-        if not isinstance(value, str) or not value:
-            raise _fail(path, value, "must be a non-empty string")
-        return value
+        return check_name(value, path)
     if kind == "pos":
         if not isinstance(value, (list, tuple)) or len(value) != 2:
             raise _fail(path, value, "must be a pair [east_m, north_m]")
@@ -345,7 +424,7 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     data = dict(data)
     preset = data.pop("preset", None)
     if preset is not None:
-        if preset not in PRESETS:
+        if not isinstance(preset, str) or preset not in PRESETS:
             raise _fail("preset", preset, f"must be one of {sorted(PRESETS)}")
         data = _merge(PRESETS[preset], data)
 
@@ -414,16 +493,31 @@ def validate(s: Scenario) -> None:
             raise _fail(_QUALIFIED.get(name, name), value, "must be > 0")
 
     # Scenarios built in Python (with_changes, dataclasses.replace) skip the TOML parser's checks.
+    check_name(s.name, "name", max_chars=MAX_DERIVED_NAME_CHARS)
+    if isinstance(s.slots, bool) or not isinstance(s.slots, (int, np.integer)):
+        raise _fail("mission.slots", s.slots, "must be a whole number")
     for f in dataclasses.fields(Scenario):
         value = getattr(s, f.name)
-        if isinstance(value, float) and not math.isfinite(value):
-            raise _fail(_QUALIFIED.get(f.name, f.name), value, "must be finite (no NaN or infinity)")
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                raise _fail(_QUALIFIED.get(f.name, f.name), value, "must be finite (no NaN or infinity)")
+            db = f.name.endswith("_dB") or f.name.endswith("_dBm")
+            limit = MAX_DB if db else MAX_MAGNITUDE
+            if abs(value) > limit:
+                raise _fail(_QUALIFIED.get(f.name, f.name), value, f"must lie in [-{limit:g}, {limit:g}] "
+                            f"(planner.scenario.{'MAX_DB' if db else 'MAX_MAGNITUDE'})")
     for name, point in (("user_m", s.user_m), ("bs_m", s.bs_m), ("start_m", s.start_m), ("wind_en_mps", s.wind_en_mps)):
         if point is not None and not all(math.isfinite(x) for x in point):
             raise _fail(_QUALIFIED[name], point, "must be finite (no NaN or infinity)")
+        if point is not None and name != "wind_en_mps" and max(abs(x) for x in point) > MAX_POSITION_M:
+            raise _fail(_QUALIFIED[name], point, f"must lie within {MAX_POSITION_M:g} m of the origin in east and north "
+                        "(a local east-north frame; planner.scenario.MAX_POSITION_M)")
     for i, d in enumerate(s.adversaries):
         if not all(math.isfinite(x) for x in (*d.center_m, d.radius_m)):
             raise _fail(f"adversary[{i}]", d, "must be finite (no NaN or infinity)")
+        if max(abs(x) for x in d.center_m) > MAX_POSITION_M or d.radius_m > MAX_POSITION_M:
+            raise _fail(f"adversary[{i}].center_m", list(d.center_m), f"centre and radius must lie within {MAX_POSITION_M:g} m "
+                        "(a local east-north frame; planner.scenario.MAX_POSITION_M)")
 
     def non_negative(name: str, value: float) -> None:
         if not value >= 0:
@@ -434,6 +528,17 @@ def validate(s: Scenario) -> None:
         positive(name, getattr(s, name))
     if s.slots < 3:
         raise _fail("mission.slots", s.slots, "must be >= 3 (the BS sends in 1..N-1, the UAV forwards in 2..N)")
+    if s.slots > MAX_SLOTS:
+        raise _fail("mission.slots", s.slots, f"must lie in [3, {MAX_SLOTS}] (planner.scenario.MAX_SLOTS: "
+                    "every planner step is one convex problem over all N slots)")
+    if s.horizon_s > MAX_HORIZON_S:
+        raise _fail("mission.horizon_s", s.horizon_s, f"must lie in (0, {MAX_HORIZON_S:g}] s (one hour; planner.scenario.MAX_HORIZON_S)")
+    if s.v_max_mps > MAX_SPEED_MPS:
+        raise _fail("uav.v_max_mps", s.v_max_mps, f"must lie in (0, {MAX_SPEED_MPS:g}] m/s (subsonic; planner.scenario.MAX_SPEED_MPS)")
+    if s.altitude_m > MAX_ALTITUDE_M:
+        raise _fail("uav.altitude_m", s.altitude_m, f"must lie in (0, {MAX_ALTITUDE_M:g}] m above home (planner.scenario.MAX_ALTITUDE_M)")
+    if abs(s.home.alt_m) > MAX_ALTITUDE_M:
+        raise _fail("home.alt_m", s.home.alt_m, f"must lie in [-{MAX_ALTITUDE_M:g}, {MAX_ALTITUDE_M:g}] m (planner.scenario.MAX_ALTITUDE_M)")
     if s.v_min_mps > s.v_max_mps:
         raise _fail("uav.v_min_mps", s.v_min_mps, f"must not exceed uav.v_max_mps = {s.v_max_mps}")
     if not 0.0 <= s.recovery_efficiency <= 1.0:
@@ -461,6 +566,10 @@ def validate(s: Scenario) -> None:
                 f"adversary[{i}].radius_m", d.radius_m,
                 f"the disk covers the user (centre {dist:.1f} m from the user): no positive worst-case secrecy is possible",
             )
+    for name in ("lat_deg", "lon_deg", "alt_m"):
+        value = getattr(s.home, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise _fail(f"home.{name}", value, "must be a finite number")
     if not (-90.0 <= s.home.lat_deg <= 90.0):
         raise _fail("home.lat_deg", s.home.lat_deg, "must lie in [-90, 90]")
     if not (-180.0 <= s.home.lon_deg <= 180.0):
@@ -479,14 +588,20 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if text in PRESETS:
         return scenario_from_dict({"preset": text})
     path = Path(text)
-    if not path.is_file():
-        raise ScenarioError(f"scenario '{text}': neither a preset ({', '.join(sorted(PRESETS))}) nor a readable TOML file")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"scenario file '{path}': not valid TOML: {exc}") from None
+        is_file = "\0" not in text and path.is_file()
+    except (OSError, ValueError):   # a name too long for the file system
+        is_file = False
+    if not is_file:
+        raise ScenarioError(f"scenario {text[:200]!r}: neither a preset ({', '.join(sorted(PRESETS))}) nor a readable TOML file")
+    source = f"scenario file '{path}'"
+    data = parse_toml_limited(read_text_limited(path, source, ScenarioError, max_bytes=MAX_SCENARIO_FILE_BYTES),
+                              source, ScenarioError)
     data.setdefault("name", path.stem)
-    return scenario_from_dict(data)
+    try:
+        return scenario_from_dict(data)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
 
 
 def scenario_to_dict(s: Scenario) -> dict[str, Any]:

@@ -14,13 +14,28 @@ from typing import Any
 
 import numpy as np
 
-from .files import atomic_write_text
-from .scenario import Scenario, ScenarioError, scenario_from_dict, scenario_to_dict
+from .files import atomic_write_text, parse_json_limited, read_text_limited
+from .scenario import (MAX_DERIVED_NAME_CHARS, MAX_POSITION_M, MAX_SPEED_MPS, Scenario, ScenarioError, check_name,
+                       scenario_from_dict, scenario_to_dict)
 from .errors import InputError
 
-__all__ = ["IterationRecord", "Trajectory", "TrajectoryError", "FORMAT", "kinematics_residual_m"]
+__all__ = ["IterationRecord", "Trajectory", "TrajectoryError", "FORMAT", "KINEMATICS_TOLERANCE",
+           "MAX_GROUND_SPEED_MPS", "kinematics_residuals", "kinematics_residual_m"]
 
 FORMAT = "uavrelay.trajectory/1"
+
+KINEMATICS_TOLERANCE = 1e-3
+"""Largest kinematics residual [m for positions, m/s for velocities] a loaded trajectory may
+have (:func:`kinematics_residual_m`). Every planner of the project writes plans whose residual is
+at most 1.3e-11 (measured over 90 plans of every algorithm, N = 40..200, in the plan cache and
+in run directories): the tolerance is eight orders above that and still far below anything a
+flight could show, so a file whose positions contradict its velocities is refused instead of
+flown and reported ok (issue 12)."""
+
+MAX_GROUND_SPEED_MPS = 2 * MAX_SPEED_MPS
+"""Largest ground speed [m/s] in a loaded trajectory: an airspeed up to
+:data:`planner.scenario.MAX_SPEED_MPS` plus a wind below it. (Consistent kinematics alone do not
+bound the speed: v, -v, v, ... with a = -2 v / dt stays in place.)"""
 
 
 class TrajectoryError(InputError):
@@ -134,7 +149,8 @@ class Trajectory:
     def from_json_dict(d: dict[str, Any], source: str = "trajectory") -> "Trajectory":
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             got = d.get("format") if isinstance(d, dict) else type(d).__name__
-            raise TrajectoryError(f"{source}: field 'format' is {got!r}, expected {FORMAT!r}")
+            shown = repr(got) if len(repr(got)) <= 80 else repr(got)[:80] + "..."
+            raise TrajectoryError(f"{source}: field 'format' is {shown}, expected {FORMAT!r}")
         if "scenario" not in d:
             raise TrajectoryError(f"{source}: field 'scenario' is missing")
         if not isinstance(d["scenario"], dict):
@@ -147,10 +163,13 @@ class Trajectory:
         def arr(key: str) -> np.ndarray:
             if key not in d:
                 raise TrajectoryError(f"{source}: field '{key}' is missing")
+            raw = d[key]
+            if not isinstance(raw, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in raw):
+                raise TrajectoryError(f"{source}: field '{key}' is not an array of numbers")
             try:
-                values = np.asarray(d[key], dtype=float)
-            except (TypeError, ValueError):
-                raise TrajectoryError(f"{source}: field '{key}' is not an array of numbers") from None
+                values = np.asarray(raw, dtype=float)
+            except (TypeError, ValueError, OverflowError):
+                raise TrajectoryError(f"{source}: field '{key}' is not an array of numbers (finite doubles)") from None
             if values.shape != (scenario.slots,):
                 raise TrajectoryError(f"{source}: field '{key}' is not an array of numbers of length N = "
                                       f"{scenario.slots} (shape {values.shape})")
@@ -161,17 +180,23 @@ class Trajectory:
             raise TrajectoryError(f"{source}: field 'history' is a {type(raw_history).__name__}, expected a list of iteration records")
         records = []
         for i, h in enumerate(raw_history):
-            try:
-                records.append(IterationRecord.from_dict(h))
-            except (AttributeError, TypeError) as exc:  # not a table, or a required key missing
-                raise TrajectoryError(f"{source}: field 'history[{i}]' = {h!r} is not an iteration record ({exc})") from None
-        try:
-            seconds = float(d.get("seconds", 0.0))
-        except (TypeError, ValueError):
-            raise TrajectoryError(f"{source}: field 'seconds' = {d.get('seconds')!r}, expected a number [s]") from None
+            records.append(_iteration_record(h, f"{source}: field 'history[{i}]'"))
+        seconds = d.get("seconds", 0.0)
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 0 <= seconds < math.inf:
+            raise TrajectoryError(f"{source}: field 'seconds' = {seconds!r}, expected a finite number >= 0 [s]")
+        seconds = float(seconds)
+        converged = d.get("converged", True)
+        if not isinstance(converged, bool):
+            raise TrajectoryError(f"{source}: field 'converged' = {converged!r}, expected true or false")
+        status = d.get("status", "optimal")
+        if not isinstance(status, str) or len(status) > 1000:
+            raise TrajectoryError(f"{source}: field 'status' = {status!r:.80}, expected a string (at most 1000 characters)")
+        algorithm = check_name(d.get("algorithm", "unknown"), "algorithm", TrajectoryError, max_chars=MAX_DERIVED_NAME_CHARS,
+                               what=f"{source}: field")
 
         dt = d.get("dt")
-        if not isinstance(dt, (int, float)) or not math.isclose(float(dt), scenario.dt_s, rel_tol=1e-9):
+        if (isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt)
+                or not math.isclose(float(dt), scenario.dt_s, rel_tol=1e-9)):
             raise TrajectoryError(f"{source}: field 'dt' = {dt!r} does not match the scenario's T/N = {scenario.dt_s}")
         arrays = dict(
             q_m=np.column_stack([arr("x"), arr("y")]),
@@ -182,36 +207,92 @@ class Trajectory:
             zeta=arr("zeta"),
         )
         try:
-            return Trajectory(
-                algorithm=str(d.get("algorithm", "unknown")),
+            traj = Trajectory(
+                algorithm=algorithm,
                 scenario=scenario,
                 **arrays,
                 history=tuple(records),
-                converged=bool(d.get("converged", True)),
-                status=str(d.get("status", "optimal")),
+                converged=converged,
+                status=status,
                 seconds=seconds,
             )
         except TrajectoryError as exc:  # the dataclass's own checks (e.g. NaN), naming the field
             raise TrajectoryError(f"{source}: {exc}") from None
+        check_loaded_kinematics(traj, source)
+        return traj
 
     @staticmethod
     def load(path: str | Path) -> "Trajectory":
         """Read a trajectory JSON file; raises :class:`TrajectoryError` naming what is wrong."""
         p = Path(path)
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise TrajectoryError(f"trajectory file '{p}': not found") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise TrajectoryError(f"trajectory file '{p}': not valid JSON: {exc}") from None
-        return Trajectory.from_json_dict(data, source=f"trajectory file '{p}'")
+        source = f"trajectory file '{p}'"
+        data = parse_json_limited(read_text_limited(p, source, TrajectoryError), source, TrajectoryError)
+        return Trajectory.from_json_dict(data, source=source)
+
+
+_RECORD_NUMBERS = ("ee_bit_per_J", "lower_bound", "seconds", "secrecy_bits", "energy_J", "energy_bound_J")
+
+
+def _iteration_record(h: Any, where: str) -> IterationRecord:
+    """An :class:`IterationRecord` from its JSON table, each field's type checked (``where`` names it)."""
+    if not isinstance(h, dict):
+        raise TrajectoryError(f"{where} = {h!r:.80} is not an iteration record (a table)")
+    for key in ("iteration", "ee_bit_per_J", "lower_bound", "seconds"):
+        if key not in h:
+            raise TrajectoryError(f"{where}: key '{key}' is missing")
+    it = h["iteration"]
+    if isinstance(it, bool) or not isinstance(it, int) or it < 0:
+        raise TrajectoryError(f"{where}.iteration = {it!r:.80}, expected a whole number >= 0")
+    for key in _RECORD_NUMBERS:
+        v = h.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise TrajectoryError(f"{where}.{key} = {v!r:.80}, expected a number or null")
+    if not isinstance(h.get("status", "optimal"), str):
+        raise TrajectoryError(f"{where}.status = {h['status']!r:.80}, expected a string")
+    return IterationRecord.from_dict(h)
+
+
+def check_loaded_kinematics(traj: Trajectory, source: str = "trajectory") -> None:
+    """Refuse (:class:`TrajectoryError`) a trajectory that cannot be a plan: a position beyond
+    :data:`planner.scenario.MAX_POSITION_M`, a ground speed beyond :data:`MAX_GROUND_SPEED_MPS`,
+    or kinematics whose residual (:func:`kinematics_residuals`) exceeds
+    :data:`KINEMATICS_TOLERANCE`; the message names the slot, the residual and the tolerance."""
+    q_abs = np.abs(traj.q_m)
+    if q_abs.max(initial=0.0) > MAX_POSITION_M:
+        n, axis = np.unravel_index(int(np.argmax(q_abs)), q_abs.shape)
+        key = "xy"[axis]
+        raise TrajectoryError(f"{source}: field '{key}' = {traj.q_m[n, axis]!r} at slot {n + 1}: positions must lie within "
+                              f"{MAX_POSITION_M:g} m of the origin (planner.scenario.MAX_POSITION_M)")
+    speed = np.hypot(traj.v_mps[:, 0], traj.v_mps[:, 1])
+    if speed.max(initial=0.0) > MAX_GROUND_SPEED_MPS:
+        n = int(np.argmax(speed))
+        raise TrajectoryError(f"{source}: fields 'vx', 'vy': speed {speed[n]:.6g} m/s at slot {n + 1} exceeds "
+                              f"{MAX_GROUND_SPEED_MPS:g} m/s (planner.trajectory.MAX_GROUND_SPEED_MPS)")
+    rq, rv = kinematics_residuals(traj)
+    worst_q = np.abs(rq).max(axis=1, initial=0.0) if len(rq) else np.zeros(0)
+    worst_v = np.abs(rv).max(axis=1, initial=0.0) if len(rv) else np.zeros(0)
+    worst = float(max(worst_q.max(initial=0.0), worst_v.max(initial=0.0)))
+    if worst > KINEMATICS_TOLERANCE:
+        if worst_q.max(initial=0.0) >= worst_v.max(initial=0.0):
+            n, what = int(np.argmax(worst_q)), f"q[n+1] - q[n] - v[n] dt - a[n] dt^2/2 = {worst:.6g} m"
+        else:
+            n, what = int(np.argmax(worst_v)), f"v[n+1] - v[n] - a[n] dt = {worst:.6g} m/s"
+        nxt = n + 2 if n + 1 < traj.scenario.slots else 1
+        raise TrajectoryError(f"{source}: kinematics inconsistent: between slots {n + 1} and {nxt}, {what} exceeds the "
+                              f"tolerance {KINEMATICS_TOLERANCE:g} (positions x, y must follow from vx, vy, ax, ay; MODEL.md)")
 
 
 def kinematics_residual_m(traj: Trajectory) -> float:
-    """Largest violation of the linear kinematics (and periodic closure) [m or m/s].
+    """Largest violation of the linear kinematics (and periodic closure) [m or m/s]: the largest
+    magnitude in :func:`kinematics_residuals`."""
+    rq, rv = kinematics_residuals(traj)
+    return float(max(np.abs(rq).max(initial=0.0), np.abs(rv).max(initial=0.0)))
 
-    ``q[n+1] - q[n] - v[n] dt - a[n] dt^2/2`` and ``v[n+1] - v[n] - a[n] dt`` for n = 1..N-1,
-    plus the wrap-around from N to 1 when the scenario is periodic.
+
+def kinematics_residuals(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """The residuals of the linear kinematics (MODEL.md), each (M, 2) east/north:
+    ``q[n+1] - q[n] - v[n] dt - a[n] dt^2/2`` [m] and ``v[n+1] - v[n] - a[n] dt`` [m/s] for
+    n = 1..N-1, plus the wrap-around from N to 1 when the scenario is periodic (M = N, else N - 1).
     """
     dt = traj.dt_s
     q, v, a = traj.q_m, traj.v_mps, traj.a_mps2
@@ -222,4 +303,4 @@ def kinematics_residual_m(traj: Trajectory) -> float:
     m = len(q_next)
     rq = q_next - q[:m] - v[:m] * dt - a[:m] * dt**2 / 2
     rv = v_next - v[:m] - a[:m] * dt
-    return float(max(np.abs(rq).max(initial=0.0), np.abs(rv).max(initial=0.0)))
+    return rq, rv

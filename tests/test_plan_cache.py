@@ -205,8 +205,11 @@ def test_json_keeps_every_float64_exactly(tmp_path):
     rng = np.random.default_rng(7)
     n = s.slots
     awkward = np.array([5e-324, -0.0, 1e-300, 0.1 + 0.2, 1 / 3, np.nextafter(1.0, 2.0), 2.0**-1074 * 3, 1.7976931348623157e308])
+    # Powers and rates random over 24 decades; positions, velocities and accelerations stay the
+    # plan's own full-mantissa doubles, since a loaded trajectory's kinematics must be consistent
+    # (planner.trajectory.KINEMATICS_TOLERANCE), which random arrays are not.
     arrays = {name: rng.standard_normal(getattr(plan, name).shape) * 10.0 ** rng.integers(-12, 12, getattr(plan, name).shape)
-              for name in ARRAYS}
+              for name in ("p_b_W", "p_u_W", "zeta")}
     arrays["zeta"][: len(awkward)] = awkward
     weird = plan.replace(**arrays, seconds=0.1 + 0.7)
     PlanCache(tmp_path).put("k", weird)
