@@ -22,7 +22,7 @@ MISSING = "/nonexistent/uavrelay-input"
 # "{file}" an existing regular file (bad where a directory is expected), "{dir}" a directory.
 BAD: dict[str, dict[str, list[str]]] = {
     "plan": {"--scenario": [MISSING], "--algorithm": ["no_such_algorithm"], "--out": ["{file}"],
-             "--jobs": ["0", "-1", "two"], "--no-cache": []},
+             "--jobs": ["0", "-1", "two"], "--no-cache": [], "--force": []},
     "identify": {"--aircraft": ["no_such_plane", "../paper_uav"], "--log": [MISSING], "--mass-kg": ["0", "-1", "nan", "inf"],
                  "--out": ["{dir}"]},
     "mission": {"trajectory": [MISSING, "{file}"], "--format": ["kml"], "--flavour": ["inav"], "--out": ["{dir}"],
@@ -31,24 +31,25 @@ BAD: dict[str, dict[str, list[str]]] = {
                 "--allow-deviation": [], "--signing-key": [MISSING]},
     "serve": {"run_dir": [MISSING], "--aircraft": ["no_such_plane"], "--listen": ["nonsense:nowhere", "udpin:127.0.0.1:99999"],
               "--speed": ["0", "-1", "inf", "nan"], "--duration": ["-1", "nan", "inf"], "--out": ["{file}"],
-              "--wind-ned-mps": ["nan 0 0", "0 500 0"], "--replay": [], "--signing-key": [MISSING]},
+              "--wind-ned-mps": ["nan 0 0", "0 500 0"], "--replay": [], "--signing-key": [MISSING], "--force": []},
     "view": {"target": [MISSING, "{file}"], "--web": [], "--port": ["-1", "65536", "x"]},
     "sweep": {"sweep": [MISSING, "{file}"], "--scheduler": ["nonsense"], "--workers": ["0", "-1"], "--out": ["{file}"],
-              "--dashboard": [], "--no-cache": []},
-    "figures": {"--scenario": [MISSING], "--jobs": ["0", "x"], "--out": ["{file}"]},
+              "--dashboard": [], "--no-cache": [], "--force": []},
+    "figures": {"--scenario": [MISSING], "--jobs": ["0", "x"], "--out": ["{file}"], "--force": []},
     "validate": {"--scenario": [MISSING], "--aircraft": ["no_such_plane"], "--out": ["{file}"],
                  "--wind-ned-mps": ["nan 0 0", "0 inf 0", "0 500 0"], "--turbulence-seed": ["-1", "4294967297"],
-                 "--jobs": ["0"], "--no-cache": []},
+                 "--jobs": ["0"], "--no-cache": [], "--force": []},
     "calibrate": {"--scenario": [MISSING], "--aircraft": ["no_such_plane"], "--iterations": ["0", "-2"],
-                  "--mode": ["hover"], "--out": ["{file}"], "--wind-ned-mps": ["nan 0 0"], "--turbulence-seed": ["-1"]},
+                  "--mode": ["hover"], "--out": ["{file}"], "--wind-ned-mps": ["nan 0 0"], "--turbulence-seed": ["-1"],
+                  "--force": []},
     "fly": {"source": [MISSING], "--aircraft": ["no_such_plane"], "--mode": ["hover"], "--scenario": [MISSING],
             "--laps": ["0", "-1"], "--braking": ["anchor"], "--out": ["{file}"], "--wind-ned-mps": ["nan 0 0"],
-            "--turbulence-seed": ["-1", "4294967297"]},
+            "--turbulence-seed": ["-1", "4294967297"], "--force": []},
 }
 # Positional arguments a case needs besides the one it breaks.
 NEEDS = {"mission": ["{plan}"], "serve": ["{dir}"], "view": ["{dir}"], "fly": ["{plan}"]}
 # Flags (no value): nothing to break.
-FLAGS = {"--no-cache", "--takeoff", "--no-loop", "--web", "--allow-deviation", "--replay", "--dashboard"}
+FLAGS = {"--no-cache", "--takeoff", "--no-loop", "--web", "--allow-deviation", "--replay", "--dashboard", "--force"}
 
 
 def _subparsers() -> dict[str, argparse.ArgumentParser]:

@@ -7,6 +7,7 @@ Errors in the user's input are one line on stderr and exit status 2; a run whose
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import sys
@@ -78,7 +79,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     algorithms = tuple(args.algorithm) if args.algorithm else tuple(ALGORITHMS)
     out = _out_dir(args.out, Path("runs") / scenario.name)
     with RichReporter() as reporter, _planning_executor(_jobs(args.jobs)) as executor:
-        run = run_plan(scenario, out, algorithms, reporter, jobs=_jobs(args.jobs), cache=args.cache, executor=executor)
+        run = run_plan(scenario, out, algorithms, reporter, jobs=_jobs(args.jobs), cache=args.cache, executor=executor,
+                       force=args.force)
     print(f"wrote {out}/ ({len(run.plans)} plans)")
     return 0
 
@@ -218,9 +220,12 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     what = f"a replay of {args.run_dir}" if args.replay else f"{args.aircraft} live" + (f" with {args.run_dir}'s mission" if args.run_dir else "")
     print(f"serving {what} on {listen} (speed x{args.speed:g}"
           f"{f', for {args.duration:g} s' if args.duration else ', until Ctrl-C'})", file=sys.stderr)
-    report = serve(args.run_dir, listen, aircraft=aircraft, speed=args.speed, duration_s=args.duration,
-                   signing_key=key, out_dir=out, wind_ned_mps=wind,
-                   replay=args.replay)
+    with contextlib.ExitStack() as claim:
+        if out is not None:  # claimed before the vehicle starts: a refused --out is said at once
+            claim.enter_context(_claim(out, "serve", args.force))
+        report = serve(args.run_dir, listen, aircraft=aircraft, speed=args.speed, duration_s=args.duration,
+                       signing_key=key, out_dir=out, wind_ned_mps=wind,
+                       replay=args.replay)
     print(f"stopped ({report.stopped_by}) after {report.wall_s:.1f} s, {report.flight_s:.1f} s of flight"
           f"{f' ({report.flight_status})' if report.flight_status else ''}: {report.sent} messages sent, "
           f"{report.uploads_accepted} uploads accepted, {report.refused_frames} frames refused", file=sys.stderr)
@@ -254,12 +259,20 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     _jobs(args.jobs)
     reporter = RichReporter()
     reporter.note(f"planning the paper's sweeps in {args.jobs} worker process(es)")
-    with _planning_executor(_jobs(args.jobs)) as executor:
+    with _claim(out, "figures", args.force), _planning_executor(_jobs(args.jobs)) as executor:
         paths = paper_figures(scenario, algorithm1, out, jobs=_jobs(args.jobs), executor=executor,
                               progress=lambda key, traj: reporter.note(f"done {key}: {traj.iterations} iterations"))
     for p in paths:
         print(f"wrote {p}")
     return 0
+
+
+def _claim(out: Path, command: str, force: bool):
+    """``out`` claimed for ``command`` (mavlink_bridge.run_directory: locked; another command's run
+    refused unless ``--force``), for the commands whose writing is not in the pipeline."""
+    from mavlink_bridge.run_directory import RunDirectory
+
+    return RunDirectory.claim(out, command, force=force)
 
 
 def _out_dir(value: str | None, default: Path) -> Path:
@@ -348,7 +361,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     options, jobs = _flight_options(args), _jobs(args.jobs)
     with RichReporter() as reporter, _planning_executor(_jobs(args.jobs)) as executor:
         run = run_validate(scenario, out, aircraft=aircraft, options=options, reporter=reporter,
-                           jobs=jobs, cache=args.cache, executor=executor)
+                           jobs=jobs, cache=args.cache, executor=executor, force=args.force)
     flight = run.summary.get("flight", {})
     print(f"wrote {out}/: {len(run.summary['plans'])} plans, {len(run.summary.get('flights', []))} flights, report.md")
     if flight.get("status") == "ok":
@@ -374,7 +387,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     options = _flight_options(args)
     with RichReporter() as reporter:
         run = run_calibrate(scenario, out, aircraft=aircraft, iterations=args.iterations, mode=args.mode,
-                            options=options, reporter=reporter)
+                            options=options, reporter=reporter, force=args.force)
     for r in run.iterations:
         flown = "n/a" if r["flown_ee_bit_per_J"] is None else f"{r['flown_ee_bit_per_J']:.1f}"
         err = "n/a" if r["own_model_error_pct"] is None else f"{r['own_model_error_pct']:+.1f} %"
@@ -400,7 +413,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     aircraft, scenario, options = _aircraft(args.aircraft), _scenario(args.scenario), _flight_options(args)
     with RichReporter() as reporter:
         entry = run_fly(source, out, aircraft=aircraft, mode=args.mode, scenario=scenario,
-                        laps=args.laps, braking=args.braking, reporter=reporter, options=options)
+                        laps=args.laps, braking=args.braking, reporter=reporter, options=options, force=args.force)
     print(f"wrote {out}/flight.parquet and flight.json")
     if entry["status"].startswith("failed"):
         print(f"uavrelay fly: the flight {entry['status']}", file=sys.stderr)
@@ -432,7 +445,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if scheduler and not re.fullmatch(r"(tcp|tls|ucx|inproc)://[^\s/]+(:\d+)?/?|[\w.-]+:\d+", scheduler):
         raise UsageError(f"--scheduler {scheduler!r}: expected a Dask scheduler address, e.g. tcp://HOST:8786")
     print(f"sweep '{spec.name}': {case_summary(cases)} into {out}/", file=sys.stderr)
-    with dask_executor(args.scheduler, workers=args.workers, dashboard=args.dashboard) as engine:
+    with _claim(out, "sweep", args.force), \
+            dask_executor(args.scheduler, workers=args.workers, dashboard=args.dashboard) as engine:
         if args.dashboard:
             print(f"Dask dashboard: {engine.dashboard_link or 'not available (pip install bokeh)'}", file=sys.stderr)
         with RichSweepReporter() as reporter:
@@ -487,6 +501,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--algorithm", action="append", metavar="NAME",
                     help="plan only this algorithm (repeatable): algorithm1, algorithm2, non_robust, zeng_ee, circular, out_and_back")
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
+    sp.add_argument("--force", action="store_true", help="replace a run of another command in --out (default: refuse)")
     jobs_arg(sp)
     cache_arg(sp)
     sp.set_defaults(func=_cmd_plan)
@@ -526,6 +541,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second (default: 1, real time)")
     sp.add_argument("--duration", type=float, metavar="S", help="stop after S wall seconds (default: until Ctrl-C)")
     sp.add_argument("--out", metavar="DIR", help="when it stops, write the flight there: flight.parquet, flight.tlog, flight.json")
+    sp.add_argument("--force", action="store_true", help="replace a run of another command in --out (default: refuse)")
     sp.add_argument("--wind-ned-mps", type=float, nargs=3, metavar=("N", "E", "D"),
                     help="steady wind vector, north/east/down [m/s] (default: calm)")
     sp.add_argument("--replay", action="store_true", help="replay RUN_DIR/flight.parquet instead of flying live")
@@ -545,6 +561,7 @@ def _parser() -> argparse.ArgumentParser:
     scenario_arg(sp)
     jobs_arg(sp)
     sp.add_argument("--out", metavar="DIR", help="output directory (default: runs/SCENARIO_NAME/paper_figures)")
+    sp.add_argument("--force", action="store_true", help="replace a run of another command in --out (default: refuse)")
     sp.set_defaults(func=_cmd_figures)
 
     sp = sub.add_parser("validate", help="the main job: plan, fly in JSBSim, compare energies, export, record")
@@ -552,6 +569,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--aircraft", action="append", metavar="NAME",
                     help="fly on this airframe (repeatable; default: paper_uav and aerosonde)")
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO_NAME)")
+    sp.add_argument("--force", action="store_true", help="replace a run of another command in --out (default: refuse)")
     wind_args(sp)
     jobs_arg(sp)
     cache_arg(sp)
@@ -563,6 +581,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--iterations", type=int, default=4, metavar="K", help="at most K plan-fly-fit rounds (default: 4)")
     sp.add_argument("--mode", choices=("tracking", "mission"), default="tracking", help="how each plan is flown (default: tracking)")
     sp.add_argument("--out", metavar="DIR", help="run directory (default: runs/SCENARIO-calibrate-AIRCRAFT)")
+    sp.add_argument("--force", action="store_true", help="replace a run of another command in --out (default: refuse)")
     wind_args(sp)
     sp.set_defaults(func=_cmd_calibrate)
 
@@ -578,6 +597,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--braking", choices=("speed_brake", "propeller"), default="speed_brake",
                     help="how the airframe sheds speed (default: its speed brake)")
     sp.add_argument("--out", metavar="DIR", help="output directory (default: runs/fly-NAME-AIRCRAFT)")
+    sp.add_argument("--force", action="store_true", help="replace a run of another command in --out (default: refuse)")
     wind_args(sp)
     sp.set_defaults(func=_cmd_fly)
 
@@ -588,6 +608,7 @@ def _parser() -> argparse.ArgumentParser:
                          "else a LocalCluster on this machine)")
     sp.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: one per core)")
     sp.add_argument("--out", metavar="DIR", help="sweep directory (default: runs/sweep-NAME); a second run resumes it")
+    sp.add_argument("--force", action="store_true", help="replace a run of another command in --out (default: refuse)")
     sp.add_argument("--dashboard", action="store_true", help="serve and print the Dask dashboard address (127.0.0.1)")
     cache_arg(sp)
     sp.set_defaults(func=_cmd_sweep)
