@@ -2,44 +2,17 @@
 
 The loops themselves run inside JSBSim at the simulation rate; this module only writes their
 inputs (converted from SI at :mod:`flight_sim.jsbsim_boundary`'s constants) and reads the state
-guidance needs, through cached property nodes (about 0.1 microsecond per access).
+guidance needs (:data:`flight_sim.jsbsim_boundary.STATE_CHANNELS`, converted there), through
+cached property nodes (about 0.1 microsecond per access).
 """
 
 from __future__ import annotations
 
 from .guidance import AircraftState, GuidanceCommand
-from .jsbsim_boundary import FT_TO_M, M_TO_FT, N_TO_LBF, SLUG_PER_FT3_TO_KG_PER_M3, JSBSimModel
+from .jsbsim_boundary import M_TO_FT, N_TO_LBF, JSBSimModel, StateSample
 
-__all__ = ["InnerLoops", "STATE_PROPERTIES", "COMMAND_PROPERTIES"]
+__all__ = ["InnerLoops", "COMMAND_PROPERTIES"]
 
-# Order matters: InnerLoops.read_raw returns the values in this order.
-STATE_PROPERTIES = (
-    "simulation/sim-time-sec",
-    "position/lat-geod-deg",
-    "position/long-gc-deg",
-    "position/h-sl-ft",
-    "velocities/v-north-fps",
-    "velocities/v-east-fps",
-    "velocities/v-down-fps",
-    "velocities/vt-fps",
-    "attitude/phi-rad",
-    "attitude/theta-rad",
-    "attitude/psi-rad",
-    "aero/alpha-rad",
-    "atmosphere/rho-slugs_ft3",
-    "propulsion/engine[0]/thrust-lbs",
-    "energy/thrust-power-ftlbps",
-    "energy/drag-power-ftlbps",
-    "energy/shaft-power-ftlbps",
-    "energy/brake-power-ftlbps",
-    "fcs/throttle-pos-norm[0]",
-    "fcs/speedbrake-pos-norm",
-    "propulsion/engine[0]/propeller-rpm",
-    "position/h-agl-ft",
-    "velocities/r-rad_sec",
-    "atmosphere/total-wind-north-fps",  # steady wind + gusts + turbulence, what the aerodynamics saw
-    "atmosphere/total-wind-east-fps",
-)
 COMMAND_PROPERTIES = (
     "ap/vt-cmd-fps",
     "ap/thrust-ff-lbs",
@@ -61,10 +34,10 @@ class InnerLoops:
     def __init__(self, model: JSBSimModel, home_alt_m: float) -> None:
         self.model = model
         self.home_alt_m = home_alt_m
-        self._state_nodes = [model.node(p) for p in STATE_PROPERTIES]
+        self.read_state = model.state_reader()
+        """Read the state now (:class:`flight_sim.jsbsim_boundary.StateSample`, SI)."""
         self._cmd_nodes = [model.node(p) for p in COMMAND_PROPERTIES]
-        # Bound methods, looked up once: the two calls below run at every guidance step.
-        self._getters = [node.get_double_value for node in self._state_nodes]
+        # Bound methods, looked up once: command() runs at every guidance step.
         self._setters = [node.set_double_value for node in self._cmd_nodes]
         self._engaged = model.node("ap/engaged")
 
@@ -93,14 +66,10 @@ class InnerLoops:
         h_set((self.home_alt_m + cmd.up_m) * M_TO_FT)
         hdot_set(cmd.climb_ff_mps * M_TO_FT)
 
-    def read_raw(self) -> list[float]:
-        """The values of :data:`STATE_PROPERTIES`, in JSBSim's units, in that order."""
-        return [get() for get in self._getters]
-
-    def state(self, raw: list[float], east_m: float, north_m: float) -> AircraftState:
-        """The guidance state (SI) from :meth:`read_raw`'s values and the local position."""
+    def state(self, sample: StateSample, east_m: float, north_m: float) -> AircraftState:
+        """The guidance state (SI) from a :meth:`read_state` sample and the local position."""
         return AircraftState(
-            raw[0], east_m, north_m, raw[3] * FT_TO_M - self.home_alt_m,
-            raw[5] * FT_TO_M, raw[4] * FT_TO_M, raw[6] * FT_TO_M, raw[7] * FT_TO_M,
-            raw[8], raw[12] * SLUG_PER_FT3_TO_KG_PER_M3,
+            sample.t_s, east_m, north_m, sample.alt_m - self.home_alt_m,
+            sample.ve_mps, sample.vn_mps, sample.vd_mps, sample.airspeed_mps,
+            sample.roll_rad, sample.rho_kg_m3,
         )

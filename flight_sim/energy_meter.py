@@ -25,12 +25,13 @@ when a flight has none: while the air mass accelerates it cannot hold).
 
 Predictions (MODEL.md): :func:`predict_energies` applies the paper's model, its floored form
 and the model with identified coefficients to the *flown* horizontal air-relative velocities
-(:func:`air_relative_steps`: ground velocity minus the wind that acted, MODEL.md "Steady wind")
-and the flown accelerations, sampled at the log rate. Each log step k of length dt needs
+(:class:`flight_sim.flown_track.FlownTrack`: ground velocity minus the wind that acted, MODEL.md
+"Steady wind") and the flown accelerations, sampled at the log rate. Each log step k of length dt needs
 
     E_k = dt [P(v_air_k, a_k) + m a_k . (v_air_k + a_k dt / 2)]      (planner.energy.required_power_W)
 
-with ``a_k = (v_{k+1} - v_k) / dt`` the acceleration of the ground velocity. That is the exact
+with ``a_k = (v_{k+1} - v_k) / dt_k`` the acceleration of the ground velocity (``dt_k`` the step's
+own length; the log is uniform, ``dt`` its first step). That is the exact
 thrust work in the air-mass frame: ``T.v_air = D V + m a.v_air`` in level flight, with the lift
 (normal to ``v_air``) carrying the part of ``m a`` normal to ``v_air``. Under a steady wind
 ``a_k`` is also the air-relative acceleration, the kinetic terms telescope to
@@ -51,18 +52,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.energy import EnergyModel, required_power_W, substep_energies_J
+from planner.energy import EnergyModel, PowerCoefficients, required_power_W, substep_energies_J
 from planner.scenario import Scenario
 
+from .flown_track import FlownTrack
+
 if TYPE_CHECKING:  # an annotation only: uavrelay.figures (through flight_sim.modelled_power) imports this module without JSBSim
-    from .flight_log import FlightLog
     from .jsbsim_boundary import AirframeParams
 
 __all__ = [
     "MeasuredEnergy",
     "EnergyPredictions",
-    "air_relative_steps",
-    "model_energy_on_log_J",
+    "model_energy_on_track_J",
     "electrical_power_W",
     "energy_balance_residual_J",
     "predict_energies",
@@ -135,66 +136,39 @@ def energy_balance_residual_J(thrust_J: float, drag_J: float, kinetic_change_J: 
     return float(thrust_J - drag_J - kinetic_change_J - potential_change_J)
 
 
-def air_relative_steps(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray,
-                       wind_east_mps: np.ndarray | None = None,
-                       wind_north_mps: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
-    """``(dt, v_air, a)`` of a log's steps: ``dt = t[1] - t[0]`` [s], the air-relative velocity at
-    each step start ``v_air_k = (ve_k - w_east_k, vn_k - w_north_k)`` (n-1, 2) [m/s] and the ground
-    velocity's acceleration ``a_k = (v_{k+1} - v_k) / dt`` (n-1, 2) [m/s^2] (module docstring).
+def predict_energies(track: FlownTrack, scenario: Scenario, identified: PowerCoefficients | None = None) -> EnergyPredictions:
+    """The paper's model, floored model and identified model on a flown track's air-relative velocities [J].
 
-    ``t_s``, the ground velocities and the winds are (n,) arrays, n >= 2 (uniform steps); a wind
-    of None is still air. Under a steady wind ``a`` is also the air-relative acceleration.
-    """
-    t = np.asarray(t_s, dtype=float)
-    v = np.column_stack([ve_mps, vn_mps]).astype(float)
-    dt = float(t[1] - t[0])
-    a = np.diff(v, axis=0) / dt
-    v_air = v[:-1]
-    if wind_east_mps is not None or wind_north_mps is not None:
-        zeros = np.zeros(len(t))
-        w = np.column_stack([zeros if wind_east_mps is None else wind_east_mps,
-                             zeros if wind_north_mps is None else wind_north_mps]).astype(float)
-        v_air = v_air - w[:-1]
-    return dt, v_air, a
-
-
-def predict_energies(t_s: np.ndarray, ve_mps: np.ndarray, vn_mps: np.ndarray, scenario: Scenario,
-                     identified_c1_c2: tuple[float, float] | None = None, *,
-                     wind_east_mps: np.ndarray | None = None,
-                     wind_north_mps: np.ndarray | None = None) -> EnergyPredictions:
-    """The paper's model, floored model and identified model on the flown air-relative velocities [J].
-
-    Ground velocities ``(ve, vn)`` and the wind that acted ``(wind_east, wind_north)`` (None:
-    still air) at times ``t_s`` (uniform steps) become the steps of :func:`air_relative_steps`;
+    The track's steps (:class:`~flight_sim.flown_track.FlownTrack`: air-relative velocity at each
+    step start, ground velocity's acceleration; uniform steps ``dt``, the first) give
     ``model_J = sum_k E_k``, ``floored_J = sum_k max(E_k, 0)`` (module docstring). Mass, gravity
-    and c1, c2 are the scenario's (the paper's); ``identified_c1_c2`` replaces c1, c2 for the
-    third figure.
+    and c1, c2 are the scenario's (the paper's); ``identified`` replaces c1, c2 for the third
+    figure (None: ``identified_J`` is None). A track of fewer than 3 rows predicts 0 J.
     """
-    t = np.asarray(t_s, dtype=float)
-    if len(t) < 3:
-        return EnergyPredictions(0.0, 0.0, None if identified_c1_c2 is None else 0.0)
-    dt, v_air, a = air_relative_steps(t, ve_mps, vn_mps, wind_east_mps, wind_north_mps)
+    if len(track) < 3:
+        return EnergyPredictions(0.0, 0.0, None if identified is None else 0.0)
+    dt, v_air, a = float(track.step_s[0]), track.step_air_velocity_mps, track.acceleration_mps2
     s = scenario
     step_J = dt * required_power_W(v_air, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
     ident = None
-    if identified_c1_c2 is not None:
-        c1, c2 = identified_c1_c2
-        ident = float(np.sum(dt * required_power_W(v_air, a, dt, c1, c2, s.g_mps2, s.mass_kg)))
+    if identified is not None:
+        ident = float(np.sum(dt * required_power_W(v_air, a, dt, identified.c1_kg_per_m, identified.c2_kg_m3_per_s4,
+                                                   s.g_mps2, s.mass_kg)))
     return EnergyPredictions(float(np.sum(step_J)), float(np.sum(np.maximum(step_J, 0.0))), ident)
 
 
-def model_energy_on_log_J(log: "FlightLog", model: EnergyModel) -> float | None:
+def model_energy_on_track_J(track: FlownTrack, model: EnergyModel) -> float | None:
     """An energy model (:class:`planner.energy.EnergyModel`) evaluated on a flown track [J].
 
-    The log's steps are slots (:func:`air_relative_steps`: air-relative velocities, the wind that
-    acted taken off); each step's energy is floored per sub-step as the model says, and the
+    The track's steps are slots (air-relative velocities, the wind that acted taken off; uniform
+    steps ``dt``, the first); each step's energy is floored per sub-step as the model says, and the
     recovered share ``eta`` counted back: ``sum_kj (1 - eta) max(E_kj, 0) + eta E_kj``. For the
     paper's model (``eta = 1``) this is the sum of the steps' required energies, i.e. the flight's
-    ``model_energy_J`` when the model's c1, c2 are the plan's. None for a log of fewer than 3 rows.
+    ``model_energy_J`` when the model's c1, c2 are the plan's. None for a track of fewer than 3 rows.
     """
-    if len(log.t_s) < 3:
+    if len(track) < 3:
         return None
-    dt, v_air, a = air_relative_steps(log.t_s, log.ve_mps, log.vn_mps, log.wind_east_mps, log.wind_north_mps)
+    dt, v_air, a = float(track.step_s[0]), track.step_air_velocity_mps, track.acceleration_mps2
     args = (model.c1_kg_per_m, model.c2_kg_m3_per_s4, model.g_mps2, model.mass_kg)
     if model.recovers_all:
         return float(np.sum(dt * required_power_W(v_air, a, dt, *args)))

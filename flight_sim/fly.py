@@ -42,27 +42,29 @@ from typing import Any, NamedTuple
 import numpy as np
 import pymap3d
 
+from planner.energy import PowerCoefficients
 from planner.errors import InputError, RunFailure
 from planner.out_and_back import closed_loop_kinematics
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 from planner.waypoints import WaypointPlan
 
-from .autopilot import STATE_PROPERTIES, InnerLoops
+from .autopilot import InnerLoops
 from .energy_meter import MeasuredEnergy, electrical_power_W, predict_energies, trapezoid_J
 from .flight_log import FlightLog
+from .flown_track import FlownTrack
 from .guidance import (AIRSPEED_FLOOR_MARGIN, AircraftState, GuidanceCommand, LeadInPath, MissionGuidance, ReferencePath,
                        TrackingGuidance)
 from .jsbsim_boundary import (
     DEFAULT_DT_S,
     FT_TO_M,
-    FTLBF_PER_S_TO_W,
-    FTLBF_TO_J,
-    LBF_TO_N,
     MODELS_ROOT,
+    EnergyReading,
     FlightModelError,
     JSBSimModel,
+    StateSample,
     run_in_worker,
+    state_columns,
 )
 
 __all__ = ["FlightResult", "fly", "racetrack_trajectory", "MODES", "BRAKING", "NOT_TRACKED",
@@ -74,7 +76,7 @@ STALL_ALPHA_MARGIN_RAD = 0.05   # deeper than the stall angle by this much ...
 STALL_PERSIST_S = 0.5           # ... for this long is a stall
 SPIN_YAW_RATE_RAD_S = 1.5       # a stall with this yaw rate is a spin
 GROUND_CLEARANCE_M = 0.3
-CONTACT_CHECK_AGL_FT = 10.0     # contact points are polled only this close to the ground
+CONTACT_CHECK_AGL_M = 10.0 * FT_TO_M  # contact points are polled only this close to the ground
 WIND_RAMP_S = 5.0               # the steady wind grows from 0 over this long after trim
 WIND_LEAD_IN_S = 10.0           # a flight in wind starts this long before its plan (module docstring)
 NOT_TRACKED = "not tracked"     # the status prefix of a finished flight that did not fly its plan
@@ -199,7 +201,7 @@ class _Spec:
     turbulence_wind_20ft_mps: float
     turbulence_severity: int
     laps: int
-    identified_c1_c2: tuple[float, float] | None
+    identified: PowerCoefficients | None
     root: str
     dt_s: float
     steps_per_guidance: int
@@ -223,7 +225,7 @@ def fly(
     turbulence_seed: int | None = None,
     laps: int = 1,
     *,
-    identified_c1_c2: tuple[float, float] | None = None,
+    identified: PowerCoefficients | None = None,
     turbulence_wind_20ft_mps: float = 5.0,
     turbulence_severity: int = 3,
     root: str | Path = MODELS_ROOT,
@@ -242,7 +244,8 @@ def fly(
     with :func:`planner.waypoints.thin_trajectory`) for ``laps`` laps. ``wind_ned_mps`` is the
     steady wind [m/s], ``turbulence_seed`` switches on Dryden turbulence (low-altitude intensity
     from ``turbulence_wind_20ft_mps``, probability-of-exceedance index ``turbulence_severity``).
-    ``identified_c1_c2`` gives ``model_energy_identified_J``. ``root`` is the directory holding
+    ``identified`` (an identification's :class:`planner.energy.PowerCoefficients`, e.g.
+    :attr:`flight_sim.identify.Identification.coefficients`) gives ``model_energy_identified_J``. ``root`` is the directory holding
     ``aircraft/`` (for models outside the repository). ``stall_protection`` False turns off the
     envelope protection: the stall-aware bank limit, the airspeed floor and the inner loops'
     alpha limiter (a plain autopilot; for experiments and tests).
@@ -276,7 +279,7 @@ def fly(
     if not (math.isfinite(wind_lead_in_s) and (wind_lead_in_s == 0.0 or wind_lead_in_s >= WIND_RAMP_S)):
         raise InputError(f"fly: wind_lead_in_s = {wind_lead_in_s!r}, expected 0 or at least the wind's ramp, {WIND_RAMP_S} s")
     spec = _Spec(trajectory, aircraft, mode, waypoints, tuple(float(w) for w in wind_ned_mps), turbulence_seed,
-                 turbulence_wind_20ft_mps, turbulence_severity, laps, identified_c1_c2, str(root), dt_s,
+                 turbulence_wind_20ft_mps, turbulence_severity, laps, identified, str(root), dt_s,
                  steps_per_guidance, stall_protection, max_seconds, braking, float(wind_lead_in_s))
     try:
         return run_in_worker(_fly_worker, spec, timeout_s=timeout_s)
@@ -297,10 +300,6 @@ def _failed_result(spec: _Spec, status: str, log: FlightLog | None = None) -> Fl
         laps=spec.laps, wind_ned_mps=spec.wind_ned_mps, turbulence_seed=spec.turbulence_seed, sim_steps=0,
         guidance_rate_Hz=1.0 / spec.tick_s, braking=spec.braking,
     )
-
-
-_ENERGY_PROPS = ("energy/thrust-ftlb", "energy/drag-ftlb", "energy/shaft-ftlb", "energy/brake-ftlb",
-                 "energy/thrust-positive-ftlb")
 
 
 def _start_state(spec: _Spec) -> tuple[float, float, float, float]:
@@ -393,7 +392,7 @@ class FlightLoop:
     :class:`flight_sim.live.LiveFlight` (in pace with a wall clock).
 
     Each tick :meth:`observe` ramps the steady wind in (``ramp_ticks`` ticks after trim, linearly;
-    module docstring), reads the state (:data:`flight_sim.autopilot.STATE_PROPERTIES`), runs
+    module docstring), reads the state (:class:`flight_sim.jsbsim_boundary.StateSample`), runs
     ``guidance.update`` on it (east/north from a local linearisation of pymap3d's geodesy about
     home; the log recomputes positions exactly), records the row and the command, and checks for
     a NaN state, ground contact, and a stall or spin (alpha above the stall angle plus
@@ -419,23 +418,24 @@ class FlightLoop:
         e_lon, n_lon, _ = pymap3d.geodetic2enu(home.lat_deg, home.lon_deg + d, home.alt_m + up_m, home.lat_deg, home.lon_deg, home.alt_m)
         self._k = (float(e_lon) / d, float(n_lon) / d, float(e_lat) / d, float(n_lat) / d)
         self._hlat, self._hlon = home.lat_deg, home.lon_deg
-        self.energy_nodes = [model.node(p) for p in _ENERGY_PROPS]
+        self.energies = model.energy_reader()
+        """The energy integrators now (:class:`flight_sim.jsbsim_boundary.EnergyReading`, J)."""
         self._contact_nodes = [model.node(f"contact/unit[{i}]/WOW") for i in range(int(model.get("gear/num-units")))]
         self._run = model.fdm.run
         self._stall_limit = params.alpha_stall_rad + STALL_ALPHA_MARGIN_RAD
         self._stall_ticks_limit = max(1, int(round(STALL_PERSIST_S / (model.dt_s * steps))))
         self._stall_ticks = 0
-        self.rows: list[list[float]] = []
+        self.rows: list[StateSample] = []
         self.cmds: list[tuple] = []
         self.status = "ok"
         self.sim_steps = 0
         self.tick = 0
-        raw = loops.read_raw()
+        first = loops.read_state()
         # engaged on the first state, at the start position it was trimmed at (if given)
-        loops.engage(guidance.update(loops.state(raw, *start_en_m) if start_en_m is not None else self.state(raw)))
+        loops.engage(guidance.update(loops.state(first, *start_en_m) if start_en_m is not None else self.state(first)))
         self.e_start = self.energies()
-        self.v_air_start, self.h_start = raw[7] * FT_TO_M, raw[3] * FT_TO_M
-        self.t_start = raw[0]
+        self.v_air_start, self.h_start = first.airspeed_mps, first.alt_m
+        self.t_start = first.t_s
         # moved to the end of the wind ramp by observe()
         self.balance = _BalanceStart(0.0, self.e_start, self.v_air_start, self.h_start)
         # The energy balance starts at the first logged step whose preceding simulation steps all ran
@@ -443,15 +443,15 @@ class FlightLoop:
         # without a ramp, a flight that starts in the wind already: at once).
         self._balance_tick = self.ramp_ticks + 1 if self.ramp_ticks else 0
 
-    def energies(self) -> list[float]:
-        """The energy integrators (``_ENERGY_PROPS``) now, JSBSim's ft lbf."""
-        return [nd.get_double_value() for nd in self.energy_nodes]
-
-    def state(self, raw: list[float]) -> AircraftState:
-        """The guidance state of a :meth:`InnerLoops.read_raw` row."""
+    def state(self, sample: StateSample) -> AircraftState:
+        """The guidance state of a :meth:`InnerLoops.read_state` sample."""
         k_ee, k_ne, k_en, k_nn = self._k
-        dlat, dlon = raw[1] - self._hlat, raw[2] - self._hlon
-        return self.loops.state(raw, k_ee * dlon + k_en * dlat, k_ne * dlon + k_nn * dlat)
+        # The longitude difference wrapped into [-180, 180): JSBSim reports longitudes in
+        # [-180, 180], so a flight across the antimeridian would otherwise jump by 360 deg
+        # (a home at 179.9999 deg flew 62 m RMS off its plan and was reported ok; issue 12).
+        dlat = sample.lat_deg - self._hlat
+        dlon = (sample.lon_deg - self._hlon + 180.0) % 360.0 - 180.0
+        return self.loops.state(sample, k_ee * dlon + k_en * dlat, k_ne * dlon + k_nn * dlat)
 
     def observe(self) -> GuidanceCommand | None:
         """Read, guide, record, check this tick; the command, or None when the flight failed."""
@@ -460,27 +460,26 @@ class FlightLoop:
             f = tick / self.ramp_ticks if self.ramp_ticks else 1.0
             wn, we, wd = self.wind_ned_mps
             self.model.set_wind_ned_mps((wn * f, we * f, wd * f))
-        raw = self.loops.read_raw()
+        s = self.loops.read_state()
         t_start = self.t_start
         if tick == self._balance_tick and tick > 0:
-            self.balance = _BalanceStart(raw[0] - t_start, self.energies(), raw[7] * FT_TO_M, raw[3] * FT_TO_M)
-        cmd = self.guidance.update(self.state(raw))
-        self.rows.append(raw)
+            self.balance = _BalanceStart(s.t_s - t_start, self.energies(), s.airspeed_mps, s.alt_m)
+        cmd = self.guidance.update(self.state(s))
+        self.rows.append(s)
         self.cmds.append(cmd)
-        self.last_raw = raw
-        if raw[7] != raw[7] or raw[1] != raw[1] or raw[8] != raw[8]:
-            self.status = f"failed: NaN state at t = {raw[0] - t_start:.2f} s"
+        if s.airspeed_mps != s.airspeed_mps or s.lat_deg != s.lat_deg or s.roll_rad != s.roll_rad:
+            self.status = f"failed: NaN state at t = {s.t_s - t_start:.2f} s"
             return None
-        if raw[21] < CONTACT_CHECK_AGL_FT and (raw[21] * FT_TO_M < GROUND_CLEARANCE_M
-                                               or any(c.get_double_value() > 0.5 for c in self._contact_nodes)):
-            self.status = f"failed: ground contact at t = {raw[0] - t_start:.2f} s"
+        if s.agl_m < CONTACT_CHECK_AGL_M and (s.agl_m < GROUND_CLEARANCE_M
+                                              or any(c.get_double_value() > 0.5 for c in self._contact_nodes)):
+            self.status = f"failed: ground contact at t = {s.t_s - t_start:.2f} s"
             return None
-        if raw[11] > self._stall_limit:
+        if s.alpha_rad > self._stall_limit:
             self._stall_ticks += 1
             if self._stall_ticks >= self._stall_ticks_limit:
-                kind = "spin" if abs(raw[22]) > SPIN_YAW_RATE_RAD_S else "stall"
-                self.status = (f"failed: {kind} at t = {raw[0] - t_start:.2f} s (alpha {math.degrees(raw[11]):.1f} deg, "
-                               f"airspeed {raw[7] * FT_TO_M:.1f} m/s, stall speed {self.v_stall:.1f} m/s)")
+                kind = "spin" if abs(s.yaw_rate_rad_s) > SPIN_YAW_RATE_RAD_S else "stall"
+                self.status = (f"failed: {kind} at t = {s.t_s - t_start:.2f} s (alpha {math.degrees(s.alpha_rad):.1f} deg, "
+                               f"airspeed {s.airspeed_mps:.1f} m/s, stall speed {self.v_stall:.1f} m/s)")
                 return None
         else:
             self._stall_ticks = 0
@@ -584,53 +583,53 @@ def _fly_worker(spec: _Spec) -> FlightResult:
 
 class _BalanceStart(NamedTuple):
     """Where the energy balance starts: time since the flight's start [s], the energy integrators
-    (``_ENERGY_PROPS``, JSBSim's ft lbf), airspeed [m/s] and geodetic altitude [m] there."""
+    [J], airspeed [m/s] and geodetic altitude [m] there."""
 
     t_s: float
-    energies: list
+    energies: EnergyReading
     airspeed_mps: float
     alt_m: float
 
 
-def rows_enu_m(r: np.ndarray, home: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """East, north, up [m] of home (pymap3d, exact) of state rows (:data:`STATE_PROPERTIES` order)."""
-    east, north, up = pymap3d.geodetic2enu(r[:, 1], r[:, 2], r[:, 3] * FT_TO_M, home.lat_deg, home.lon_deg, home.alt_m)
+def rows_enu_m(cols: StateSample, home: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """East, north, up [m] of home (pymap3d, exact) of logged states (:func:`state_columns`'s arrays)."""
+    east, north, up = pymap3d.geodetic2enu(cols.lat_deg, cols.lon_deg, cols.alt_m, home.lat_deg, home.lon_deg, home.alt_m)
     return np.asarray(east, float), np.asarray(north, float), np.asarray(up, float)
 
 
-def log_from_rows(r: np.ndarray, t_start: float, home: Any, params: Any, ref_east_m: np.ndarray,
+def log_from_rows(cols: StateSample, t_start: float, home: Any, params: Any, ref_east_m: np.ndarray,
                   ref_north_m: np.ndarray) -> FlightLog:
-    """The flight log (CONTRACT.md's columns, SI) of state rows (M, len(STATE_PROPERTIES)) in
-    JSBSim's units, times from ``t_start`` [s], with the given reference points [m]; the track
+    """The flight log (CONTRACT.md's columns, SI) of logged states (:func:`flight_sim.jsbsim_boundary.state_columns`'s
+    (M,) arrays), times from ``t_start`` [s], with the given reference points [m]; the track
     error is the horizontal distance to them, the electrical power the motor model's
     (:func:`flight_sim.energy_meter.electrical_power_W`)."""
-    east, north, up = rows_enu_m(r, home)
-    vn, ve, vd = r[:, 4] * FT_TO_M, r[:, 5] * FT_TO_M, r[:, 6] * FT_TO_M
-    shaft_W = r[:, 16] * FTLBF_PER_S_TO_W
+    east, north, up = rows_enu_m(cols, home)
     return FlightLog(
-        t_s=r[:, 0] - t_start, east_m=east, north_m=north, up_m=up, lat_deg=r[:, 1], lon_deg=r[:, 2], alt_m=r[:, 3] * FT_TO_M,
-        airspeed_mps=r[:, 7] * FT_TO_M, groundspeed_mps=np.hypot(vn, ve), vn_mps=vn, ve_mps=ve, vd_mps=vd,
-        roll_rad=r[:, 8], pitch_rad=r[:, 9], yaw_rad=r[:, 10], alpha_rad=r[:, 11],
-        thrust_N=r[:, 13] * LBF_TO_N, thrust_power_W=r[:, 14] * FTLBF_PER_S_TO_W,
-        drag_power_W=r[:, 15] * FTLBF_PER_S_TO_W, shaft_power_W=shaft_W,
-        electrical_power_W=electrical_power_W(shaft_W, r[:, 20], params),
-        brake_power_W=r[:, 17] * FTLBF_PER_S_TO_W, throttle=r[:, 18], brake=r[:, 19],
+        t_s=cols.t_s - t_start, east_m=east, north_m=north, up_m=up, lat_deg=cols.lat_deg, lon_deg=cols.lon_deg,
+        alt_m=cols.alt_m, airspeed_mps=cols.airspeed_mps, groundspeed_mps=np.hypot(cols.vn_mps, cols.ve_mps),
+        vn_mps=cols.vn_mps, ve_mps=cols.ve_mps, vd_mps=cols.vd_mps,
+        roll_rad=cols.roll_rad, pitch_rad=cols.pitch_rad, yaw_rad=cols.yaw_rad, alpha_rad=cols.alpha_rad,
+        thrust_N=cols.thrust_N, thrust_power_W=cols.thrust_power_W, drag_power_W=cols.drag_power_W,
+        shaft_power_W=cols.shaft_power_W,
+        electrical_power_W=electrical_power_W(cols.shaft_power_W, cols.propeller_rpm, params),
+        brake_power_W=cols.brake_power_W, throttle=cols.throttle, brake=cols.brake,
         ref_east_m=ref_east_m, ref_north_m=ref_north_m, track_error_m=np.hypot(east - ref_east_m, north - ref_north_m),
-        wind_east_mps=r[:, 24] * FT_TO_M, wind_north_mps=r[:, 23] * FT_TO_M,  # the total wind the aerodynamics used
+        wind_east_mps=cols.wind_east_mps, wind_north_mps=cols.wind_north_mps,  # the total wind the aerodynamics used
     )
 
 
-def measured_energy(e_start: list, e_end: list, log: FlightLog, window: np.ndarray, mass_kg: float, g_mps2: float,
-                    airspeed_start_mps: float, alt_start_m: float) -> MeasuredEnergy:
-    """The energies measured between two readings of the integrators (``_ENERGY_PROPS``, ft lbf)
-    [J], the electrical energy the trapezoid of the logged power over ``window`` (a boolean mask
-    of the log's rows), and the kinetic ``m (V_end^2 - V_start^2) / 2`` and potential
-    ``m g (h_end - h_start)`` changes to the log's last row (its start values without rows)."""
-    de = [(b - a) * FTLBF_TO_J for a, b in zip(e_start, e_end)]
+def measured_energy(e_start: EnergyReading, e_end: EnergyReading, log: FlightLog, window: np.ndarray, mass_kg: float,
+                    g_mps2: float, airspeed_start_mps: float, alt_start_m: float) -> MeasuredEnergy:
+    """The energies measured between two readings of the integrators [J], the electrical energy
+    the trapezoid of the logged power over ``window`` (a boolean mask of the log's rows), and the
+    kinetic ``m (V_end^2 - V_start^2) / 2`` and potential ``m g (h_end - h_start)`` changes to the
+    log's last row (its start values without rows)."""
+    de = EnergyReading._make(b - a for a, b in zip(e_start, e_end))
     v_end = log.airspeed_mps[-1] if len(log) else airspeed_start_mps
     h_end = log.alt_m[-1] if len(log) else alt_start_m
     return MeasuredEnergy(
-        thrust_power_J=de[0], thrust_positive_J=de[4], drag_power_J=de[1], shaft_J=de[2], brake_J=de[3],
+        thrust_power_J=de.thrust_J, thrust_positive_J=de.thrust_positive_J, drag_power_J=de.drag_J, shaft_J=de.shaft_J,
+        brake_J=de.brake_J,
         electrical_J=trapezoid_J(log.t_s[window], log.electrical_power_W[window]),
         kinetic_change_J=0.5 * mass_kg * (v_end**2 - airspeed_start_mps**2),
         potential_change_J=mass_kg * g_mps2 * (h_end - alt_start_m),
@@ -638,11 +637,11 @@ def measured_energy(e_start: list, e_end: list, log: FlightLog, window: np.ndarr
 
 
 def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePath, status: str, wall: float,
-              sim_steps: int, g: float, v_stall: float, e_start: list, e_end: list, v_air_start: float,
+              sim_steps: int, g: float, v_stall: float, e_start: EnergyReading, e_end: EnergyReading, v_air_start: float,
               h_start: float, t_start: float, balance: _BalanceStart, reached: int, max_slip_s: float) -> FlightResult:
     scen = spec.trajectory.scenario
     home = scen.home
-    r = np.array(rows, dtype=float).reshape(-1, len(STATE_PROPERTIES))
+    r = state_columns(rows)
     c = np.array(cmds, dtype=float).reshape(-1, len(GuidanceCommand._fields))
     east, north, _up = rows_enu_m(r, home)
     near_e, near_n = _nearest_on_path(ref.dense(0.05), east, north)
@@ -663,8 +662,7 @@ def _assemble(spec: _Spec, params: Any, rows: list, cmds: list, ref: ReferencePa
     # inertial frame there; while the wind ramps in it accelerates and the balance cannot close.
     window = t >= balance.t_s - 1e-9
     balanced = measured_energy(balance.energies, e_end, log, window, mass, g, balance.airspeed_mps, balance.alt_m)
-    ve, vn, wind_e, wind_n = log.ve_mps, log.vn_mps, log.wind_east_mps, log.wind_north_mps
-    pred = predict_energies(t, ve, vn, scen, spec.identified_c1_c2, wind_east_mps=wind_e, wind_north_mps=wind_n)
+    pred = predict_energies(FlownTrack.from_log(log), scen, spec.identified)
 
     def pct(model_J: float) -> float | None:
         return 100.0 * (model_J - measured.thrust_power_J) / measured.thrust_power_J if measured.thrust_power_J > 0 else None

@@ -61,6 +61,7 @@ from flight_sim.jsbsim_boundary import (
     JSBSimModel,
     run_in_worker,
 )
+from planner.energy import PowerCoefficients
 from planner.errors import InputError
 from planner.scenario import Home
 
@@ -239,6 +240,11 @@ class Identification:
     turn_check: TurnCheck
     electrical: ElectricalPowerModel
 
+    @property
+    def coefficients(self) -> PowerCoefficients:
+        """The drag-power fit's c1, c2 (eq. (1)): what the identified prediction and the re-plan use."""
+        return PowerCoefficients(self.c1, self.c2)
+
     def to_summary(self) -> dict[str, dict[str, float]]:
         """The CONTRACT.md summary parts: ``identified`` (drag-power fit), ``identified_thrust`` and
         ``identified_electrical`` (eq. (2): p0_W, c1, c2, fit_rms_W)."""
@@ -414,15 +420,15 @@ def _identify_points(aircraft: str, root: str, home: Home, altitude_agl_m: float
         raise _Refused(f"aircraft '{aircraft}': coordinated turn does not trim at {v_turn:.2f} m/s with bank "
                                   f"{', '.join(f'{phi:.0f}' for phi in failed)} deg")
 
-    c1_analytic, c2_analytic = p.c1_c2(t.density_kg_m3, t.gravity_mps2)
+    analytic = p.power_coefficients(t.density_kg_m3, t.gravity_mps2)
     return {
         "level": {k: [r[k] for r in level] for k in _MEASURED},
         "turns": {k: [r[k] for r in turns] for k in _MEASURED},
         "turn_bank_deg": [float(phi) for phi in bank_angles_deg],
         "stall_speed_mps": v_stall,
         "min_trim_speed_mps": min_trim,
-        "analytic_c1": c1_analytic,
-        "analytic_c2": c2_analytic,
+        "analytic_c1": analytic.c1_kg_per_m,
+        "analytic_c2": analytic.c2_kg_m3_per_s4,
         "mass_kg": t.mass_kg,
         "gravity_mps2": t.gravity_mps2,
         "density_kg_m3": t.density_kg_m3,

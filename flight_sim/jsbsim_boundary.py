@@ -13,6 +13,11 @@ Everything that touches JSBSim goes through this module:
   at a geodetic home position, trim, gravity and density as JSBSim computes them, and the
   airframe constants the guidance needs (:class:`AirframeParams`, read from the ``uav/*``
   properties each aircraft file declares);
+- :data:`STATE_CHANNELS` names the state a flight reads each guidance tick (one JSBSim property
+  and its factor to SI per field of :class:`StateSample`), :meth:`JSBSimModel.state_reader` reads
+  it converted, and :func:`state_columns` turns logged samples into named (M,) arrays; the energy
+  integrators likewise (:data:`ENERGY_CHANNELS`, :class:`EnergyReading`,
+  :meth:`JSBSimModel.energy_reader`): nothing outside this module indexes a state row by position;
 - :func:`run_in_worker` runs a function that uses JSBSim in a separate process, so that a
   broken model (one that will not load, raises at run time, or aborts the process when the
   simulator object is destroyed, as JSBSim 1.3.3 does after an exception inside an XML function)
@@ -45,9 +50,11 @@ import tempfile
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple, Sequence
 
 import jsbsim
+import numpy as np
+from planner.energy import PowerCoefficients
 from planner.errors import InputError, RunFailure
 
 __all__ = [
@@ -66,6 +73,12 @@ __all__ = [
     "DEFAULT_DT_S",
     "FlightModelError",
     "AirframeParams",
+    "StateSample",
+    "STATE_CHANNELS",
+    "STATE_PROPERTIES",
+    "state_columns",
+    "EnergyReading",
+    "ENERGY_CHANNELS",
     "JSBSimModel",
     "create_fdm",
     "run_in_worker",
@@ -137,10 +150,11 @@ class AirframeParams:
         """``V_s = sqrt(2 n m g / (rho S CLmax))`` [m/s]."""
         return math.sqrt(2.0 * load_factor * self.mass_kg * g_mps2 / (rho_kg_m3 * self.wing_area_m2 * self.cl_max))
 
-    def c1_c2(self, rho_kg_m3: float, g_mps2: float) -> tuple[float, float]:
+    def power_coefficients(self, rho_kg_m3: float, g_mps2: float) -> PowerCoefficients:
         """The drag polar as Zeng & Zhang's coefficients: ``c1 = rho S CD0 / 2``, ``c2 = 2 K W^2 / (rho S)``."""
         w = self.mass_kg * g_mps2
-        return (0.5 * rho_kg_m3 * self.wing_area_m2 * self.cd0, 2.0 * self.k_induced * w**2 / (rho_kg_m3 * self.wing_area_m2))
+        return PowerCoefficients(0.5 * rho_kg_m3 * self.wing_area_m2 * self.cd0,
+                                 2.0 * self.k_induced * w**2 / (rho_kg_m3 * self.wing_area_m2))
 
 
 _PARAM_PROPERTIES = {
@@ -156,6 +170,121 @@ _PARAM_PROPERTIES = {
     "noload_current_A": "uav/motor-noload-current-A",
     "max_volts": "uav/motor-max-volts",
 }
+
+
+class StateSample(NamedTuple):
+    """The state a flight reads at each guidance tick, in SI, converted at this boundary.
+
+    Field ``f`` is JSBSim's property ``STATE_CHANNELS[f][0]`` times ``STATE_CHANNELS[f][1]``
+    (:meth:`JSBSimModel.state_reader`). ``t_s`` is JSBSim's clock (not the time since a flight's
+    start), ``alt_m`` the geodetic height above mean sea level and ``agl_m`` above the terrain,
+    velocities north/east/down of the ground, ``airspeed_mps`` the true airspeed, ``rho_kg_m3``
+    the air density, powers those of ``aircraft/systems/uav_energy_meter.xml``, ``throttle`` and
+    ``brake`` (the speed brake) in [0, 1], ``yaw_rate_rad_s`` the body yaw rate,
+    ``wind_north_mps`` / ``wind_east_mps`` the total wind the aerodynamics saw (steady plus gusts
+    and turbulence). :func:`state_columns` gives the same names over a log of samples, as arrays.
+    """
+
+    t_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    vn_mps: float
+    ve_mps: float
+    vd_mps: float
+    airspeed_mps: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    alpha_rad: float
+    rho_kg_m3: float
+    thrust_N: float
+    thrust_power_W: float
+    drag_power_W: float
+    shaft_power_W: float
+    brake_power_W: float
+    throttle: float
+    brake: float
+    propeller_rpm: float
+    agl_m: float
+    yaw_rate_rad_s: float
+    wind_north_mps: float
+    wind_east_mps: float
+
+
+#: Field of :class:`StateSample` -> (JSBSim property, factor from the property's unit to SI).
+STATE_CHANNELS: dict[str, tuple[str, float]] = {
+    "t_s": ("simulation/sim-time-sec", 1.0),
+    "lat_deg": ("position/lat-geod-deg", 1.0),
+    "lon_deg": ("position/long-gc-deg", 1.0),
+    "alt_m": ("position/h-sl-ft", FT_TO_M),
+    "vn_mps": ("velocities/v-north-fps", FT_TO_M),
+    "ve_mps": ("velocities/v-east-fps", FT_TO_M),
+    "vd_mps": ("velocities/v-down-fps", FT_TO_M),
+    "airspeed_mps": ("velocities/vt-fps", FT_TO_M),
+    "roll_rad": ("attitude/phi-rad", 1.0),
+    "pitch_rad": ("attitude/theta-rad", 1.0),
+    "yaw_rad": ("attitude/psi-rad", 1.0),
+    "alpha_rad": ("aero/alpha-rad", 1.0),
+    "rho_kg_m3": ("atmosphere/rho-slugs_ft3", SLUG_PER_FT3_TO_KG_PER_M3),
+    "thrust_N": ("propulsion/engine[0]/thrust-lbs", LBF_TO_N),
+    "thrust_power_W": ("energy/thrust-power-ftlbps", FTLBF_PER_S_TO_W),
+    "drag_power_W": ("energy/drag-power-ftlbps", FTLBF_PER_S_TO_W),
+    "shaft_power_W": ("energy/shaft-power-ftlbps", FTLBF_PER_S_TO_W),
+    "brake_power_W": ("energy/brake-power-ftlbps", FTLBF_PER_S_TO_W),
+    "throttle": ("fcs/throttle-pos-norm[0]", 1.0),
+    "brake": ("fcs/speedbrake-pos-norm", 1.0),
+    "propeller_rpm": ("propulsion/engine[0]/propeller-rpm", 1.0),
+    "agl_m": ("position/h-agl-ft", FT_TO_M),
+    "yaw_rate_rad_s": ("velocities/r-rad_sec", 1.0),
+    "wind_north_mps": ("atmosphere/total-wind-north-fps", FT_TO_M),
+    "wind_east_mps": ("atmosphere/total-wind-east-fps", FT_TO_M),
+}
+#: The JSBSim properties of :data:`STATE_CHANNELS`, in :class:`StateSample`'s field order.
+STATE_PROPERTIES = tuple(prop for prop, _ in STATE_CHANNELS.values())
+
+
+class EnergyReading(NamedTuple):
+    """JSBSim's energy integrators (``aircraft/systems/uav_energy_meter.xml``) since its start [J]:
+    the net and the positive thrust work, the drag work (speed brake included), the shaft work and
+    the speed brake's share. Read by :meth:`JSBSimModel.energy_reader`."""
+
+    thrust_J: float
+    drag_J: float
+    shaft_J: float
+    brake_J: float
+    thrust_positive_J: float
+
+
+#: Field of :class:`EnergyReading` -> (JSBSim property, factor to SI).
+ENERGY_CHANNELS: dict[str, tuple[str, float]] = {
+    "thrust_J": ("energy/thrust-ftlb", FTLBF_TO_J),
+    "drag_J": ("energy/drag-ftlb", FTLBF_TO_J),
+    "shaft_J": ("energy/shaft-ftlb", FTLBF_TO_J),
+    "brake_J": ("energy/brake-ftlb", FTLBF_TO_J),
+    "thrust_positive_J": ("energy/thrust-positive-ftlb", FTLBF_TO_J),
+}
+
+if tuple(STATE_CHANNELS) != StateSample._fields or tuple(ENERGY_CHANNELS) != EnergyReading._fields:
+    raise ImportError("jsbsim_boundary: STATE_CHANNELS / ENERGY_CHANNELS must name the fields of StateSample / EnergyReading in order")
+
+
+def state_columns(samples: Sequence[StateSample]) -> StateSample:
+    """Logged samples as columns: a :class:`StateSample` whose every field is an (M,) float array
+    (M = ``len(samples)``, possibly 0), in SI as the samples are."""
+    table = np.array(samples, dtype=float).reshape(-1, len(StateSample._fields))
+    return StateSample._make(table.T)
+
+
+def _reader(model: "JSBSimModel", channels: dict[str, tuple[str, float]], make: Callable[..., Any]) -> Callable[[], Any]:
+    getters = [model.node(prop).get_double_value for prop, _ in channels.values()]
+    factors = [factor for _, factor in channels.values()]
+    pairs = list(zip(getters, factors))
+
+    def read() -> Any:
+        return make([get() * factor for get, factor in pairs])
+
+    return read
 
 
 def create_fdm(aircraft: str, root: str | Path = MODELS_ROOT, dt_s: float = DEFAULT_DT_S) -> "jsbsim.FGFDMExec":
@@ -309,6 +438,15 @@ class JSBSimModel:
             span_m=self.get("metrics/bw-ft") * FT_TO_M,
             **values,
         )
+
+    def state_reader(self) -> Callable[[], StateSample]:
+        """A function that reads the :data:`STATE_CHANNELS` now, as a :class:`StateSample` (SI),
+        through nodes looked up once (it runs at every guidance tick)."""
+        return _reader(self, STATE_CHANNELS, StateSample._make)
+
+    def energy_reader(self) -> Callable[[], EnergyReading]:
+        """A function that reads the :data:`ENERGY_CHANNELS` now, as an :class:`EnergyReading` [J]."""
+        return _reader(self, ENERGY_CHANNELS, EnergyReading._make)
 
 
 # -- worker processes -------------------------------------------------------------------------

@@ -28,7 +28,6 @@ import numpy as np
 from planner.errors import InputError
 from planner.waypoints import Waypoint, WaypointPlan
 
-from .autopilot import STATE_PROPERTIES
 from .energy_meter import MeasuredEnergy, electrical_power_W
 from .fly import WIND_RAMP_S, FlightLoop, TrimFailure, inner_loops, log_from_rows, measured_energy, trimmed_model
 from .flight_log import FlightLog
@@ -41,12 +40,9 @@ from .guidance import (
     bank_limit_rad,
     drag_and_alpha,
 )
-from .jsbsim_boundary import DEFAULT_DT_S, FT_TO_M, FTLBF_PER_S_TO_W
+from .jsbsim_boundary import DEFAULT_DT_S, StateSample, state_columns
 
 __all__ = ["LiveFlight", "LiveFlightError", "LegGuidance", "LoiterGuidance", "LiveSnapshot", "TrimFailure"]
-
-_I = {name: i for i, name in enumerate(STATE_PROPERTIES)}
-
 
 class LiveFlightError(InputError):
     """A live flight cannot start with these options (the message names the option and the rule)."""
@@ -268,7 +264,7 @@ class LiveFlight:
     @property
     def state(self) -> AircraftState:
         """The guidance state of the last logged tick (before the first, of the trimmed start)."""
-        return self._loop.state(self._loop.rows[-1] if self._loop.rows else self._loop.loops.read_raw())
+        return self._loop.state(self._loop.rows[-1] if self._loop.rows else self._loop.loops.read_state())
 
     @property
     def stall_protected(self) -> bool:
@@ -300,10 +296,9 @@ class LiveFlight:
             n += 1
         return n
 
-    def _account(self, raw: list[float]) -> None:
-        t = raw[0] - self._loop.t_start
-        p = float(electrical_power_W(raw[_I["energy/shaft-power-ftlbps"]] * FTLBF_PER_S_TO_W,
-                                     raw[_I["propulsion/engine[0]/propeller-rpm"]], self.params))
+    def _account(self, sample: StateSample) -> None:
+        t = sample.t_s - self._loop.t_start
+        p = float(electrical_power_W(sample.shaft_power_W, sample.propeller_rpm, self.params))
         if self._last is not None:
             t0, p0 = self._last
             self._elec_J += 0.5 * (p + p0) * (t - t0)
@@ -314,22 +309,22 @@ class LiveFlight:
         """The flight at its last logged tick (:class:`LiveSnapshot`; before the first, the trimmed start)."""
         if self._snapshot is not None:
             return self._snapshot
-        rows = self._loop.rows or [self._loop.loops.read_raw()]
-        raw = rows[-1]
-        st = self._loop.state(raw)
+        rows = self._loop.rows or [self._loop.loops.read_state()]
+        s = rows[-1]
+        st = self._loop.state(s)
+        angles = (s.roll_rad, s.pitch_rad, s.yaw_rad)
         if len(rows) > 1:
             prev = rows[-2]
-            dt = raw[0] - prev[0]
-            rates = tuple(math.atan2(math.sin(raw[i] - prev[i]), math.cos(raw[i] - prev[i])) / dt if dt > 0 else 0.0
-                          for i in (8, 9, 10))
+            dt = s.t_s - prev.t_s
+            rates = tuple(math.atan2(math.sin(now - before), math.cos(now - before)) / dt if dt > 0 else 0.0
+                          for now, before in zip(angles, (prev.roll_rad, prev.pitch_rad, prev.yaw_rad)))
         else:
             rates = (0.0, 0.0, 0.0)
-        vn, ve, vd = raw[4] * FT_TO_M, raw[5] * FT_TO_M, raw[6] * FT_TO_M
         self._snapshot = LiveSnapshot(
-            t_s=raw[0] - self._loop.t_start, lat_deg=raw[1], lon_deg=raw[2], alt_m=raw[3] * FT_TO_M,
-            east_m=st.east_m, north_m=st.north_m, up_m=st.up_m, vn_mps=vn, ve_mps=ve, vd_mps=vd,
-            roll_rad=raw[8], pitch_rad=raw[9], yaw_rad=raw[10], rates_rad_s=rates,   # type: ignore[arg-type]
-            airspeed_mps=st.airspeed_mps, groundspeed_mps=math.hypot(vn, ve), throttle=raw[18],
+            t_s=s.t_s - self._loop.t_start, lat_deg=s.lat_deg, lon_deg=s.lon_deg, alt_m=s.alt_m,
+            east_m=st.east_m, north_m=st.north_m, up_m=st.up_m, vn_mps=s.vn_mps, ve_mps=s.ve_mps, vd_mps=s.vd_mps,
+            roll_rad=s.roll_rad, pitch_rad=s.pitch_rad, yaw_rad=s.yaw_rad, rates_rad_s=rates,   # type: ignore[arg-type]
+            airspeed_mps=st.airspeed_mps, groundspeed_mps=math.hypot(s.vn_mps, s.ve_mps), throttle=s.throttle,
             electrical_power_W=self._last[1] if self._last else 0.0, electrical_J=self._elec_J)
         return self._snapshot
 
@@ -350,7 +345,7 @@ class LiveFlight:
         """Every logged tick as a flight log (CONTRACT.md's columns); the reference point is the
         one guidance used (the active leg's nearest point, the loiter circle's)."""
         loop = self._loop
-        r = np.array(loop.rows, dtype=float).reshape(-1, len(STATE_PROPERTIES))
+        r = state_columns(loop.rows)
         c = np.array(loop.cmds, dtype=float).reshape(-1, len(GuidanceCommand._fields))
         fields = GuidanceCommand._fields
         return log_from_rows(r, loop.t_start, self.home, self.params,

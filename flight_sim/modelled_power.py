@@ -10,27 +10,29 @@ derivative of the ground velocity, in three variants (MODEL.md "What the energy 
 - ``identified_W``: ``P(v, a)`` with the airframe's identified c1, c2 (``flight.identified``).
 
 A flight log here is a table (pyarrow) with CONTRACT.md's columns, a mapping of name -> array, a
-:class:`flight_sim.flight_log.FlightLog` or a Parquet path (:func:`as_table`). The figures
+:class:`flight_sim.flight_log.FlightLog` or a Parquet path (:func:`as_table`); the velocities
+and accelerations are its :class:`flight_sim.flown_track.FlownTrack`'s. The figures
 (uavrelay.figures) and the Rerun recording (mavlink_bridge.recording) draw these series.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from planner.energy import propulsion_power_W, required_power_W
+from planner.energy import PowerCoefficients, propulsion_power_W, required_power_W
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
-from .flight_log import COLUMNS, FlightLog, FlightLogError
+from .flight_log import FlightLogError
+from .flown_track import FlownTrack, as_table, log_column, log_columns
 
 __all__ = [
     "FlightLogError",
     "ModelledPower",
+    "identified_coefficients",
     "as_table",
     "log_column",
     "log_columns",
@@ -39,47 +41,13 @@ __all__ = [
 ]
 
 
-def as_table(log: Any) -> Any:
-    """A flight log as a table: a Parquet path is read (pyarrow), a FlightLog converted with
-    ``to_table()``; a pyarrow Table or a mapping of name -> array is returned as is."""
-    if isinstance(log, (str, Path)):
-        import pyarrow.parquet as pq
-
-        try:
-            return pq.read_table(log)
-        except (OSError, ValueError) as exc:
-            raise FlightLogError(f"flight log '{log}': cannot read it as Parquet ({exc})") from None
-    if not hasattr(log, "column_names") and not isinstance(log, Mapping) and hasattr(log, "to_table"):
-        return log.to_table()
-    return log
-
-
-def log_columns(log: Any) -> list[str]:
-    """Column names of a flight log: a pyarrow Table, a mapping of name -> array, or an object
-    with ``to_table()`` (flight_sim.flight_log.FlightLog)."""
-    if hasattr(log, "column_names"):
-        return list(log.column_names)
-    if isinstance(log, Mapping):
-        return list(log.keys())
-    if isinstance(log, FlightLog):
-        return list(COLUMNS)  # its columns are fixed: no table built just to read the names
-    if hasattr(log, "to_table"):
-        return list(log.to_table().column_names)
-    raise FlightLogError(f"flight log: a {type(log).__name__} is not a table (expected a pyarrow Table, a mapping or a FlightLog)")
-
-
-def log_column(log: Any, name: str) -> np.ndarray:
-    """One column of a flight log (see :func:`log_columns` for the accepted kinds) as float64.
-
-    Raises :class:`FlightLogError` naming the missing column and the columns present.
-    """
-    names = log_columns(log)
-    if name not in names:
-        raise FlightLogError(f"flight log: column '{name}' is missing (CONTRACT.md 'Flight log columns'); present: {', '.join(names)}")
-    col = getattr(log, name) if not hasattr(log, "column_names") and not isinstance(log, Mapping) else log[name]
-    if hasattr(col, "to_numpy"):
-        col = col.to_numpy()
-    return np.asarray(col, dtype=float)
+def identified_coefficients(part: Mapping[str, Any] | None) -> PowerCoefficients | None:
+    """The c1, c2 of a summary's ``identified`` part (flight_sim.identify.Identification.to_summary's
+    ``c1``, ``c2``) as :class:`planner.energy.PowerCoefficients`, or None when there is no part or
+    its c1, c2 are null (a flight without an identification)."""
+    if not part or part.get("c1") is None or part.get("c2") is None:
+        return None
+    return PowerCoefficients(part["c1"], part["c2"])
 
 
 @dataclass(frozen=True)
@@ -96,7 +64,7 @@ class ModelledPower:
     identified_W: np.ndarray | None
 
 
-def modelled_power_along_flight(log: Any, scenario: Scenario, identified: Mapping[str, float] | None = None) -> ModelledPower:
+def modelled_power_along_flight(log: Any, scenario: Scenario, identified: PowerCoefficients | None = None) -> ModelledPower:
     """Zeng & Zhang 2017 eq. (7) on the flown horizontal air-relative velocity (see the module docstring).
 
     Each logged step is a slot: ``v[n] = (ve_mps - wind_east_mps, vn_mps - wind_north_mps)`` [m/s]
@@ -106,26 +74,23 @@ def modelled_power_along_flight(log: Any, scenario: Scenario, identified: Mappin
     over the steps is its energy. The floored power is per step
     ``max(P(v, a) + m a.(v + a dt/2), 0)`` (planner.energy.required_power_W, the
     summand of planner.energy.floored_energy_J; the scenario's
-    mass ``m`` [kg]). ``identified``: a mapping with ``c1`` [kg/m] and ``c2`` [kg m^3/s^4]
-    (summary ``flight.identified``) or None.
+    mass ``m`` [kg]). ``identified``: the identified c1, c2 (:func:`identified_coefficients` of
+    summary ``flight.identified``) or None. ``log`` is a flight log or its
+    :class:`~flight_sim.flown_track.FlownTrack` (an older log without the wind columns: still air).
     """
-    log = as_table(log)
-    t = log_column(log, "t_s")
-    if len(t) < 2 or np.any(np.diff(t) <= 0):
+    track = log if isinstance(log, FlownTrack) else FlownTrack.from_log(log)
+    t = track.t_s
+    if len(t) < 2:
         raise FlightLogError(f"flight log: column 't_s' must hold >= 2 strictly increasing times, got {len(t)} rows")
-    v = np.column_stack([log_column(log, "ve_mps"), log_column(log, "vn_mps")])
-    dt = np.diff(t)
-    a = np.diff(v, axis=0) / dt[:, None]
-    a = np.vstack([a, a[-1:]])
-    dt = np.append(dt, dt[-1])
-    if "wind_east_mps" in log_columns(log):  # air-relative, as predict_energies (an older log: still air)
-        v = v - np.column_stack([log_column(log, "wind_east_mps"), log_column(log, "wind_north_mps")])
+    v = track.air_velocity_mps
+    a = np.vstack([track.acceleration_mps2, track.acceleration_mps2[-1:]])
+    dt = np.append(track.step_s, track.step_s[-1])
     s = scenario
     paper = propulsion_power_W(v, a, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2)
     floored = np.maximum(required_power_W(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg), 0.0)
     ident = None
-    if identified is not None and identified.get("c1") is not None and identified.get("c2") is not None:
-        ident = propulsion_power_W(v, a, float(identified["c1"]), float(identified["c2"]), s.g_mps2)
+    if identified is not None:
+        ident = propulsion_power_W(v, a, identified.c1_kg_per_m, identified.c2_kg_m3_per_s4, s.g_mps2)
     return ModelledPower(t, np.hypot(v[:, 0], v[:, 1]), paper, floored, ident)
 
 

@@ -25,7 +25,7 @@ Per-step energies (the breakdown's unit of account). A log of ``n`` rows at time
 runs from ``t_k`` to ``t_{k+1}``. On the flown horizontal air-relative velocities
 ``v_k = (ve - wind_east, vn - wind_north)`` (MODEL.md "Steady wind"; in still air the ground
 velocities) with ``a_k`` the acceleration of the ground velocity ``(v_g,{k+1} - v_g,k) / dt``
-(:func:`flight_sim.energy_meter.air_relative_steps`, as
+(:class:`flight_sim.flown_track.FlownTrack`, as
 :func:`flight_sim.energy_meter.predict_energies`; under a steady wind it is also the
 air-relative acceleration):
 
@@ -59,15 +59,16 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from planner.energy import propulsion_power_W, required_power_W, substep_energies_J
+from planner.energy import PowerCoefficients, propulsion_power_W, required_power_W, substep_energies_J
 from planner.errors import InputError
 from planner.evaluate import evaluate, slot_rates
 from planner.scenario import AirframeLimits, Scenario
 from planner.scenario import airframe_scenario as planner_airframe_scenario
 from planner.trajectory import Trajectory
 
-from .energy_meter import air_relative_steps, model_energy_on_log_J, predict_energies
+from .energy_meter import model_energy_on_track_J, predict_energies
 from .flight_log import FlightLog
+from .flown_track import FlownTrack, along_normal_mps2
 from .fly import FlightResult
 from .identify import Identification
 
@@ -121,11 +122,8 @@ class ValidationError(InputError):
 
 # --------------------------------------------------------------------------------------------
 # Flown kinematics and segments
-def flown_kinematics(log: FlightLog) -> tuple[float, np.ndarray, np.ndarray]:
-    """``(dt, v, a)`` of the flown steps: ``v`` the (n-1, 2) east/north air-relative velocities at
-    the step starts [m/s] (ground velocity minus the logged wind) and ``a`` (n-1, 2) [m/s^2] the
-    ground velocity's ``(v_{k+1} - v_k) / dt`` (module docstring,
-    :func:`flight_sim.energy_meter.air_relative_steps`).
+def _uniform_track(log: FlightLog) -> tuple[float, FlownTrack]:
+    """The log's mean step ``dt`` [s] and its :class:`~flight_sim.flown_track.FlownTrack`.
 
     Raises :class:`ValidationError` for fewer than 3 rows or a non-uniform time step (the log of
     :func:`flight_sim.fly.fly` is uniform).
@@ -137,16 +135,19 @@ def flown_kinematics(log: FlightLog) -> tuple[float, np.ndarray, np.ndarray]:
     dt = float(steps.mean())
     if not dt > 0 or np.max(np.abs(steps - dt)) > 1e-6 * max(dt, 1.0) + 1e-9:
         raise ValidationError(f"flight log time step varies from {steps.min():.6g} to {steps.max():.6g} s, expected uniform")
-    _, v, a = air_relative_steps(t, log.ve_mps, log.vn_mps, log.wind_east_mps, log.wind_north_mps)
-    return dt, v, a
+    return dt, FlownTrack.from_log(log)
 
 
-def _along_normal(v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Along-track ``a.v/|v|`` and signed normal ``(v x a)/|v|`` (positive: turning left) [m/s^2]."""
-    speed = np.maximum(np.hypot(v[:, 0], v[:, 1]), 1e-9)
-    along = (a[:, 0] * v[:, 0] + a[:, 1] * v[:, 1]) / speed
-    normal = (v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / speed
-    return along, normal
+def flown_kinematics(log: FlightLog) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(dt, v, a)`` of the flown steps: ``v`` the (n-1, 2) east/north air-relative velocities at
+    the step starts [m/s] (ground velocity minus the logged wind) and ``a`` (n-1, 2) [m/s^2] the
+    ground velocity's ``(v_{k+1} - v_k) / dt_k`` (module docstring, :class:`flight_sim.flown_track.FlownTrack`).
+
+    Raises :class:`ValidationError` for fewer than 3 rows or a non-uniform time step (the log of
+    :func:`flight_sim.fly.fly` is uniform).
+    """
+    dt, track = _uniform_track(log)
+    return dt, track.step_air_velocity_mps, track.acceleration_mps2
 
 
 def _smooth(x: np.ndarray, dt_s: float, smooth_s: float) -> np.ndarray:
@@ -158,9 +159,8 @@ def _smooth(x: np.ndarray, dt_s: float, smooth_s: float) -> np.ndarray:
     return np.convolve(x, kernel, mode="same") / np.convolve(np.ones(len(x)), kernel, mode="same")
 
 
-def _smoothed_along_normal(v: np.ndarray, a: np.ndarray, dt_s: float, smooth_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_along_normal`, each averaged by :func:`_smooth` (what the segments are classified on)."""
-    along, normal = _along_normal(v, a)
+def _smoothed(along: np.ndarray, normal: np.ndarray, dt_s: float, smooth_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Along-track and normal accelerations, each averaged by :func:`_smooth` (what the segments are classified on)."""
     return _smooth(along, dt_s, smooth_s), _smooth(normal, dt_s, smooth_s)
 
 
@@ -187,7 +187,7 @@ def classify_segments(v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float, *,
     a = np.asarray(a_mps2, dtype=float)
     if v.shape != a.shape or v.ndim != 2 or v.shape[1] != 2:
         raise ValidationError(f"classify_segments: velocity {v.shape} and acceleration {a.shape}, expected equal (m, 2)")
-    return _segments(*_smoothed_along_normal(v, a, dt_s, smooth_s), turn_mps2, accel_mps2)
+    return _segments(*_smoothed(*along_normal_mps2(v, a), dt_s, smooth_s), turn_mps2, accel_mps2)
 
 
 # --------------------------------------------------------------------------------------------
@@ -296,36 +296,29 @@ class EnergyBreakdown:
         }
 
 
-def _c1_c2(identified: Identification | tuple[float, float] | None) -> tuple[float, float] | None:
-    if identified is None:
-        return None
-    if isinstance(identified, Identification):
-        return identified.c1, identified.c2
-    c1, c2 = identified
-    return float(c1), float(c2)
-
-
 def energy_breakdown(result: FlightResult, scenario: Scenario, *,
-                     identified: Identification | tuple[float, float] | None = None,
+                     identified: PowerCoefficients | None = None,
                      turn_mps2: float = TURN_ACCEL_MPS2, accel_mps2: float = ACCEL_THRESHOLD_MPS2,
                      smooth_s: float = SMOOTH_S) -> EnergyBreakdown:
     """Measured against predicted energy of ``result`` by flight segment (module docstring).
 
     ``scenario`` gives the model's c1, c2, mass and gravity (the plan's scenario, as
-    :func:`flight_sim.energy_meter.predict_energies` uses); ``identified`` an
-    :class:`~flight_sim.identify.Identification` or ``(c1, c2)`` for the identified prediction
-    (same mass and gravity). Thresholds as :func:`classify_segments`. Raises
+    :func:`flight_sim.energy_meter.predict_energies` uses); ``identified`` the c1, c2 of the
+    identified prediction (e.g. :attr:`flight_sim.identify.Identification.coefficients`; same
+    mass and gravity). Thresholds as :func:`classify_segments`. Raises
     :class:`ValidationError` for a log too short to form accelerations (a flight failed at once).
     """
     log = result.log
-    dt, v, a = flown_kinematics(log)
-    along, normal = _smoothed_along_normal(v, a, dt, smooth_s)  # once: the segments and the turn detail
+    dt, track = _uniform_track(log)
+    v, a = track.step_air_velocity_mps, track.acceleration_mps2
+    # once: the segments and the turn detail
+    along, normal = _smoothed(track.along_acceleration_mps2, track.normal_acceleration_mps2, dt, smooth_s)
     seg = _segments(along, normal, turn_mps2, accel_mps2)
     s = scenario
     # model_k of the module docstring [J], shape (m,)
     model = dt * required_power_W(v, a, dt, s.c1_kg_per_m, s.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
-    cc = _c1_c2(identified)
-    ident = None if cc is None else dt * required_power_W(v, a, dt, cc[0], cc[1], s.g_mps2, s.mass_kg)
+    ident = None if identified is None else dt * required_power_W(v, a, dt, identified.c1_kg_per_m,
+                                                                   identified.c2_kg_m3_per_s4, s.g_mps2, s.mass_kg)
     t = np.asarray(log.t_s, dtype=float)
     step_t = np.diff(t)
     measured = {k: 0.5 * (getattr(log, col)[1:] + getattr(log, col)[:-1]) * step_t for k, col in MEASURED_KEYS.items()}
@@ -471,7 +464,7 @@ def stall_check(traj: Trajectory, stall_speed_mps: float, margin: float = DEFAUL
         raise ValidationError(f"stall_check: margin = {margin!r}, expected a finite value >= 1")
     v, a = traj.v_mps, traj.a_mps2
     speed = np.hypot(v[:, 0], v[:, 1])
-    _, normal = _along_normal(v, a)
+    _, normal = along_normal_mps2(v, a)
     g = traj.scenario.g_mps2
     load = np.sqrt(1.0 + (normal / g) ** 2)
     limit = margin * stall_speed_mps
@@ -713,7 +706,7 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
     for a flight in wind without a lead-in), ``regenerated_J``, ``braking``, ``laps``, ``stall_speed_mps``; with ``scenario``
     (the plan's), the plan's own energy model (:attr:`planner.scenario.Scenario.energy_model`, its
     recovery efficiency ``own_model_eta``) on the flown air-relative track,
-    ``own_model_energy_J`` (:func:`flight_sim.energy_meter.model_energy_on_log_J`; for a
+    ``own_model_energy_J`` (:func:`flight_sim.energy_meter.model_energy_on_track_J`; for a
     paper-model plan it is ``model_energy_J``), against the measured energy that matches it,
     ``own_model_measured_J`` = :func:`matched_thrust_work_J` (the positive thrust work plus eta
     times the negative: the net thrust work at eta = 1, as ``energy_error_pct``; the positive at
@@ -725,10 +718,8 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
     if identification is not None:
         entry.update(identification.to_summary())
         if entry["model_energy_identified_J"] is None and scenario is not None and len(result.log) >= 3:
-            log = result.log
-            pred = predict_energies(log.t_s, log.ve_mps, log.vn_mps, scenario, (identification.c1, identification.c2),
-                                    wind_east_mps=log.wind_east_mps, wind_north_mps=log.wind_north_mps)
-            entry["model_energy_identified_J"] = pred.identified_J
+            track = FlownTrack.from_log(result.log)
+            entry["model_energy_identified_J"] = predict_energies(track, scenario, identification.coefficients).identified_J
     else:
         entry["identified"] = {**_NO_IDENTIFIED, "stall_speed_mps": result.stall_speed_mps}
         entry["identified_thrust"] = dict(_NO_IDENTIFIED_THRUST)
@@ -746,7 +737,8 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
                  braking=result.braking, laps=result.laps, stall_speed_mps=result.stall_speed_mps)
     # The energy model the plan was made with, on the flown air-relative track, against the
     # measured thrust work that matches it (CONTRACT.md "Flight-aware plans"; docstring).
-    own = None if scenario is None or not result.finished else model_energy_on_log_J(result.log, scenario.energy_model)
+    own = (None if scenario is None or not result.finished
+           else model_energy_on_track_J(FlownTrack.from_log(result.log), scenario.energy_model))
     eta = None if scenario is None else scenario.recovery_efficiency
     measured = None if eta is None else matched_thrust_work_J(result.measured_energy_J, eta)
     entry["own_model_energy_J"] = own

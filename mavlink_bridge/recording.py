@@ -358,7 +358,8 @@ _MEASURED = (("thrust", "thrust_power_W"), ("drag", "drag_power_W"), ("shaft", "
 
 
 def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry: Mapping[str, Any] | None) -> None:
-    from flight_sim.modelled_power import modelled_power_along_flight
+    from flight_sim.flown_track import FlownTrack
+    from flight_sim.modelled_power import identified_coefficients, modelled_power_along_flight
 
     rr = _rr()
     e, color = _entity_name(name), _color(k + 5)
@@ -380,9 +381,9 @@ def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry
         v = _column(log, col)
         if v is not None:
             _series(rec, f"/speed/flights/{e}/{sub}", t, v, f"{name} {sub}", color, width=1.5 if sub == "airspeed" else 0.8)
-    identified = (entry or {}).get("identified")
+    identified = identified_coefficients((entry or {}).get("identified"))
     if _column(log, "ve_mps") is not None and _column(log, "vn_mps") is not None:
-        model = modelled_power_along_flight(log, scenario, identified)
+        model = modelled_power_along_flight(FlownTrack.from_log(log), scenario, identified)
         _series(rec, f"/power/flights/{e}/model", t, model.paper_W, f"{name} model (paper c1 c2)", (60, 60, 60))
         _series(rec, f"/power/flights/{e}/model_floored", t, model.floored_W, f"{name} model floored", (140, 140, 140))
         if model.identified_W is not None:

@@ -16,6 +16,7 @@ from .errors import InputError
 
 __all__ = [
     "FLOOR_SUBSTEPS",
+    "PowerCoefficients",
     "EnergyModel",
     "propulsion_power_W",
     "propulsion_power_bound_W",
@@ -143,6 +144,32 @@ def substep_energies_J(v_mps: np.ndarray, a_mps2: np.ndarray, dt_s: float, c1: f
 
 
 @dataclass(frozen=True)
+class PowerCoefficients:
+    """The two coefficients of Zeng & Zhang 2017's power law, eq. (7):
+    ``P(v, a) = c1 |v|^3 + (c2 / |v|) (1 + a_n^2 / g^2)``.
+
+    ``c1_kg_per_m`` [kg/m = W s^3/m^3] (parasitic drag, ``rho S CD0 / 2`` for a drag polar
+    ``CD = CD0 + K CL^2``) and ``c2_kg_m3_per_s4`` [kg m^3/s^4 = W m/s] (induced drag,
+    ``2 K W^2 / (rho S)``); both finite and > 0. The one form of a (c1, c2) pair between layers:
+    an identification's fit, an airframe's drag polar, the coefficients of an :class:`EnergyModel`.
+    """
+
+    c1_kg_per_m: float
+    c2_kg_m3_per_s4: float
+
+    def __post_init__(self) -> None:
+        for name in ("c1_kg_per_m", "c2_kg_m3_per_s4"):
+            given = getattr(self, name)
+            try:
+                value = float(given)
+            except (TypeError, ValueError):
+                value = math.nan
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"power coefficients: {name} = {given!r}, expected a finite value > 0")
+            object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True)
 class EnergyModel:
     """What the planner and the evaluator price a flight's propulsion energy with.
 
@@ -176,6 +203,11 @@ class EnergyModel:
             raise InputError(f"energy model: eta = {self.eta!r}, expected a recovery efficiency in [0, 1]")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise InputError(f"energy model: substeps = {self.substeps!r}, expected a whole number >= 1")
+
+    @property
+    def coefficients(self) -> PowerCoefficients:
+        """Its c1, c2 as a :class:`PowerCoefficients`."""
+        return PowerCoefficients(self.c1_kg_per_m, self.c2_kg_m3_per_s4)
 
     @property
     def recovers_all(self) -> bool:

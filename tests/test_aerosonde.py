@@ -199,7 +199,7 @@ def test_the_shared_autopilot_flies_the_aerosonde(ident):
 
     plan = racetrack_trajectory(load_scenario("paper"), straight_m=300.0, radius_m=120.0,
                                 fast_mps=28.0, slow_mps=22.0, accel_mps2=1.0)
-    r = fly(plan, aircraft="aerosonde", mode="tracking", identified_c1_c2=(ident.c1, ident.c2))
+    r = fly(plan, aircraft="aerosonde", mode="tracking", identified=ident.coefficients)
     assert r.ok, r.status
     s = r.summary_dict()
     assert s["track_error_rms_m"] < 5.0

@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from flight_sim.modelled_power import FlightLogError, modelled_power_along_flight, planned_power_at
+from flight_sim.flown_track import FlownTrack
+from flight_sim.modelled_power import FlightLogError, identified_coefficients, modelled_power_along_flight, planned_power_at
+from planner.energy import PowerCoefficients
 from planner.evaluate import evaluate
 from uavrelay.figures import (
     DPI,
@@ -129,7 +131,7 @@ def test_modelled_power_along_a_steady_turn(scenario):
     """In a steady coordinated turn the model is constant: c1 V^3 + c2/V (1 + (V^2/r)^2 / g^2)."""
     speed, radius = 20.0, 150.0
     log = flight_log(scenario, radius_m=radius, speed_mps=speed, duration_s=10.0)
-    model = modelled_power_along_flight(log, scenario, {"c1": 2e-3, "c2": 1000.0})
+    model = modelled_power_along_flight(log, scenario, PowerCoefficients(2e-3, 1000.0))
     g, c1, c2 = scenario.g_mps2, scenario.c1_kg_per_m, scenario.c2_kg_m3_per_s4
     expected = c1 * speed**3 + c2 / speed * (1 + (speed**2 / radius) ** 2 / g**2)
     inner = slice(1, -1)  # central differences are exact to O(dt^2) inside, one-sided at the ends
@@ -149,8 +151,8 @@ def test_modelled_power_integrates_to_the_flight_energies(scenario):
     speed = 20.0 + 4.0 * np.sin(0.5 * t)
     ve, vn = log["ve_mps"].to_numpy() * speed / 20.0, log["vn_mps"].to_numpy() * speed / 20.0
     log = log.set_column(log.column_names.index("ve_mps"), "ve_mps", [ve]).set_column(log.column_names.index("vn_mps"), "vn_mps", [vn])
-    model = modelled_power_along_flight(log, scenario, {"c1": 2e-3, "c2": 1000.0})
-    pred = energy_meter.predict_energies(t, ve, vn, scenario, (2e-3, 1000.0))
+    model = modelled_power_along_flight(log, scenario, PowerCoefficients(2e-3, 1000.0))
+    pred = energy_meter.predict_energies(FlownTrack.from_log(log), scenario, PowerCoefficients(2e-3, 1000.0))
     dt = np.diff(t)
     kinetic = 0.5 * scenario.mass_kg * (speed[-1] ** 2 - speed[0] ** 2)
     assert np.sum(model.paper_W[:-1] * dt) + kinetic == pytest.approx(pred.model_J, rel=1e-9)
@@ -169,7 +171,7 @@ def test_flight_figures(scenario, tmp_path):
     plan = circle_plan(scenario)
     log = flight_log(scenario, duration_s=15.0)
     summary = summary_dict({"algorithm1": plan})
-    assert_png(plot_power_along_flight(log, scenario, tmp_path / "flight_power.png", plan=plan, identified=summary["flight"]["identified"]))
+    assert_png(plot_power_along_flight(log, scenario, tmp_path / "flight_power.png", plan=plan, identified=identified_coefficients(summary["flight"]["identified"])))
     assert_png(plot_energy_predicted_vs_measured(summary["flights"], tmp_path / "flight_energy.png"))
     with pytest.raises(ValueError, match="no flights"):
         plot_energy_predicted_vs_measured([], tmp_path / "none.png")
@@ -306,7 +308,7 @@ def test_every_figure_is_legible_png_and_svg(scenario, tmp_path, drawn):
     plot_transmit_power({"UAV peak 1 W": plans["algorithm1"], "UAV peak 3 W": plans["circular"]}, tmp_path / "transmit_two.png")
     log = flight_log(scenario, duration_s=15.0)
     plot_power_along_flight(log, scenario, tmp_path / "flight_power.png", plan=plans["algorithm1"],
-                            identified=summary["flight"]["identified"])
+                            identified=identified_coefficients(summary["flight"]["identified"]))
     plot_energy_predicted_vs_measured(summary["flights"], tmp_path / "flight_energy.png")
     assert len(drawn) == 9, sorted(drawn)
     problems = {name: (_overlapping_texts(fig), _legend_over_data(fig)) for name, fig in drawn.items()}

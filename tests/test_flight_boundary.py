@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 from flight_sim.energy_meter import electrical_power_W, energy_balance_residual_J, predict_energies, trapezoid_J
+from flight_sim.flown_track import FlownTrack
+from planner.energy import PowerCoefficients
 from flight_sim.jsbsim_boundary import (
     FT_TO_M,
     FTLBF_TO_J,
@@ -58,9 +60,9 @@ def test_gravity_and_density_at_the_home(home):
 
 def test_paper_uav_polar_reproduces_the_papers_coefficients(home):
     p = home["params"]
-    c1, c2 = p.c1_c2(home["rho"], 9.81)
-    assert c1 == pytest.approx(9.26e-4, rel=1e-3)
-    assert c2 == pytest.approx(2250.0, rel=1e-3)
+    polar = p.power_coefficients(home["rho"], 9.81)
+    assert polar.c1_kg_per_m == pytest.approx(9.26e-4, rel=1e-3)
+    assert polar.c2_kg_m3_per_s4 == pytest.approx(2250.0, rel=1e-3)
     assert p.mass_kg == pytest.approx(10.0, rel=1e-6)
     assert p.stall_speed_mps(home["rho"], 9.81) == pytest.approx(8.2, abs=0.05)
     assert p.span_m**2 / p.wing_area_m2 == pytest.approx(1.6, abs=0.01)  # the odd aspect ratio the paper forces
@@ -87,7 +89,8 @@ def test_energy_helpers():
     # The model on a steady circle-free straight line: dt sum P, no kinetic change.
     scen = load_scenario("paper")
     t = np.arange(0.0, 10.0, 0.05)
-    e = predict_energies(t, np.full_like(t, 20.0), np.zeros_like(t), scen, identified_c1_c2=(1e-3, 2000.0))
+    track = FlownTrack.from_log({"t_s": t, "ve_mps": np.full_like(t, 20.0), "vn_mps": np.zeros_like(t)})
+    e = predict_energies(track, scen, identified=PowerCoefficients(1e-3, 2000.0))
     p20 = 9.26e-4 * 20**3 + 2250 / 20
     assert e.model_J == pytest.approx(p20 * (t[-1] - t[0]), rel=1e-9)
     assert e.floored_J == pytest.approx(e.model_J, rel=1e-9)

@@ -26,7 +26,8 @@ from planner.algorithms import algorithm1
 from planner.scenario import load_scenario
 from planner.trajectory import Trajectory
 from planner.waypoints import Waypoint, WaypointPlan
-from flight_sim.energy_meter import model_energy_on_log_J, predict_energies, trapezoid_J
+from flight_sim.energy_meter import model_energy_on_track_J, predict_energies, trapezoid_J
+from flight_sim.flown_track import FlownTrack
 from flight_sim.fly import fly, racetrack_trajectory
 from flight_sim.validation import airframe_scenario, flight_entry
 
@@ -54,6 +55,11 @@ def leg_plan():
     wps = (Waypoint(0.0, 0.0, 100.0, SPEED, 0.0, 0), Waypoint(LEG, 0.0, 100.0, SPEED, LEG / SPEED, 1))
     return WaypointPlan(wps, periodic=False, bank_limit_rad=0.5, min_spacing_m=30.0, tolerance_m=1.0,
                         max_cross_track_m=0.0, acceptance_radius_m=15.0)
+
+
+def ground_track(log):
+    """The log's track with its wind left out: the model on the ground velocities."""
+    return FlownTrack.from_log({"t_s": log.t_s, "ve_mps": log.ve_mps, "vn_mps": log.vn_mps})
 
 
 def _steady(result, skip_s=8.0):
@@ -84,7 +90,7 @@ def test_mission_mode_tailwind_raises_ground_speed_and_saves_energy(straight, le
         log = r.log
         thrust = r.measured_energy_J["thrust_power"]
         assert r.model_energy_J == pytest.approx(thrust, rel=0.03)
-        ground = predict_energies(log.t_s, log.ve_mps, log.vn_mps, straight.scenario)
+        ground = predict_energies(ground_track(log), straight.scenario)
         assert abs(ground.model_J - thrust) > 0.1 * thrust
 
 
@@ -163,7 +169,7 @@ def test_model_energy_in_wind_uses_the_air_relative_velocities(windy_racetrack):
     np.testing.assert_allclose(air, log.airspeed_mps, atol=1e-6)
     positive = r.measured_energy_J["thrust_positive"]
     assert r.model_energy_floored_J == pytest.approx(positive, rel=0.03)
-    ground = predict_energies(log.t_s, log.ve_mps, log.vn_mps, plan.scenario)
+    ground = predict_energies(ground_track(log), plan.scenario)
     assert abs(ground.floored_J - positive) > 0.08 * positive
     assert r.model_energy_J != pytest.approx(ground.model_J, rel=0.01)
 
@@ -264,7 +270,7 @@ def test_a_plan_made_for_the_wind_flown_in_it_meets_its_model_within_3_percent(f
     n = len(r.log)
     for half in (r.log.slice(0, n // 2 + 1), r.log.slice(n // 2, n)):
         positive = trapezoid_J(half.t_s, np.maximum(half.thrust_power_W, 0.0))
-        assert model_energy_on_log_J(half, own.energy_model) == pytest.approx(positive, rel=0.06)
+        assert model_energy_on_track_J(FlownTrack.from_log(half), own.energy_model) == pytest.approx(positive, rel=0.06)
 
 
 def test_a_lead_in_shorter_than_the_winds_ramp_is_refused(gentle_racetrack):

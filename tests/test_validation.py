@@ -34,7 +34,7 @@ from flight_sim.validation import (
     supplied_energy_J,
     timing_error,
 )
-from planner.energy import floored_energy_J, mission_energy_J
+from planner.energy import PowerCoefficients, floored_energy_J, mission_energy_J
 from planner.evaluate import evaluate
 from planner.power_step import solve_power_step
 from planner.scenario import load_scenario
@@ -129,7 +129,7 @@ def test_segments_of_a_synthetic_log_are_the_phases_it_was_built_from(synthetic)
 def test_breakdown_of_a_synthetic_log_sums_and_matches_the_models(synthetic):
     phases, _, t, res = synthetic
     s = load_scenario("paper")
-    b = energy_breakdown(res, s, identified=(2e-3, 1500.0))
+    b = energy_breakdown(res, s, identified=PowerCoefficients(2e-3, 1500.0))
     # Time shares follow the phases (10, 5, 10, 5 s of 30 s) within the smoothing window.
     for name, t0, t1 in phases:
         assert b.segment(name).time_share == pytest.approx((t1 - t0) / 30.0, abs=0.02)
@@ -273,13 +273,13 @@ def far_racetrack(scenario):
 @pytest.fixture(scope="module")
 def flights(racetrack, far_racetrack, identified):
     c = identified["paper_uav"]
-    return {p.algorithm: fly(p, "paper_uav", "tracking", identified_c1_c2=(c.c1, c.c2)) for p in (racetrack, far_racetrack)}
+    return {p.algorithm: fly(p, "paper_uav", "tracking", identified=c.coefficients) for p in (racetrack, far_racetrack)}
 
 
 def test_breakdown_of_a_real_flight_matches_its_meter(flights, racetrack, identified):
     res = flights["racetrack_near"]
     assert res.ok
-    b = energy_breakdown(res, racetrack.scenario, identified=identified["paper_uav"])
+    b = energy_breakdown(res, racetrack.scenario, identified=identified["paper_uav"].coefficients)
     # A racetrack has all four kinds of flight.
     for name in SEGMENTS:
         assert b.segment(name).time_s > 1.0, name
@@ -329,7 +329,7 @@ _CONTRACT_FLIGHT_KEYS = {
 def test_flight_entry_has_every_contract_key(flights, racetrack, identified):
     res = flights["racetrack_near"]
     ident = identified["paper_uav"]
-    b = energy_breakdown(res, racetrack.scenario, identified=ident)
+    b = energy_breakdown(res, racetrack.scenario, identified=ident.coefficients)
     entry = flight_entry(res, "racetrack_near", "paper_uav", "tracking", identification=ident, breakdown=b,
                          stall=stall_check(racetrack, ident.stall_speed_mps))
     for key, kind in _CONTRACT_FLIGHT_KEYS.items():
@@ -402,7 +402,7 @@ def test_the_paper_plan_breakdown_and_stall_check(scenario, identified):
     plan = algorithm1(scenario)
     res = fly(plan, "paper_uav", "tracking")
     assert res.ok
-    b = energy_breakdown(res, scenario, identified=identified["paper_uav"])
+    b = energy_breakdown(res, scenario, identified=identified["paper_uav"].coefficients)
     assert b.gap_J > 0.2 * b.total.measured_J["thrust_power"]
     assert 0.5 < b.credited_share < 1.0
     assert b.brake_share > 0.5

@@ -45,7 +45,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from flight_sim.flown_track import FlownTrack
 from flight_sim.modelled_power import as_table, log_column, log_columns, modelled_power_along_flight, planned_power_at
+from planner.energy import PowerCoefficients
 from planner.errors import InputError
 from planner.evaluate import PlanMetrics, evaluate
 from planner.files import atomic_write_bytes
@@ -469,7 +471,7 @@ def plot_power_along_flight(
     path: str | Path,
     *,
     plan: Trajectory | None = None,
-    identified: Mapping[str, float] | None = None,
+    identified: PowerCoefficients | None = None,
     title: str = "",
 ) -> Path:
     """Modelled against measured power along a flight (PNG, 960 x 540 px).
@@ -477,9 +479,12 @@ def plot_power_along_flight(
     Upper panel: the measured thrust, drag, shaft and electrical power of the log (those present)
     and the model on the flown velocities (paper c1, c2; floored; identified c1, c2), plus the
     plan's own modelled power when ``plan`` is given. Lower panel: flown airspeed. All in W, m/s.
+    ``identified``: the airframe's identified c1, c2 (flight_sim.modelled_power.identified_coefficients
+    of summary ``flight.identified``) or None.
     """
     log = as_table(log)
-    model = modelled_power_along_flight(log, scenario, identified)
+    track = FlownTrack.from_log(log)
+    model = modelled_power_along_flight(track, scenario, identified)
     names = log_columns(log)
     fig, (ax, ax_v) = new_figure(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]}, margins={"right": 0.72})
     t = model.t_s
@@ -501,8 +506,7 @@ def plot_power_along_flight(
     ax.set_title(title or "Modelled against measured propulsion power along the flight")
     legend_beside(ax)
     ax.grid(alpha=0.3)
-    speed = log_column(log, "airspeed_mps") if "airspeed_mps" in names else model.speed_mps
-    ax_v.plot(*envelope(t, speed), color="tab:blue", lw=1.0)
+    ax_v.plot(*envelope(t, track.airspeed_mps), color="tab:blue", lw=1.0)
     ax_v.set_ylabel("airspeed [m/s]")
     ax_v.set_xlabel("simulated time [s]")
     ax_v.grid(alpha=0.3)

@@ -310,7 +310,7 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
                 done += 1
                 rep.start(f"flight {done}/{total}: {plan_name} on {name}, {mode} mode")
                 res = fly(traj, aircraft=name, mode=mode, wind_ned_mps=wind_ned,
-                          turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2))
+                          turbulence_seed=options.turbulence_seed, identified=ident.coefficients)
                 results[plan_name] = res
                 entry = flight_summary(res, traj, plan_name, ident)
                 primary = (plan_name, name, mode) == (PRIMARY_PLAN, PRIMARY_AIRCRAFT, PRIMARY_MODE)
@@ -360,7 +360,7 @@ def flight_summary(res: Any, traj: Trajectory, plan_name: str, ident: Any) -> di
     from flight_sim.validation import ValidationError, energy_breakdown, flight_entry, stall_check
 
     try:
-        breakdown = energy_breakdown(res, traj.scenario, identified=ident) if res.finished else None
+        breakdown = energy_breakdown(res, traj.scenario, identified=ident.coefficients) if res.finished else None
     except ValidationError:
         breakdown = None
     return flight_entry(res, plan_name, res.aircraft, res.mode, identification=ident, breakdown=breakdown,
@@ -431,7 +431,7 @@ def _fly_into(out: RunDirectory, traj: Trajectory, waypoints: Any, source_name: 
     ident = identify(aircraft)
     rep.start(f"flying {source_name} on {aircraft}, {mode} mode")
     res = fly(traj, aircraft=aircraft, mode=mode, waypoints=waypoints, laps=laps, wind_ned_mps=options.wind_ned_mps,
-              turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2), braking=braking)
+              turbulence_seed=options.turbulence_seed, identified=ident.coefficients, braking=braking)
     entry = flight_summary(res, traj, traj.algorithm, ident)
     res.log.save(out.flight_log_path)
     import json
@@ -513,7 +513,7 @@ def _calibrate_into(out: RunDirectory, scenario: Scenario, *, aircraft: str, ite
         summary["plans"][name] = plan_entry(plan)
         rep.start(f"calibration {k + 1}/{iterations}: flying {name} on {aircraft}, {mode} mode")
         res = fly(plan, aircraft=aircraft, mode=mode, wind_ned_mps=options.wind_ned_mps,
-                  turbulence_seed=options.turbulence_seed, identified_c1_c2=(ident.c1, ident.c2))
+                  turbulence_seed=options.turbulence_seed, identified=ident.coefficients)
         entry = flight_entry(res, name, aircraft, mode, identification=ident, scenario=own)
         log_path = out.flight_path(entry["name"])
         res.log.save(log_path)

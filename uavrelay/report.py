@@ -1069,6 +1069,7 @@ def write_run_outputs(run_dir: str | Path, *, primary: str = "algorithm1") -> Ru
     ``figures/*.png`` and ``.svg`` (uavrelay.figures.run_figures; with flights also ``flight_power.png`` for the
     primary flight against its plan and ``flight_energy.png`` for every flight) and ``report.md``.
     """
+    from flight_sim.modelled_power import identified_coefficients
     from mavlink_bridge.recording import RECORDING_FILE, load_run, write_recording
 
     from .figures import plot_energy_predicted_vs_measured, plot_power_along_flight, run_figures
@@ -1084,7 +1085,7 @@ def write_run_outputs(run_dir: str | Path, *, primary: str = "algorithm1") -> Ru
     if "flight" in flights:
         plan = plans.get(str(primary_flight.get("plan", primary)))
         figs.append(plot_power_along_flight(flights["flight"], scenario, d / "figures" / "flight_power.png", plan=plan,
-                                            identified=primary_flight.get("identified")))
+                                            identified=identified_coefficients(primary_flight.get("identified"))))
     if _flights(summary):
         figs.append(plot_energy_predicted_vs_measured(_flights(summary), d / "figures" / "flight_energy.png"))
     t2 = time.perf_counter()

@@ -631,7 +631,7 @@ def run_case(case: SweepCase) -> CaseResult:
                 t0 = time.perf_counter()
                 try:
                     res = fly(plans[name], aircraft=aircraft, mode=mode, wind_ned_mps=wind_ned,
-                              identified_c1_c2=(ident.c1, ident.c2))
+                              identified=ident.coefficients)
                     results[name], entries[name] = res, flight_summary(res, plans[name], name, ident)
                 except Exception as exc:  # fly reports a JSBSim abort in its status; anything else lands here
                     flying.remove(name)
