@@ -27,7 +27,7 @@ Imports planner (Home, Trajectory, WaypointPlan, thin_trajectory) and flight_sim
   beside it (``write_tlog_recording``; track, attitude, airspeed, battery, mission), for
   ``uavrelay view FILE.tlog``.
 - ``mission_export``: trajectory -> mission -> files (what the CLI calls).
-- ``udp_proxy``: a seeded lossy loopback UDP proxy (tests, bench/); ``synthetic``: a circle flight.
+- ``udp_proxy``: a seeded lossy loopback UDP proxy (bench/mission.py's lossy links; the tests use it too).
 
 Quick use::
 

@@ -15,7 +15,7 @@ from pymavlink import mavutil
 from planner.scenario import Home
 from planner.waypoints import Waypoint, WaypointPlan
 from mavlink_bridge.mission_items import MavCmd, mission_from_plan
-from mavlink_bridge.synthetic import circle_flight
+from synthetic_flight import circle_flight
 from mavlink_bridge.telemetry import BatteryModel, FlightLogError, load_flight
 from mavlink_bridge.tlog import DEFAULT_START_UNIX_S, write_tlog
 

@@ -15,7 +15,7 @@ from planner.trajectory import Trajectory
 from mavlink_bridge.mission_export import export_mission, mission_from_trajectory, write_run_outputs
 from mavlink_bridge.mission_file import read_plan, read_waypoints
 from mavlink_bridge.mission_items import MavCmd, mission_waypoints_enu
-from mavlink_bridge.synthetic import circle_flight
+from synthetic_flight import circle_flight
 
 ROUNDING_M = 0.02   # two 1e-7 degree steps (1.1 cm each) of slack for the integer positions
 

@@ -13,7 +13,7 @@ import pytest
 from mavlink_bridge.mission_export import export_mission, mission_from_trajectory, mission_params
 from mavlink_bridge.mission_items import MavCmd
 from mavlink_bridge.params import ParamStore, read_params_file
-from mavlink_bridge.synthetic import circle_flight
+from synthetic_flight import circle_flight
 from test_mission_export import ellipse_trajectory
 from uavrelay.cli import main
 

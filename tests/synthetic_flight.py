@@ -1,4 +1,5 @@
-"""A synthetic flight log (every CONTRACT.md column) without JSBSim: for tests, demos, bench/.
+"""A synthetic flight log (every CONTRACT.md column) without JSBSim, for the mission-export, tlog
+and mission-parameter tests (a test fixture: no library code or bench script uses it).
 
 :func:`circle_flight` flies a coordinated counter-clockwise circle around home at constant
 airspeed and height; its latitude/longitude come from pymap3d (mavlink_bridge.geodesy) so the
@@ -17,7 +18,7 @@ from flight_sim.flight_log import FlightLog
 from planner.energy import propulsion_power_W
 from planner.scenario import Home
 
-from .geodesy import enu_to_latlon
+from mavlink_bridge.geodesy import enu_to_latlon
 
 __all__ = ["circle_flight"]
 
