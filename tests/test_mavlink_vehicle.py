@@ -30,7 +30,7 @@ from mavlink_bridge.geodesy import latlon_to_enu
 from mavlink_bridge.link import mavlink2, open_link, recv_until
 from mavlink_bridge.mission_file import read_plan, write_plan
 from mavlink_bridge.mission_items import mission_from_plan
-from mavlink_bridge.synthetic import circle_flight
+from synthetic_flight import circle_flight
 from mavlink_bridge.telemetry import BatteryModel
 from mavlink_bridge.vehicle import SimulatedVehicle, VehicleError, serve
 
