@@ -751,7 +751,7 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
 
 # --------------------------------------------------------------------------------------------
 # Deceleration profile: how much of a plan's braking drag alone can do
-def deceleration_profile(plan: Trajectory, c1_kg_per_m: float, c2_kg_m3_per_s4: float, mass_kg: float) -> dict[str, float]:
+def deceleration_profile(plan: Trajectory, coefficients: PowerCoefficients, mass_kg: float) -> dict[str, float]:
     """A plan's decelerations against what the airframe's drag alone can shed (MODEL.md
     "What the energy model leaves out").
 
@@ -768,6 +768,7 @@ def deceleration_profile(plan: Trajectory, c1_kg_per_m: float, c2_kg_m3_per_s4: 
     and ``braking_J`` (``sum max(-E_nj, 0)``: what the brakes must take per lap).
     """
     s = plan.scenario
+    c1_kg_per_m, c2_kg_m3_per_s4 = coefficients.c1_kg_per_m, coefficients.c2_kg_m3_per_s4
     v_air = s.air_velocity_mps(plan.v_mps)
     a = plan.a_mps2
     speed = np.hypot(v_air[:, 0], v_air[:, 1])

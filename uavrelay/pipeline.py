@@ -288,7 +288,7 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
     for name, (plan_name, _) in replans.items():
         i = idents[name]
         summary["replanned"][name]["deceleration"] = {
-            p: deceleration_profile(plan_run.plans[p], i.c1, i.c2, i.mass_kg) for p in (PRIMARY_PLAN, plan_name)}
+            p: deceleration_profile(plan_run.plans[p], i.coefficients, i.mass_kg) for p in (PRIMARY_PLAN, plan_name)}
 
     # Which plans fly on which airframe: every plan of the scenario, plus the airframe's own re-plan.
     base_plans = {name: plan_run.plans[name] for name in algorithms}
