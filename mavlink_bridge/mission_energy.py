@@ -39,12 +39,13 @@ from planner.errors import InputError
 from planner.files import atomic_write_text
 
 from .mission_items import MavCmd, Mission, mission_waypoints_enu
+from .run_directory import FILE_NAMES
 from .telemetry import BatteryModel
 
 __all__ = ["LegEnergy", "MissionEnergy", "mission_energy", "write_mission_energy", "capacity_Wh_from_params",
            "MISSION_ENERGY_FILE"]
 
-MISSION_ENERGY_FILE = "mission_energy.csv"
+MISSION_ENERGY_FILE = FILE_NAMES["mission_energy"]  # the run directory's name for it, used beside any mission
 G_MPS2 = 9.80665
 
 

@@ -24,6 +24,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -34,6 +35,7 @@ from .mission_file import write_mission, write_plan, write_waypoints
 from .geodesy import enu_to_latlon
 from .mission_items import Flavour, MavCmd, Mission, mission_from_plan, mission_waypoints_enu
 from .mission_energy import MISSION_ENERGY_FILE, capacity_Wh_from_params, mission_energy, write_mission_energy
+from .run_directory import PARAM_FILE_NAMES, RunDirectory
 from .params import AIRSPEED_MAX_DEFAULT_MPS, PARAMETERS, ParamStore, write_params_file
 from .tlog import write_tlog
 
@@ -157,7 +159,7 @@ def mission_params(mission: Mission, *, flavour: Flavour | str = Flavour.ARDUPIL
 
 def params_file_name(flavour: Flavour | str) -> str:
     """``mission.param`` (ArduPilot) or ``mission.params`` (PX4, QGroundControl's format)."""
-    return "mission.param" if Flavour.parse(flavour) is Flavour.ARDUPILOT else "mission.params"
+    return PARAM_FILE_NAMES[0] if Flavour.parse(flavour) is Flavour.ARDUPILOT else PARAM_FILE_NAMES[1]
 
 
 def write_mission_params(mission: Mission, path: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT,
@@ -204,24 +206,30 @@ def mission_geojson(mission: Mission, traj: Trajectory | None = None, track=None
     return {"type": "FeatureCollection", "features": features}
 
 
-def write_run_outputs(run_dir: str | Path, traj: Trajectory | str | Path | None = None, *,
-                      flavour: Flavour | str = Flavour.ARDUPILOT, takeoff: bool = False, loop: bool = True,
-                      bank_limit_deg: float = 30.0, tolerance_m: float = 10.0, energy_model=None) -> MissionExport:
-    """Write ``mission.plan``, ``mission.waypoints``, the parameter file and (if ``flight.parquet``
-    exists) ``flight.tlog`` with the mission and those parameters in it into a run directory;
-    with ``energy_model``, ``mission_energy.csv`` too. ``traj`` defaults to ``run_dir/trajectory.json``."""
-    d = Path(run_dir)
-    exp = mission_from_trajectory(traj if traj is not None else d / "trajectory.json", flavour=flavour, takeoff=takeoff,
+def write_run_outputs(run: RunDirectory | str | Path, traj: Trajectory | str | Path | None = None, *,
+                      flight: Any = None, flavour: Flavour | str = Flavour.ARDUPILOT, takeoff: bool = False,
+                      loop: bool = True, bank_limit_deg: float = 30.0, tolerance_m: float = 10.0,
+                      energy_model=None) -> MissionExport:
+    """Write ``mission.plan``, ``mission.waypoints``, the parameter file and, for a run with a
+    primary flight, ``flight.tlog`` with the mission and those parameters in it into a run
+    directory (:class:`~mavlink_bridge.run_directory.RunDirectory`); with ``energy_model``,
+    ``mission_energy.csv`` too. ``traj``: the primary plan (default: the run's
+    ``trajectory.json``); ``flight``: the primary flight's log (a FlightLog, Table or path;
+    default: the run's ``flight.parquet`` when it exists)."""
+    run = run if isinstance(run, RunDirectory) else RunDirectory(Path(run))
+    exp = mission_from_trajectory(traj if traj is not None else run.trajectory_path, flavour=flavour, takeoff=takeoff,
                                   loop=loop, bank_limit_deg=bank_limit_deg, tolerance_m=tolerance_m)
-    paths = [d / "mission.plan", d / "mission.waypoints", d / params_file_name(flavour)]
+    paths = [*run.mission_paths(), run.root / params_file_name(flavour)]
     write_plan(exp.mission, paths[0])
     write_waypoints(exp.mission, paths[1])
     write_mission_params(exp.mission, paths[2], flavour=flavour, bank_limit_deg=bank_limit_deg)
-    if (d / "flight.parquet").exists():
+    if flight is None and run.flight_log_path.exists():
+        flight = run.flight_log_path
+    if flight is not None:
         values, _notes = mission_params(exp.mission, flavour=flavour, bank_limit_deg=bank_limit_deg)
-        write_tlog(d / "flight.parquet", d / "flight.tlog", mission=exp.mission, home=exp.mission.planned_home, params=values)
-        paths.append(d / "flight.tlog")
+        write_tlog(flight, run.tlog_path, mission=exp.mission, home=exp.mission.planned_home, params=values)
+        paths.append(run.tlog_path)
     if energy_model is not None:
-        paths.append(write_energy_budget(exp.mission, energy_model, d / MISSION_ENERGY_FILE, flavour=flavour,
+        paths.append(write_energy_budget(exp.mission, energy_model, run.mission_energy_path, flavour=flavour,
                                          bank_limit_deg=bank_limit_deg))
     return MissionExport(exp.mission, exp.plan, tuple(paths))

@@ -28,7 +28,7 @@ import shutil
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING, Any, Iterator, Mapping
 
 from planner.errors import InputError
 from planner.files import atomic_write_text
@@ -38,7 +38,7 @@ from planner.trajectory import Trajectory
 if TYPE_CHECKING:  # the summary type imports flight_sim; loading a run does not need it
     from .run_summary import RunSummary
 
-__all__ = ["RunDirectory", "RunDirectoryError", "RunInUseError", "COMMANDS", "OWNER_FILE", "LOCK_FILE", "RUN_FORMAT"]
+__all__ = ["RunDirectory", "RunContents", "RunDirectoryError", "RunInUseError", "COMMANDS", "FILE_NAMES", "DIR_NAMES", "PARAM_FILE_NAMES", "OWNER_FILE", "LOCK_FILE", "RUN_FORMAT"]
 
 RUN_FORMAT = "uavrelay.run/1"
 OWNER_FILE = ".uavrelay-run.json"
@@ -48,16 +48,16 @@ COMMANDS = ("validate", "plan", "fly", "calibrate", "sweep", "serve", "figures")
 _RESUMING = frozenset({"sweep"})
 
 # The layout (CONTRACT.md): file names relative to the run directory.
-_FILES = {
+FILE_NAMES = {
     "scenario": "scenario.toml", "trajectory": "trajectory.json", "summary": "summary.json",
     "flight_log": "flight.parquet", "flight_entry": "flight.json", "tlog": "flight.tlog",
     "mission_plan": "mission.plan", "mission_waypoints": "mission.waypoints",
     "mission_energy": "mission_energy.csv", "recording": "recording.rrd", "report": "report.md",
     "results": "results.parquet", "sweep_report": "sweep_report.md",
 }
-_DIRS = {"plans": "plans", "flights": "flights", "figures": "figures", "cases": "cases"}
-#: Parameter files of the mission export (mavlink_bridge.mission_export.params_file_name).
-_PARAM_FILES = ("mission.param", "mission.params")
+DIR_NAMES = {"plans": "plans", "flights": "flights", "figures": "figures", "cases": "cases"}
+#: Parameter files of the mission export (mavlink_bridge.mission_export.params_file_name): ArduPilot's, PX4's.
+PARAM_FILE_NAMES = ("mission.param", "mission.params")
 
 
 class RunDirectoryError(InputError):
@@ -66,6 +66,20 @@ class RunDirectoryError(InputError):
 
 class RunInUseError(RunDirectoryError):
     """Another process holds the run directory's lock."""
+
+
+@dataclass(frozen=True)
+class RunContents:
+    """What the looking-at stages (recording, figures, report) show of a run: its scenario, its
+    plans (Algorithm 1 first), its flight logs by name (``flight`` for the primary flight: a
+    Parquet path or an in-memory ``flight_sim.flight_log.FlightLog``) and its typed summary (None:
+    none yet). ``uavrelay validate`` passes what it just computed; :meth:`RunDirectory.load`
+    reads a finished run."""
+
+    scenario: Scenario
+    plans: Mapping[str, Trajectory]
+    flights: Mapping[str, Any]
+    summary: RunSummary | None
 
 
 @dataclass(frozen=True)
@@ -83,39 +97,39 @@ class RunDirectory:
 
     # ---- paths (the layout) ---------------------------------------------------------------
     @property
-    def scenario_path(self) -> Path: return self.root / _FILES["scenario"]
+    def scenario_path(self) -> Path: return self.root / FILE_NAMES["scenario"]
     @property
-    def trajectory_path(self) -> Path: return self.root / _FILES["trajectory"]
+    def trajectory_path(self) -> Path: return self.root / FILE_NAMES["trajectory"]
     @property
-    def summary_path(self) -> Path: return self.root / _FILES["summary"]
+    def summary_path(self) -> Path: return self.root / FILE_NAMES["summary"]
     @property
-    def flight_log_path(self) -> Path: return self.root / _FILES["flight_log"]
+    def flight_log_path(self) -> Path: return self.root / FILE_NAMES["flight_log"]
     @property
-    def flight_entry_path(self) -> Path: return self.root / _FILES["flight_entry"]
+    def flight_entry_path(self) -> Path: return self.root / FILE_NAMES["flight_entry"]
     @property
-    def tlog_path(self) -> Path: return self.root / _FILES["tlog"]
+    def tlog_path(self) -> Path: return self.root / FILE_NAMES["tlog"]
     @property
-    def mission_plan_path(self) -> Path: return self.root / _FILES["mission_plan"]
+    def mission_plan_path(self) -> Path: return self.root / FILE_NAMES["mission_plan"]
     @property
-    def mission_waypoints_path(self) -> Path: return self.root / _FILES["mission_waypoints"]
+    def mission_waypoints_path(self) -> Path: return self.root / FILE_NAMES["mission_waypoints"]
     @property
-    def mission_energy_path(self) -> Path: return self.root / _FILES["mission_energy"]
+    def mission_energy_path(self) -> Path: return self.root / FILE_NAMES["mission_energy"]
     @property
-    def recording_path(self) -> Path: return self.root / _FILES["recording"]
+    def recording_path(self) -> Path: return self.root / FILE_NAMES["recording"]
     @property
-    def report_path(self) -> Path: return self.root / _FILES["report"]
+    def report_path(self) -> Path: return self.root / FILE_NAMES["report"]
     @property
-    def results_path(self) -> Path: return self.root / _FILES["results"]
+    def results_path(self) -> Path: return self.root / FILE_NAMES["results"]
     @property
-    def sweep_report_path(self) -> Path: return self.root / _FILES["sweep_report"]
+    def sweep_report_path(self) -> Path: return self.root / FILE_NAMES["sweep_report"]
     @property
-    def plans_dir(self) -> Path: return self.root / _DIRS["plans"]
+    def plans_dir(self) -> Path: return self.root / DIR_NAMES["plans"]
     @property
-    def flights_dir(self) -> Path: return self.root / _DIRS["flights"]
+    def flights_dir(self) -> Path: return self.root / DIR_NAMES["flights"]
     @property
-    def figures_dir(self) -> Path: return self.root / _DIRS["figures"]
+    def figures_dir(self) -> Path: return self.root / DIR_NAMES["figures"]
     @property
-    def cases_dir(self) -> Path: return self.root / _DIRS["cases"]
+    def cases_dir(self) -> Path: return self.root / DIR_NAMES["cases"]
 
     def plan_path(self, name: str) -> Path:
         """``plans/NAME.json``."""
@@ -196,6 +210,19 @@ class RunDirectory:
             raise RunDirectoryError(f"summary '{self.summary_path}': cannot be read ({exc})") from None
         return RunSummary.from_json_text(text, where=f"summary '{self.summary_path}'")
 
+    def load(self) -> RunContents:
+        """The whole run as :class:`RunContents` (a missing directory or a run without plans is one line)."""
+        self.require()
+        plans = self.load_plans()
+        if not plans:
+            raise RunDirectoryError(f"run directory '{self.root}': holds no plans (plans/*.json or trajectory.json); "
+                                    "run 'uavrelay plan' first")
+        return RunContents(self.load_scenario(plans), plans, self.flight_logs(), self.load_summary())
+
+    def param_files(self) -> list[Path]:
+        """The mission export's parameter files that exist here (ArduPilot's ``.param``, PX4's ``.params``)."""
+        return [self.root / name for name in PARAM_FILE_NAMES if (self.root / name).is_file()]
+
     def mission_file(self) -> Path | None:
         """The run's mission file (``mission.plan``, else ``mission.waypoints``), or None."""
         return next((p for p in self.mission_paths() if p.is_file()), None)
@@ -217,7 +244,7 @@ class RunDirectory:
 
     def run_files(self) -> list[Path]:
         """What of the layout exists here: the files a new run replaces (never anything else)."""
-        found = [self.root / name for name in (*_FILES.values(), *_PARAM_FILES) if (self.root / name).is_file()]
+        found = [self.root / name for name in (*FILE_NAMES.values(), *PARAM_FILE_NAMES) if (self.root / name).is_file()]
         for d in (self.plans_dir, self.flights_dir, self.figures_dir, self.cases_dir):
             if d.is_dir():
                 found.append(d)

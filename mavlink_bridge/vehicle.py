@@ -64,11 +64,12 @@ from .mission_file import MissionFileError, read_mission
 from .mission_items import Flavour, Mission, home_for, mission_waypoints_enu
 from .mission_protocol import MissionServer, TransferSettings, item_to_message, mission_from_items
 from .params import ParamError, ParamStore, read_params_file
+from .run_directory import RunDirectory
 from .signing import enable_signing
 from .telemetry import STREAM_IDS, STREAMS, BatteryModel, TelemetryEncoder, TelemetryState, flight_duration_s, load_flight
 from .tlog import DEFAULT_START_UNIX_S
 
-__all__ = ["SimulatedVehicle", "VehicleReport", "serve", "load_run", "VehicleError", "DEFAULT_LISTEN_URL",
+__all__ = ["SimulatedVehicle", "VehicleReport", "serve", "vehicle_inputs", "VehicleError", "DEFAULT_LISTEN_URL",
            "DEFAULT_AIRCRAFT", "live_autopilot"]
 
 DEFAULT_LISTEN_URL = "udpout:127.0.0.1:14550"
@@ -109,31 +110,30 @@ class VehicleReport:
     paths: tuple[Path, ...] = ()
 
 
-def load_run(run_dir: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT):
-    """(FlightLog or None, Mission or None, Home) of a run directory.
+def vehicle_inputs(run_dir: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT):
+    """(FlightLog or None, Mission or None, Home) of a run directory (its layout:
+    :class:`~mavlink_bridge.run_directory.RunDirectory`).
 
     Reads ``flight.parquet``, ``mission.plan`` (else ``mission.waypoints``) and the home from
     ``scenario.toml`` (else the mission's planned home, else Home()).
     """
-    d = Path(run_dir)
-    if not d.is_dir():
-        raise VehicleError(f"run directory '{d}': not a directory")
-    track = load_flight(d / "flight.parquet") if (d / "flight.parquet").exists() else None
+    run = RunDirectory(Path(run_dir))
+    if not run.root.is_dir():
+        raise VehicleError(f"run directory '{run.root}': not a directory")
+    track = load_flight(run.flight_log_path) if run.flight_log_path.exists() else None
     mission = None
-    for name in ("mission.plan", "mission.waypoints"):
-        if (d / name).exists():
-            try:
-                mission = read_mission(d / name, flavour=flavour)
-            except MissionFileError as exc:
-                raise VehicleError(str(exc)) from None
-            mission = mission.with_flavour(flavour)
-            break
-    home = None
-    if (d / "scenario.toml").exists():
+    if (path := run.mission_file()) is not None:
         try:
-            home = load_scenario(d / "scenario.toml").home
+            mission = read_mission(path, flavour=flavour)
+        except MissionFileError as exc:
+            raise VehicleError(str(exc)) from None
+        mission = mission.with_flavour(flavour)
+    home = None
+    if run.scenario_path.exists():
+        try:
+            home = load_scenario(run.scenario_path).home
         except ScenarioError as exc:
-            raise VehicleError(f"run directory '{d}': {exc}") from None
+            raise VehicleError(f"run directory '{run.root}': {exc}") from None
     return track, mission, home_for(mission, home)
 
 
@@ -464,16 +464,16 @@ class SimulatedVehicle:
     def _write_out(self) -> tuple[Path, ...]:
         from flight_sim.energy_meter import trapezoid_J
 
-        d = self.out_dir
-        d.mkdir(parents=True, exist_ok=True)
+        run = RunDirectory(self.out_dir)
+        run.root.mkdir(parents=True, exist_ok=True)
         flight = self.autopilot.flight
         log = flight.log()
         energy = flight.energy(log)
-        log.save(d / "flight.parquet")
+        log.save(run.flight_log_path)
         start_us = int(round(DEFAULT_START_UNIX_S * 1e6))
         pack = struct.Struct(">Q").pack
         data = b"".join(pack(start_us + int(round(t * 1e6))) + frame for t, frame in sorted(self._record, key=lambda r: r[0]))
-        atomic_write_bytes(d / "flight.tlog", data)
+        atomic_write_bytes(run.tlog_path, data)
         battery = self.encoder.battery
         summary = {
             "format": "uavrelay.live_flight/1", "aircraft": flight.aircraft, "mode": "live", "status": flight.status,
@@ -488,8 +488,8 @@ class SimulatedVehicle:
             "mission_items_reached": [{"seq": s, "t_s": t, "east_m": e, "north_m": n} for s, t, e, n in self.autopilot.reached],
             "parameters": {name: value for name, value, _ in self.params.items()},
         }
-        atomic_write_text(d / "flight.json", json.dumps(summary, indent=1))
-        return (d / "flight.parquet", d / "flight.tlog", d / "flight.json")
+        atomic_write_text(run.flight_entry_path, json.dumps(summary, indent=1))
+        return (run.flight_log_path, run.tlog_path, run.flight_entry_path)
 
     def _ack(self, msg, command: int, result: int) -> None:
         self._send(mavlink2.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
@@ -642,7 +642,7 @@ def serve(run_dir: str | Path | None, listen_url: str, *, aircraft: str = DEFAUL
     if not speed > 0:
         raise VehicleError(f"vehicle speed = {speed}, expected > 0 (1 = real time)")
     flavour = Flavour.parse(flavour)
-    track, mission, home = load_run(run_dir, flavour=flavour) if run_dir is not None else (None, None, Home())
+    track, mission, home = vehicle_inputs(run_dir, flavour=flavour) if run_dir is not None else (None, None, Home())
     if replay:
         if run_dir is None:
             raise VehicleError("replay needs a run directory with a flight.parquet")
@@ -651,12 +651,11 @@ def serve(run_dir: str | Path | None, listen_url: str, *, aircraft: str = DEFAUL
     else:
         overrides: dict[str, float] = {}
         if run_dir is not None:
-            for name in ("mission.param", "mission.params"):
-                if (Path(run_dir) / name).exists():
-                    try:
-                        overrides.update(read_params_file(Path(run_dir) / name))
-                    except ParamError as exc:
-                        raise VehicleError(str(exc)) from None
+            for path in RunDirectory(Path(run_dir)).param_files():
+                try:
+                    overrides.update(read_params_file(path))
+                except ParamError as exc:
+                    raise VehicleError(str(exc)) from None
         overrides.update(params or {})
         try:
             store = ParamStore(flavour, {k: v for k, v in overrides.items() if k in ParamStore(flavour)})
