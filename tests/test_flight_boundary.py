@@ -16,16 +16,21 @@ import pytest
 
 from flight_sim.energy_meter import electrical_power_W, energy_balance_residual_J, predict_energies, trapezoid_J
 from flight_sim.flown_track import FlownTrack
-from planner.energy import PowerCoefficients
 from flight_sim.jsbsim_boundary import (
     FT_TO_M,
     FTLBF_TO_J,
     LBF_TO_N,
     SLUG_PER_FT3_TO_KG_PER_M3,
     SLUG_TO_KG,
+    STATE_CHANNELS,
+    STATE_PROPERTIES,
+    EnergyReading,
     JSBSimModel,
+    StateSample,
     run_in_worker,
+    state_columns,
 )
+from planner.energy import PowerCoefficients
 from planner.scenario import load_scenario
 
 
@@ -49,6 +54,31 @@ def _home_figures() -> dict:
 @pytest.fixture(scope="module")
 def home():
     return run_in_worker(_home_figures)
+
+
+def _state_at_home() -> tuple:
+    m = JSBSimModel("paper_uav")
+    m.set_initial_conditions(47.397742, 8.545594, 588.0, 15.0, math.radians(90.0), terrain_alt_m=488.0)
+    m.run_ic()
+    read = m.state_reader()
+    return read(), read(), m.energy_reader()(), m.density_kg_m3()
+
+
+def test_the_state_is_read_by_name_and_in_si():
+    """StateSample's fields come from STATE_CHANNELS in order and arrive converted: the initial
+    conditions set in SI (588 m MSL, 100 m above the terrain, 15 m/s due east) read back in SI."""
+    assert tuple(STATE_CHANNELS) == StateSample._fields
+    assert STATE_PROPERTIES == tuple(prop for prop, _ in STATE_CHANNELS.values())
+    s, again, energy, rho = run_in_worker(_state_at_home)
+    assert isinstance(s, StateSample) and isinstance(energy, EnergyReading)
+    assert s.alt_m == pytest.approx(588.0, abs=1e-6) and s.agl_m == pytest.approx(100.0, abs=0.05)
+    assert s.airspeed_mps == pytest.approx(15.0, rel=1e-9)
+    assert s.ve_mps == pytest.approx(15.0, rel=1e-9) and s.vn_mps == pytest.approx(0.0, abs=1e-9)
+    assert s.rho_kg_m3 == rho and s.lat_deg == pytest.approx(47.397742, abs=1e-9)
+    assert all(math.isfinite(e) for e in energy) and energy.thrust_positive_J >= energy.thrust_J  # positive part >= net
+    cols = state_columns([s, again])
+    assert cols.alt_m.shape == (2,) and cols.airspeed_mps[1] == again.airspeed_mps
+    assert state_columns([]).t_s.shape == (0,)
 
 
 def test_gravity_and_density_at_the_home(home):
