@@ -33,12 +33,13 @@ from pathlib import Path
 from typing import Any
 
 from planner.errors import InputError
-from planner.files import atomic_write_text
-from planner.scenario import Home
+from planner.files import atomic_write_text, parse_json_limited, read_text_limited
+from planner.scenario import Home, check_home
 
 from .geodesy import deg_to_e7, e7_to_deg
 from .mission_items import (
     DEFAULT_CRUISE_AIRSPEED_MPS,
+    MISSION_ITEMS_MAX,
     Flavour,
     MavCmd,
     MavFrame,
@@ -162,9 +163,13 @@ def plan_from_dict(d: Any, source: str = "plan") -> Mission:
     home_list = _field(m, "plannedHomePosition", "mission", source, (list,))
     if len(home_list) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in home_list):
         raise MissionFileError(f"{source}: field 'mission.plannedHomePosition' = {home_list!r}, expected [lat_deg, lon_deg, alt_m]")
-    home = Home(float(home_list[0]), float(home_list[1]), float(home_list[2]))
+    home = check_home(Home(float(home_list[0]), float(home_list[1]), float(home_list[2])), "mission.plannedHomePosition",
+                      MissionFileError, what=f"{source}: field")
     cruise = float(_field(m, "cruiseSpeed", "mission", source, (int, float))) if "cruiseSpeed" in m else DEFAULT_CRUISE_AIRSPEED_MPS
     raw_items = _field(m, "items", "mission", source, (list,))
+    if len(raw_items) + (flavour is Flavour.ARDUPILOT) > MISSION_ITEMS_MAX:
+        raise MissionFileError(f"{source}: field 'mission.items' has {len(raw_items)} items, a mission at most "
+                               f"{MISSION_ITEMS_MAX} (MISSION_COUNT's count is a uint16; ArduPilot's home is one of them)")
     items: list[MissionItem] = []
     jump_ids: dict[int, int] = {}
     jumps: list[tuple[int, str]] = []
@@ -215,14 +220,9 @@ def plan_from_dict(d: Any, source: str = "plan") -> Mission:
 
 
 def _read_text(path: Path, source: str) -> str:
-    """The UTF-8 text of a mission file; :class:`MissionFileError` (prefixed ``source``) if it is
-    missing or not UTF-8."""
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionFileError(f"{source}: not found") from None
-    except UnicodeDecodeError as exc:
-        raise MissionFileError(f"{source}: not UTF-8 text ({exc})") from None
+    """The UTF-8 text of a mission file (planner.files.read_text_limited: a regular file of at
+    most 64 MiB); :class:`MissionFileError` (prefixed ``source``) otherwise."""
+    return read_text_limited(path, source, MissionFileError)
 
 
 def write_plan(mission: Mission, path: str | Path) -> None:
@@ -234,12 +234,7 @@ def read_plan(path: str | Path) -> Mission:
     """Read a QGroundControl ``.plan`` file; :class:`MissionFileError` names what is wrong."""
     p = Path(path)
     source = f"plan file '{p}'"
-    text = _read_text(p, source)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise MissionFileError(f"{source}: line {exc.lineno} column {exc.colno}: not valid JSON: {exc.msg}") from None
-    return plan_from_dict(data, source)
+    return plan_from_dict(parse_json_limited(_read_text(p, source), source, MissionFileError), source)
 
 
 # -- QGC WPL 110 -------------------------------------------------------------------------------
@@ -275,6 +270,10 @@ def waypoints_from_text(text: str, *, flavour: Flavour | str = Flavour.ARDUPILOT
     if not lines or lines[0].strip() != _WPL_HEADER:
         got = lines[0].strip() if lines else ""
         raise MissionFileError(f"{source} line 1: header {got!r}, expected {_WPL_HEADER!r}")
+    count = sum(1 for line in lines[1:] if line.strip())
+    if count - (flavour is Flavour.PX4) > MISSION_ITEMS_MAX:
+        raise MissionFileError(f"{source}: {count} item lines, a mission at most {MISSION_ITEMS_MAX} items "
+                               "(MISSION_COUNT's count is a uint16; line 2 is the home)")
     items: list[MissionItem] = []
     for lineno, line in enumerate(lines[1:], start=2):
         if not line.strip():
@@ -310,7 +309,8 @@ def waypoints_from_text(text: str, *, flavour: Flavour | str = Flavour.ARDUPILOT
     if not items:
         raise MissionFileError(f"{source}: no items after the header (index 0, the home position, is required)")
     home_line = items[0]
-    home = Home(e7_to_deg(home_line.latitude_e7), e7_to_deg(home_line.longitude_e7), home_line.altitude_m)
+    home = check_home(Home(e7_to_deg(home_line.latitude_e7), e7_to_deg(home_line.longitude_e7), home_line.altitude_m),
+                      "home", MissionFileError, what=f"{source} line 2 (index 0):")
     user = items[1:]
     if cruise_airspeed_mps is None:
         cruise_airspeed_mps = first_commanded_airspeed_mps(user)
@@ -350,10 +350,12 @@ def read_mission(path: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT
     told apart by content."""
     p = Path(path)
     try:
+        if not p.is_file():
+            raise MissionFileError(f"mission file '{p}': {'not a regular file' if p.exists() else 'not found'}")
         with p.open("rb") as f:
             head = f.read(64).lstrip()    # enough to tell the formats apart; the reader reads the file
-    except FileNotFoundError:
-        raise MissionFileError(f"mission file '{p}': not found") from None
+    except (OSError, ValueError) as exc:
+        raise MissionFileError(f"mission file '{p}': cannot be read ({exc})") from None
     if head.startswith(b"QGC WPL"):
         return read_waypoints(p, flavour=flavour)
     return read_plan(p)

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 
 from planner.errors import InputError
-from planner.scenario import Home
+from planner.scenario import MAX_POSITION_M, MAX_SPEED_MPS, Home
 from planner.waypoints import Waypoint, WaypointPlan
 
 from .geodesy import deg_to_e7, e7_to_deg, enu_to_latlon, latlon_to_enu
@@ -50,7 +50,12 @@ __all__ = [
     "DEFAULT_CRUISE_AIRSPEED_MPS",
     "first_commanded_airspeed_mps",
     "home_for",
+    "MISSION_ITEMS_MAX",
 ]
+
+MISSION_ITEMS_MAX = 65535
+"""The most items a mission may have (ArduPilot's home included): MISSION_COUNT's ``count`` is a
+uint16 (common.xml), so no longer mission can travel; a file or a plan with more is refused."""
 
 DEFAULT_CRUISE_AIRSPEED_MPS = 15.0
 """Cruise airspeed [m/s] of a mission that commands none (QGC's cruiseSpeed when unknown)."""
@@ -143,6 +148,8 @@ class MissionItem:
                 raise MissionError(f"mission item (command {self.command}): {name} = {value!r}, expected an int32")
         if abs(self.latitude_e7) > 90 * 10**7:
             raise MissionError(f"mission item (command {self.command}): latitude {self.latitude_deg} deg outside [-90, 90]")
+        if abs(self.longitude_e7) > 180 * 10**7:
+            raise MissionError(f"mission item (command {self.command}): longitude {self.longitude_deg} deg outside [-180, 180]")
 
     @property
     def latitude_deg(self) -> float:
@@ -252,6 +259,12 @@ class Mission:
     def __post_init__(self) -> None:
         object.__setattr__(self, "items", tuple(self.items))
         object.__setattr__(self, "flavour", Flavour.parse(self.flavour))
+        if len(self.items) > MISSION_ITEMS_MAX:
+            raise MissionError(f"mission: {len(self.items)} items, at most {MISSION_ITEMS_MAX} (MISSION_COUNT's count is a uint16)")
+        cruise = self.cruise_airspeed_mps
+        if isinstance(cruise, bool) or not isinstance(cruise, (int, float)) or not 0 < cruise <= MAX_SPEED_MPS:
+            raise MissionError(f"mission: cruise airspeed {cruise!r} m/s, expected a number in (0, {MAX_SPEED_MPS:g}] "
+                               "(planner.scenario.MAX_SPEED_MPS)")
         for i, item in enumerate(self.items):
             if not isinstance(item, MissionItem):
                 raise MissionError(f"mission item {i}: {type(item).__name__}, expected MissionItem")
@@ -336,6 +349,8 @@ def mission_from_plan(plan: WaypointPlan, home: Home, *, flavour: Flavour | str 
     east = [w.east_m for w in wps]
     north = [w.north_m for w in wps]
     up = [w.up_m for w in wps]
+    for k, w in enumerate(wps):
+        _check_local(k, w.east_m, w.north_m, "mission from plan")
     lat, lon = enu_to_latlon(east, north, up, home)
     items: list[MissionItem] = []
     if takeoff:
@@ -350,6 +365,13 @@ def mission_from_plan(plan: WaypointPlan, home: Home, *, flavour: Flavour | str 
     if loop:
         items.append(do_jump_item(loop_start, loop_repeats))
     return build_mission(items, flavour, home, float(wps[0].airspeed_mps), user_jump_targets=True)
+
+
+def _check_local(k: int, east_m: float, north_m: float, what: str) -> None:
+    """Refuse a waypoint outside the local frame (:data:`planner.scenario.MAX_POSITION_M`)."""
+    if not (math.isfinite(east_m) and math.isfinite(north_m)) or max(abs(east_m), abs(north_m)) > MAX_POSITION_M:
+        raise MissionError(f"{what}: waypoint {k} at east {east_m:.6g} m, north {north_m:.6g} m is farther than "
+                           f"{MAX_POSITION_M:g} m from home in east or north (planner.scenario.MAX_POSITION_M)")
 
 
 def mission_waypoints_enu(mission: Mission, home: Home | None = None):
@@ -391,11 +413,16 @@ def waypoint_plan_from_mission(mission: Mission, *, bank_limit_deg: float = 30.0
     seqs, east, north, up = mission_waypoints_enu(mission, home)
     if not seqs:
         raise MissionError("mission has no positional items in a relative-altitude frame to fly")
+    for k, seq in enumerate(seqs):
+        _check_local(seq, east[k], north[k], "mission to fly")
     speeds, accept = [], []
     current = mission.cruise_airspeed_mps
     wanted = set(seqs)
     for seq, item in enumerate(mission.items):
         if item.command == MavCmd.DO_CHANGE_SPEED and item.param2 > 0:
+            if item.param2 > MAX_SPEED_MPS:
+                raise MissionError(f"mission to fly: item {seq} DO_CHANGE_SPEED {item.param2:g} m/s, at most {MAX_SPEED_MPS:g} m/s "
+                                   "(planner.scenario.MAX_SPEED_MPS)")
             current = item.param2
         if seq in wanted:
             speeds.append(current)

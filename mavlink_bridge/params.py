@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Iterable
 
 from planner.errors import InputError
-from planner.files import atomic_write_text
+from planner.files import atomic_write_text, read_text_limited
 
 from .link import mavlink2
 from .mission_items import Flavour
@@ -155,12 +155,13 @@ def _num(value: float, kind: int) -> str:
 
 def read_params_file(path: str | Path) -> dict[str, float]:
     """Name -> value of an ArduPilot ``.param`` (``NAME,VALUE`` or ``NAME VALUE``) or QGC
-    ``.params`` file; ``#`` starts a comment. Raises :class:`ParamError` naming the bad line."""
+    ``.params`` file; ``#`` starts a comment. Raises :class:`ParamError` naming the bad line.
+
+    Read with planner.files.read_text_limited (a regular UTF-8 file of at most 1 MiB: a full
+    ArduPilot parameter dump is about 30 kB). A name is 1 to 16 printable ASCII characters
+    without spaces (PARAM_VALUE's ``param_id`` is char[16]); a value a finite number."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParamError(f"parameter file '{p}': cannot read it ({exc})") from None
+    text = read_text_limited(p, f"parameter file '{p}'", ParamError, max_bytes=2**20)
     out: dict[str, float] = {}
     for number, line in enumerate(text.splitlines(), 1):
         line = line.split("#", 1)[0].strip()
@@ -174,10 +175,16 @@ def read_params_file(path: str | Path) -> dict[str, float]:
             name, value = parts[2], parts[3]
         else:
             raise ParamError(f"parameter file '{p}' line {number}: {line!r}, expected NAME,VALUE or SYSID COMPID NAME VALUE TYPE")
+        if not (1 <= len(name) <= 16 and all(33 <= ord(c) < 127 for c in name)):
+            raise ParamError(f"parameter file '{p}' line {number}: name {name!r:.40}: expected 1 to 16 printable ASCII "
+                             "characters (PARAM_VALUE param_id is char[16])")
         try:
-            out[name] = float(value)
+            number_value = float(value)
         except ValueError:
-            raise ParamError(f"parameter file '{p}' line {number}: value {value!r} of {name} is not a number") from None
+            raise ParamError(f"parameter file '{p}' line {number}: value {value!r:.40} of {name} is not a number") from None
+        if not math.isfinite(number_value):
+            raise ParamError(f"parameter file '{p}' line {number}: value {value!r:.40} of {name} is not finite")
+        out[name] = number_value
     return out
 
 

@@ -550,15 +550,27 @@ class RecordingContents:
 
 
 def _reader(path: str | Path):
+    """An ``RrdReader`` of a complete recording. A file without the footer (manifest) every
+    finished rerun-sdk writer appends, i.e. a truncated one (a crash, a full disk, a copy cut
+    short), is refused: the bindings would only warn and read up to its last complete message,
+    so a recording missing most of its data was shown as if whole (issue 12)."""
+    import warnings
+
     import rerun.chunk as rrc
 
     p = Path(path)
     if not p.is_file():
         raise RecordingError(f"recording '{p}': not found")
-    try:
-        return rrc.RrdReader(p)
-    except Exception as exc:  # the bindings raise their own error types for a corrupt file
-        raise RecordingError(f"recording '{p}': not a readable .rrd file ({exc})") from None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            reader = rrc.RrdReader(p)
+        except Exception as exc:  # the bindings raise their own error types for a corrupt file
+            raise RecordingError(f"recording '{p}': not a readable .rrd file ({exc})") from None
+    if any("no footer" in str(w.message) for w in caught):
+        raise RecordingError(f"recording '{p}': truncated or incomplete (it has no footer/manifest, which every finished "
+                             "writer appends); write it again (uavrelay validate, or uavrelay view FILE.tlog)")
+    return reader
 
 
 def read_recording(path: str | Path) -> RecordingContents:
@@ -645,15 +657,18 @@ def read_column(path: str | Path, entity: str, component: str, timeline: str | N
 
 # -- viewing -----------------------------------------------------------------------------------
 def resolve_recording(target: str | Path) -> Path:
-    """``RUN_DIR`` -> ``RUN_DIR/recording.rrd``; a ``.rrd`` file -> itself; else :class:`RecordingError`."""
+    """``RUN_DIR`` -> ``RUN_DIR/recording.rrd``; a ``.rrd`` file -> itself; else :class:`RecordingError`
+    (also for a truncated or unreadable recording, :func:`_reader`)."""
     p = Path(target)
     if p.is_dir():
         rrd = p / RECORDING_FILE
         if not rrd.is_file():
             raise RecordingError(f"run directory '{p}': has no {RECORDING_FILE}; run 'uavrelay validate --out {p}' first")
+        _reader(rrd)
         return rrd
     if p.is_file():
         if p.suffix != ".rrd":
             raise RecordingError(f"'{p}': not a Rerun recording (expected a run directory, a .rrd file or a MAVLink .tlog)")
+        _reader(p)
         return p
     raise RecordingError(f"'{p}': no such run directory or .rrd file")

@@ -87,6 +87,7 @@ __all__ = [
     "MAX_MAGNITUDE",
     "MAX_SCENARIO_FILE_BYTES",
     "check_name",
+    "check_home",
     "scenario_from_dict",
     "scenario_to_dict",
     "scenario_to_toml",
@@ -537,8 +538,6 @@ def validate(s: Scenario) -> None:
         raise _fail("uav.v_max_mps", s.v_max_mps, f"must lie in (0, {MAX_SPEED_MPS:g}] m/s (subsonic; planner.scenario.MAX_SPEED_MPS)")
     if s.altitude_m > MAX_ALTITUDE_M:
         raise _fail("uav.altitude_m", s.altitude_m, f"must lie in (0, {MAX_ALTITUDE_M:g}] m above home (planner.scenario.MAX_ALTITUDE_M)")
-    if abs(s.home.alt_m) > MAX_ALTITUDE_M:
-        raise _fail("home.alt_m", s.home.alt_m, f"must lie in [-{MAX_ALTITUDE_M:g}, {MAX_ALTITUDE_M:g}] m (planner.scenario.MAX_ALTITUDE_M)")
     if s.v_min_mps > s.v_max_mps:
         raise _fail("uav.v_min_mps", s.v_min_mps, f"must not exceed uav.v_max_mps = {s.v_max_mps}")
     if not 0.0 <= s.recovery_efficiency <= 1.0:
@@ -566,20 +565,29 @@ def validate(s: Scenario) -> None:
                 f"adversary[{i}].radius_m", d.radius_m,
                 f"the disk covers the user (centre {dist:.1f} m from the user): no positive worst-case secrecy is possible",
             )
-    for name in ("lat_deg", "lon_deg", "alt_m"):
-        value = getattr(s.home, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise _fail(f"home.{name}", value, "must be a finite number")
-    if not (-90.0 <= s.home.lat_deg <= 90.0):
-        raise _fail("home.lat_deg", s.home.lat_deg, "must lie in [-90, 90]")
-    if not (-180.0 <= s.home.lon_deg <= 180.0):
-        raise _fail("home.lon_deg", s.home.lon_deg, "must lie in [-180, 180]")
+    check_home(s.home)
     # A loop that cannot be closed within the horizon at v_max (less the wind: the worst-case
     # headway on one of the two legs) is infeasible from the start.
     reach_m = (s.v_max_mps - wind_mps) * s.horizon_s / 2
     for name, point in (("nodes.user_m", s.user_m), ("nodes.bs_m", s.bs_m)):
         if point is not None and math.dist(point, s.start_m) > reach_m:
             raise _fail(name, point, f"is farther than (v_max - |wind|) T / 2 = {reach_m:.0f} m from mission.start_m; the UAV cannot reach it and return")
+
+
+def check_home(home: Home, where: str = "home", error: type[InputError] | None = None, *,
+               what: str = "scenario field") -> Home:
+    """``home`` if its latitude lies in [-90, 90] deg, its longitude in [-180, 180] deg and its
+    altitude in +-:data:`MAX_ALTITUDE_M` [m], all finite numbers; else ``error`` (default
+    :class:`ScenarioError`) naming ``what 'where.FIELD'``, the value and the range."""
+    err = error or ScenarioError
+    ranges = {"lat_deg": 90.0, "lon_deg": 180.0, "alt_m": MAX_ALTITUDE_M}
+    for name, limit in ranges.items():
+        value = getattr(home, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise err(f"{what} '{where}.{name}' = {value!r}: must be a finite number")
+        if not -limit <= value <= limit:
+            raise err(f"{what} '{where}.{name}' = {value!r}: must lie in [-{limit:g}, {limit:g}]")
+    return home
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

@@ -261,7 +261,7 @@ def check_loaded_kinematics(traj: Trajectory, source: str = "trajectory") -> Non
     if q_abs.max(initial=0.0) > MAX_POSITION_M:
         n, axis = np.unravel_index(int(np.argmax(q_abs)), q_abs.shape)
         key = "xy"[axis]
-        raise TrajectoryError(f"{source}: field '{key}' = {traj.q_m[n, axis]!r} at slot {n + 1}: positions must lie within "
+        raise TrajectoryError(f"{source}: field '{key}' = {float(traj.q_m[n, axis])!r} at slot {n + 1}: positions must lie within "
                               f"{MAX_POSITION_M:g} m of the origin (planner.scenario.MAX_POSITION_M)")
     speed = np.hypot(traj.v_mps[:, 0], traj.v_mps[:, 1])
     if speed.max(initial=0.0) > MAX_GROUND_SPEED_MPS:

@@ -66,8 +66,9 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from planner.errors import InputError
-from planner.files import atomic_path, atomic_write_text
-from planner.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict, scenario_to_dict
+from planner.files import atomic_path, atomic_write_text, parse_toml_limited, read_text_limited
+from planner.scenario import (MAX_SCENARIO_FILE_BYTES, Scenario, ScenarioError, check_name, load_scenario, scenario_from_dict,
+                              scenario_to_dict)
 
 __all__ = [
     "DEFAULT_SWEEP_TOML", "FIXED_COLUMNS", "CaseResult", "SweepCase", "SweepError", "SweepRun", "SweepReporter",
@@ -78,6 +79,12 @@ __all__ = [
 
 class SweepError(InputError):
     """A sweep file breaks a rule; the message names the key or axis, the value and the rule."""
+
+
+MAX_SWEEP_CASES = 10_000
+"""Most cases a sweep file may ask for (grid points x (sample n + the base)): at the default
+sweep's pace (24 cases in about 5 minutes on two cores) 10,000 cases are some 35 hours; more is
+a typo (a 10^9-case product used to be expanded before any message)."""
 
 
 #: The embedded default sweep (``uavrelay sweep`` with no file): energy model (eta 1: the paper's free
@@ -160,14 +167,13 @@ def load_sweep(path: str | Path | None = None) -> SweepSpec:
     if path is None:
         return parse_sweep(tomllib.loads(DEFAULT_SWEEP_TOML), name="default", text=DEFAULT_SWEEP_TOML)
     p = Path(path)
-    if not p.is_file():
-        raise SweepError(f"sweep file '{p}': not a readable file")
-    text = p.read_text(encoding="utf-8")
+    source = f"sweep file '{p}'"
+    text = read_text_limited(p, source, SweepError, max_bytes=MAX_SCENARIO_FILE_BYTES)
+    data = parse_toml_limited(text, source, SweepError)
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"sweep file '{p}': not valid TOML: {exc}") from None
-    return parse_sweep(data, name=p.stem, text=text, directory=p.parent)
+        return parse_sweep(data, name=p.stem, text=text, directory=p.parent)
+    except SweepError as exc:
+        raise SweepError(f"{source}: {exc}") from None
 
 
 def _str_list(key: str, value: Any, allowed: Sequence[str] | None, *, empty_ok: bool) -> tuple[str, ...]:
@@ -206,9 +212,7 @@ def parse_sweep(data: Mapping[str, Any], *, name: str = "sweep", text: str = "",
     flight_aware = data.get("flight_aware", bool(aircraft))
     if not isinstance(flight_aware, bool):
         raise SweepError(f"sweep key 'flight_aware' = {flight_aware!r}: must be true or false")
-    sweep_name = data.get("name", name)
-    if not isinstance(sweep_name, str) or not sweep_name:
-        raise SweepError(f"sweep key 'name' = {sweep_name!r}: must be a non-empty string")
+    sweep_name = check_name(data.get("name", name), "name", SweepError, what="sweep key")
 
     base_dict = scenario_to_dict(base)
     raw_axes = data.get("axes", {})
@@ -226,6 +230,11 @@ def parse_sweep(data: Mapping[str, Any], *, name: str = "sweep", text: str = "",
     sample = None
     if "sample" in data:
         sample = _parse_sample(data["sample"], base_dict, {p for p, _ in axes})
+    grid_points = math.prod(len(v) for _, v in axes)
+    geometries = 1 if sample is None else sample.n + int(sample.include_base)
+    if grid_points * geometries > MAX_SWEEP_CASES:
+        raise SweepError(f"sweep: {grid_points} grid points x {geometries} geometries = {grid_points * geometries} cases, "
+                         f"at most {MAX_SWEEP_CASES} (uavrelay.sweep.MAX_SWEEP_CASES); split the sweep")
     return SweepSpec(sweep_name, base, algorithms, aircraft, modes, flight_aware if aircraft else False,
                      tuple(axes), sample, text)
 
