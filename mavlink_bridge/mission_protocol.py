@@ -23,7 +23,10 @@ with every message it receives and polls for timeouts. It serves its mission to 
 receives uploads item by item in order (re-requesting on timeout, ignoring duplicates and items
 it did not ask for), and replaces its mission only when the last item has arrived (a partial
 upload is never accepted). A repeated last item after completion gets the ACCEPTED ack again
-(the first one was lost).
+(the first one was lost). Every received item is checked before it is stored
+(:func:`received_item_result`, ArduPilot's checks): a bad one ends the upload with its
+MAV_MISSION_INVALID_PARAMn / UNSUPPORTED_FRAME answer and the old mission stays; a MISSION_COUNT
+above :data:`MAX_MISSION_ITEMS` is answered MAV_MISSION_NO_SPACE.
 
 Failures raise :class:`MissionTransferError` (a RuntimeError) saying what was being done, what
 was expected and what was seen (or not), including the meaning of a MISSION_ACK error.
@@ -37,11 +40,12 @@ from dataclasses import dataclass
 from typing import Callable, Iterable
 
 from planner.errors import InputError, RunFailure
-from planner.scenario import Home
+from planner.scenario import MAX_SPEED_MPS, Home
 
 from .geodesy import e7_to_deg
 from .link import mavlink2, open_link, recv_until
-from .mission_items import Flavour, MavFrame, Mission, MissionError, MissionItem, build_mission, first_commanded_airspeed_mps
+from .mission_items import (NAV_COMMANDS, Flavour, MavCmd, MavFrame, Mission, MissionError, MissionItem, build_mission,
+                            first_commanded_airspeed_mps)
 from .signing import enable_signing, key_fingerprint
 
 __all__ = [
@@ -56,9 +60,28 @@ __all__ = [
     "MissionServer",
     "item_to_message",
     "item_from_message",
+    "received_item_result",
+    "MAX_MISSION_ITEMS",
+    "MISSION_COUNT_MAX",
+    "ALTITUDE_LIMIT_M",
 ]
 
 MISSION_TYPE_MISSION = mavlink2.MAV_MISSION_TYPE_MISSION
+
+MISSION_COUNT_MAX = 65535
+"""The most items a MISSION_COUNT can announce (its ``count`` is a uint16, common.xml)."""
+
+MAX_MISSION_ITEMS = 10000
+"""The most items (ArduPilot: home included) the simulated vehicle stores: a MISSION_COUNT above it
+is answered MISSION_ACK MAV_MISSION_NO_SPACE before any item is requested, so a huge upload costs
+the vehicle nothing. A real autopilot's bound is its storage (ArduPilot: ``AP_Mission::num_commands_max``,
+a few hundred on a board without an SD card); 10 000 items upload in a few seconds on loopback
+and are far more than the planner's thinned plans need."""
+
+ALTITUDE_LIMIT_M = 83000.0
+"""|z| of a positional mission item must be below this [m]: ArduPilot's ``LOCATION_ALT_MAX_M`` (the
+largest altitude its Location's int32 centimetres hold, libraries/AP_Common/Location.h); a larger
+or NaN altitude is MAV_MISSION_INVALID_PARAM7."""
 
 MISSION_RESULT_TEXT = {
     0: ("MAV_MISSION_ACCEPTED", "mission accepted"),
@@ -164,13 +187,79 @@ def item_to_message(item: MissionItem, seq: int, target_system: int, target_comp
 
 
 def item_from_message(msg) -> MissionItem:
-    """A MissionItem from a received MISSION_ITEM_INT (NaN params, "unset", become 0)."""
+    """A MissionItem from a received MISSION_ITEM_INT (NaN params, "unset", become 0).
+
+    The vehicle calls it only on items :func:`received_item_result` accepted (there NaN is allowed
+    only where ArduPilot allows it: param4 of NAV_WAYPOINT, NAV_LAND and NAV_TAKEOFF, and the
+    unused z of an item without a position).
+    """
     def finite(v: float) -> float:
         return float(v) if math.isfinite(v) else 0.0
 
     return MissionItem(command=int(msg.command), frame=int(msg.frame), param1=finite(msg.param1), param2=finite(msg.param2),
                        param3=finite(msg.param3), param4=finite(msg.param4), latitude_e7=int(msg.x), longitude_e7=int(msg.y),
                        altitude_m=finite(msg.z), autocontinue=bool(msg.autocontinue))
+
+
+_NAN_PARAM4_COMMANDS = frozenset({MavCmd.NAV_WAYPOINT, MavCmd.NAV_LAND, MavCmd.NAV_TAKEOFF})
+_POSITIONAL_COMMANDS = frozenset(NAV_COMMANDS | {MavCmd.NAV_RETURN_TO_LAUNCH})
+_INVALID_PARAM = (mavlink2.MAV_MISSION_INVALID_PARAM1, mavlink2.MAV_MISSION_INVALID_PARAM2,
+                  mavlink2.MAV_MISSION_INVALID_PARAM3, mavlink2.MAV_MISSION_INVALID_PARAM4)
+_JUMP_REPEAT_MAX = 32767   # ArduPilot stores DO_JUMP's repeat count as an int16
+
+
+def _whole(value: float) -> bool:
+    return math.isfinite(value) and value == math.floor(value)
+
+
+def received_item_result(msg, count: int, first_user_seq: int = 0) -> int:
+    """The MAV_MISSION_RESULT a vehicle answers a received MISSION_ITEM_INT with, before storing it:
+    MAV_MISSION_ACCEPTED (0) if it may be stored, else the error naming the bad field.
+
+    The checks are ArduPilot's (libraries/AP_Mission/AP_Mission.cpp ``sanity_check_params`` and
+    ``mavlink_int_to_mission_cmd``; MissionItemProtocol_Waypoints.cpp for DO_JUMP), in this order:
+
+    - ``frame`` not one of :data:`SUPPORTED_FRAMES`: MAV_MISSION_UNSUPPORTED_FRAME;
+    - param1..param4 infinite, or NaN (except param4 of NAV_WAYPOINT, NAV_LAND, NAV_TAKEOFF, where
+      NaN means "unchanged" and is stored as 0): MAV_MISSION_INVALID_PARAM1..4;
+    - ``x`` outside +-90e7 (1e-7 deg): MAV_MISSION_INVALID_PARAM5_X; ``y`` outside +-180e7:
+      MAV_MISSION_INVALID_PARAM6_Y (MissionItem holds no other latitude or longitude);
+    - an item with a position whose ``z`` is NaN, infinite or at least :data:`ALTITUDE_LIMIT_M`
+      in magnitude: MAV_MISSION_INVALID_PARAM7 (a NaN altitude is never flown as 0 m);
+    - DO_JUMP: param1 (the target sequence number) a whole number in ``first_user_seq``..``count - 1``
+      (ArduPilot: 1.., its home at 0 is no target), else MAV_MISSION_INVALID_PARAM1; param2 (repeats)
+      a whole number in -1..32767 (-1: for ever), else MAV_MISSION_INVALID_PARAM2;
+    - DO_CHANGE_SPEED: param2 (the speed) above planner.scenario.MAX_SPEED_MPS (340 m/s, what no
+      airframe here flies): MAV_MISSION_INVALID_PARAM2 (ArduPilot stores any; speeds up to it above
+      AIRSPEED_MAX are ignored in flight with a STATUSTEXT, mavlink_bridge.autopilot).
+
+    ``count`` is the upload's MISSION_COUNT. Commands this vehicle does not fly are accepted (the
+    autopilot skips them with a STATUSTEXT, mavlink_bridge.autopilot).
+    """
+    frame, command = int(msg.frame), int(msg.command)
+    if frame not in SUPPORTED_FRAMES:
+        return mavlink2.MAV_MISSION_UNSUPPORTED_FRAME
+    for k, value in enumerate((msg.param1, msg.param2, msg.param3, msg.param4)):
+        value = float(value)
+        if math.isinf(value) or (math.isnan(value) and not (k == 3 and command in _NAN_PARAM4_COMMANDS)):
+            return _INVALID_PARAM[k]
+    if abs(int(msg.x)) > 90 * 10**7:
+        return mavlink2.MAV_MISSION_INVALID_PARAM5_X
+    if abs(int(msg.y)) > 180 * 10**7:
+        return mavlink2.MAV_MISSION_INVALID_PARAM6_Y
+    if command in _POSITIONAL_COMMANDS:
+        z = float(msg.z)
+        if not math.isfinite(z) or abs(z) >= ALTITUDE_LIMIT_M:
+            return mavlink2.MAV_MISSION_INVALID_PARAM7
+    if command == MavCmd.DO_JUMP:
+        target, repeat = float(msg.param1), float(msg.param2)
+        if not (_whole(target) and first_user_seq <= target < count):
+            return mavlink2.MAV_MISSION_INVALID_PARAM1
+        if not (_whole(repeat) and -1 <= repeat <= _JUMP_REPEAT_MAX):
+            return mavlink2.MAV_MISSION_INVALID_PARAM2
+    if command == MavCmd.DO_CHANGE_SPEED and float(msg.param2) > MAX_SPEED_MPS:
+        return mavlink2.MAV_MISSION_INVALID_PARAM2
+    return mavlink2.MAV_MISSION_ACCEPTED
 
 
 # -- ground side ----------------------------------------------------------------------------
@@ -238,6 +327,9 @@ def upload_mission(link, mission: Mission | Iterable[MissionItem], *, target_sys
     raises :class:`MissionTransferError` if the vehicle rejects the mission or stops answering.
     """
     items = tuple(mission.items if isinstance(mission, Mission) else mission)
+    if len(items) > MISSION_COUNT_MAX:
+        raise MissionError(f"mission upload: {len(items)} items, but MISSION_COUNT carries at most {MISSION_COUNT_MAX} "
+                           f"(a uint16); split the mission")
     return _with_link(link, signing_key, target_system, settings, lambda conn: _upload(conn, items, target_system, target_component, settings, progress, mission_type))
 
 
@@ -399,16 +491,26 @@ class MissionServer:
 
     ``send(msg)`` sends a message on the vehicle's link. ``items`` is the accepted mission (wire
     order); it changes only when an upload completed or MISSION_CLEAR_ALL arrived.
-    ``max_items`` bounds uploads (MAV_MISSION_NO_SPACE beyond it).
+    ``max_items`` bounds uploads (MAV_MISSION_NO_SPACE beyond it, :data:`MAX_MISSION_ITEMS`).
+    ``first_user_seq``: the lowest DO_JUMP target (1 for ArduPilot, whose home is item 0).
+    Every item is checked with :func:`received_item_result` before it is stored, and the complete
+    upload with ``check(items)`` (a MAV_MISSION_RESULT; the vehicle's: does it convert to the
+    Mission it serves) before it replaces the mission and is acknowledged: a refusal there ends
+    the upload with that result and the old mission stays.
     """
 
     def __init__(self, send: Callable[[object], None], items: Iterable[MissionItem] = (), *,
                  settings: TransferSettings = TransferSettings(),
-                 max_items: int = 10000, on_accepted: Callable[[tuple[MissionItem, ...]], None] | None = None):
+                 max_items: int = MAX_MISSION_ITEMS, on_accepted: Callable[[tuple[MissionItem, ...]], None] | None = None,
+                 first_user_seq: int = 0, check: Callable[[tuple[MissionItem, ...]], int] | None = None):
+        if not 0 <= max_items <= MISSION_COUNT_MAX:
+            raise InputError(f"MissionServer: max_items = {max_items}, expected 0..{MISSION_COUNT_MAX}")
         self.send = send
         self.items: tuple[MissionItem, ...] = tuple(items)
         self.settings = settings
         self.max_items = max_items
+        self.first_user_seq = first_user_seq
+        self.check = check
         self.on_accepted = on_accepted
         self.uploads_accepted = 0
         self.uploads_failed = 0
@@ -501,19 +603,16 @@ class MissionServer:
             return
         if mission_type != MISSION_TYPE_MISSION or seq != self._rx_expected:
             return  # a duplicate, or an item we did not ask for: keep waiting for the one we asked for
-        if int(msg.frame) not in SUPPORTED_FRAMES:
+        result = received_item_result(msg, len(self._rx), self.first_user_seq)
+        item = None
+        if result == mavlink2.MAV_MISSION_ACCEPTED:
+            try:
+                item = item_from_message(msg)
+            except MissionError:   # not reached after the checks above; never store what does not convert
+                result = mavlink2.MAV_MISSION_INVALID
+        if item is None:
             self._abort()
-            self._ack(peer, mavlink2.MAV_MISSION_UNSUPPORTED_FRAME)
-            return
-        try:
-            item = item_from_message(msg)
-        except MissionError:
-            self._abort()
-            self._ack(peer, mavlink2.MAV_MISSION_INVALID)
-            return
-        if item.is_nav and item.frame != MavFrame.MISSION and abs(item.longitude_e7) > 180 * 10**7:
-            self._abort()
-            self._ack(peer, mavlink2.MAV_MISSION_INVALID_PARAM6_Y)
+            self._ack(peer, result)
             return
         if self._rx_misses == 0:   # not re-requested: a clean round trip
             self._timer.sample(now - self._rx_requested_at)
@@ -522,6 +621,11 @@ class MissionServer:
         self._rx_misses = 0
         if self._rx_expected == len(self._rx):
             items = tuple(self._rx)
+            result = self.check(items) if self.check is not None else mavlink2.MAV_MISSION_ACCEPTED
+            if result != mavlink2.MAV_MISSION_ACCEPTED:
+                self._abort()
+                self._ack(peer, result)
+                return
             self._rx = None
             self._commit(items, peer, now)
         else:

@@ -24,6 +24,18 @@ ArduPilot (MAV_AUTOPILOT_ARDUPILOTMEGA, missions with home at sequence 0) or ``p
   NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM; MISSION_CURRENT and MISSION_ITEM_REACHED (each
   preceded by a fresh GLOBAL_POSITION_INT) and STATUSTEXT as it flies;
 - every other COMMAND_LONG or COMMAND_INT gets COMMAND_ACK MAV_RESULT_UNSUPPORTED;
+- every received field is untrusted: a command parameter that is NaN, infinite, not a whole
+  number where one is meant (message ids, modes, sequence numbers, speed types) or out of its
+  range gets COMMAND_ACK MAV_RESULT_DENIED (common.xml: "supported but has invalid parameters");
+  a mission item is checked before it is stored (mavlink_bridge.mission_protocol.received_item_result:
+  MISSION_ACK MAV_MISSION_INVALID_PARAMn, e.g. a NaN altitude INVALID_PARAM7, a DO_JUMP to an item
+  the mission does not have INVALID_PARAM1), an upload above MAX_MISSION_ITEMS is NO_SPACE, a
+  PARAM_SET outside the parameter's range (NaN, inf) is not stored and answered with the value held;
+  each pass of the loop reads at most :data:`MAX_RECEIVE_PER_PASS` messages or
+  :data:`MAX_RECEIVE_WALL_S` of handling, so a flood cannot stop heartbeats, telemetry or the flight;
+  truncated and garbage frames are dropped by the parser; an exception while handling a message
+  (a bug: none is known) is counted in ``VehicleReport.handler_faults`` with a STATUSTEXT, and the
+  vehicle goes on;
 - the parameter protocol (PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET -> PARAM_VALUE)
   over mavlink_bridge.params.PARAMETERS, in the flavour's names;
 - serves and accepts missions with the full protocol (mavlink_bridge.mission_protocol.MissionServer);
@@ -61,8 +73,8 @@ from planner.scenario import Home, ScenarioError, load_scenario
 from .geodesy import deg_to_e7
 from .link import local_port, mavlink2, open_link
 from .mission_file import MissionFileError, read_mission
-from .mission_items import Flavour, Mission, home_for, mission_waypoints_enu
-from .mission_protocol import MissionServer, TransferSettings, item_to_message, mission_from_items
+from .mission_items import Flavour, Mission, MissionError, home_for, mission_waypoints_enu
+from .mission_protocol import MissionServer, MissionTransferError, TransferSettings, item_to_message, mission_from_items
 from .params import ParamError, ParamStore, read_params_file
 from .run_directory import RunDirectory
 from .signing import enable_signing
@@ -80,6 +92,11 @@ DEFAULT_START_UP_M = 100.0   # start altitude above home without a mission [m]
 VEHICLE_SYSTEM_ID = 1
 VEHICLE_COMPONENT_ID = mavlink2.MAV_COMP_ID_AUTOPILOT1
 MAX_CATCH_UP_WALL_S = 0.05   # stepping the flight yields to the link after this much wall time
+MAX_RECEIVE_PER_PASS = 256
+"""Messages read per pass of the loop at most, before heartbeat, telemetry and flight get their turn."""
+MAX_RECEIVE_WALL_S = 0.02
+"""Wall seconds of receiving per pass at most (a flood of cheap messages or of expensive ones alike)."""
+_MSG_ID_MAX = 2**24 - 1      # MAVLink 2 message ids are 24 bits
 _MISSION_WRITES = {44, 45, 73, 39}   # MISSION_COUNT, MISSION_CLEAR_ALL, MISSION_ITEM_INT, MISSION_ITEM
 _STREAM_BY_ID = {msg_id: name for name, msg_id in STREAM_IDS.items()}
 _CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -96,7 +113,8 @@ class VehicleReport:
     """What a vehicle run did: wall seconds, simulated flight seconds (live: the flight's own
     clock, which stands still while disarmed), messages sent/received, uploads accepted/failed,
     frames refused for their signature, why it stopped, the live flight's status ("" for a
-    replay) and the files written with ``out_dir``."""
+    replay), the files written with ``out_dir`` and how many received messages raised an
+    exception in their handler (``handler_faults``: a bug; the vehicle went on)."""
 
     wall_s: float
     flight_s: float
@@ -108,6 +126,16 @@ class VehicleReport:
     stopped_by: str
     flight_status: str = ""
     paths: tuple[Path, ...] = ()
+    handler_faults: int = 0
+
+
+def _whole(value, low: int, high: int) -> int | None:
+    """A float command parameter as an int if it is a whole number in [low, high], else None
+    (NaN, inf, 2.5 and out-of-range values are invalid, never truncated)."""
+    v = float(value)
+    if not math.isfinite(v) or v != math.floor(v) or not low <= v <= high:
+        return None
+    return int(v)
 
 
 def vehicle_inputs(run_dir: str | Path, *, flavour: Flavour | str = Flavour.ARDUPILOT):
@@ -202,7 +230,11 @@ class SimulatedVehicle:
         items = autopilot.items if autopilot is not None else (mission.items if mission is not None else ())
         self.encoder = TelemetryEncoder(flight if autopilot is None else None, self.home, mission=mission,
                                         battery=battery, autopilot=autopilot_id)
-        self.server = MissionServer(self._send, items, settings=mission_settings, on_accepted=self._on_mission)
+        self.server = MissionServer(self._send, items, settings=mission_settings, on_accepted=self._on_mission,
+                                    first_user_seq=1 if self.flavour is Flavour.ARDUPILOT else 0,
+                                    check=self._check_mission)
+        self.handler_faults = 0
+        self.last_fault = ""   # the last of them, "MESSAGE_TYPE: Exception: text" (for tests and debugging)
         self.intervals = dict(STREAMS)
         self.sent = 0
         self.received = 0
@@ -288,11 +320,7 @@ class SimulatedVehicle:
                 if duration_s is not None and now - start >= duration_s:
                     stopped_by = "duration"
                     break
-                while True:
-                    msg = self.conn.recv_msg()
-                    if msg is None:
-                        break
-                    self._handle(msg, time.monotonic())
+                self._receive()
                 wake = []
                 if self.autopilot is not None:
                     due = self._fly(time.monotonic())
@@ -343,8 +371,38 @@ class SimulatedVehicle:
             if self.out_dir is not None:
                 paths = self._write_out()
         self._report = VehicleReport(wall, flight_s, self.sent, self.received, self.server.uploads_accepted,
-                                     self.server.uploads_failed, self.refused_frames, stopped_by, status, paths)
+                                     self.server.uploads_failed, self.refused_frames, stopped_by, status, paths,
+                                     handler_faults=self.handler_faults)
         return self._report
+
+    def _receive(self) -> None:
+        """Read and handle what has arrived, at most MAX_RECEIVE_PER_PASS messages or
+        MAX_RECEIVE_WALL_S; the rest waits for the next pass (the socket keeps it)."""
+        end = time.monotonic() + MAX_RECEIVE_WALL_S
+        for _ in range(MAX_RECEIVE_PER_PASS):
+            try:
+                msg = self.conn.recv_msg()
+            except Exception as exc:  # noqa: BLE001 - pymavlink's own parsing of hostile bytes
+                self._fault("frame", exc)
+                continue
+            if msg is None:
+                return
+            now = time.monotonic()
+            try:
+                self._handle(msg, now)
+            except Exception as exc:  # noqa: BLE001 - no packet may stop the vehicle (counted: a bug)
+                self._fault(msg.get_type(), exc)
+            if now > end:
+                return
+
+    def _fault(self, what: str, exc: Exception) -> None:
+        self.handler_faults += 1
+        self.last_fault = f"{what}: {type(exc).__name__}: {exc}"
+        text = f"Internal error on {what}: {type(exc).__name__}"
+        try:
+            self._send(mavlink2.MAVLink_statustext_message(mavlink2.MAV_SEVERITY_ERROR, text.encode("ascii", "replace")[:50]))
+        except Exception:  # noqa: BLE001 - the link itself failed; the count is the record
+            pass
 
     # -- the live flight -------------------------------------------------------------------------
     def _fly(self, now: float) -> float | None:
@@ -413,6 +471,15 @@ class SimulatedVehicle:
         self.refused_frames += 1
         if msg_id in _MISSION_WRITES:
             self._denied_pending = True   # answered from the loop, not from inside the parser
+
+    def _check_mission(self, items) -> int:
+        """MAV_MISSION_INVALID for a complete upload that is no Mission of this flavour (it could not
+        be served or flown), else MAV_MISSION_ACCEPTED; the items themselves were checked on arrival."""
+        try:
+            mission_from_items(items, self.flavour, self.home)
+        except (MissionError, MissionTransferError):
+            return mavlink2.MAV_MISSION_INVALID
+        return mavlink2.MAV_MISSION_ACCEPTED
 
     def _on_mission(self, items) -> None:
         if self.autopilot is not None:
@@ -499,6 +566,7 @@ class SimulatedVehicle:
             _CAPABILITIES, (4 << 24) | (5 << 16) | (0 << 8) | 255, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x5541565245)
 
     def _handle(self, msg, now: float) -> None:
+        """One received message (module docstring); its fields are checked where they are used."""
         kind = msg.get_type()
         if kind == "BAD_DATA":
             return
@@ -556,15 +624,21 @@ class SimulatedVehicle:
         self._send(self.params.value_message(name))   # the value now held (the old one when refused)
 
     def _command(self, msg) -> None:
+        """COMMAND_LONG / COMMAND_INT (both carry param1..param4 as floats; COMMAND_INT's x, y, z
+        are not read). Every parameter used is checked first: a NaN, inf, fractional or
+        out-of-range value where a whole number is meant gets MAV_RESULT_DENIED."""
         cmd = int(msg.command)
-        accepted, unsupported = mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_UNSUPPORTED
+        accepted, unsupported, denied = mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_UNSUPPORTED, mavlink2.MAV_RESULT_DENIED
         ap = self.autopilot
+        p1, p2 = float(msg.param1), float(msg.param2)
         if cmd == mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._ack(msg, cmd, accepted)
             self._send(self._autopilot_version())
         elif cmd == mavlink2.MAV_CMD_REQUEST_MESSAGE:
-            msg_id = int(msg.param1)
-            if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            msg_id = _whole(p1, 0, _MSG_ID_MAX)
+            if msg_id is None:
+                self._ack(msg, cmd, denied)
+            elif msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
                 self._ack(msg, cmd, accepted)
                 self._send(self._autopilot_version())
             elif msg_id == mavlink2.MAVLINK_MSG_ID_HOME_POSITION:
@@ -580,7 +654,10 @@ class SimulatedVehicle:
             self._ack(msg, cmd, accepted)
             self._send(self.encoder.home_position())
         elif cmd == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msg_id, interval_us = int(msg.param1), float(msg.param2)
+            msg_id, interval_us = _whole(p1, 0, _MSG_ID_MAX), p2
+            if msg_id is None or not math.isfinite(interval_us):
+                self._ack(msg, cmd, denied)
+                return
             name = _STREAM_BY_ID.get(msg_id)
             if name is None:
                 self._ack(msg, cmd, unsupported)
@@ -595,28 +672,33 @@ class SimulatedVehicle:
         elif ap is None:
             self._ack(msg, cmd, unsupported)
         elif cmd == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
-            self._ack(msg, cmd, ap.arm(float(msg.param1) == 1.0, force=int(round(float(msg.param2))) == 21196))
+            from .autopilot import FORCE_DISARM_MAGIC   # loaded with the autopilot (flight_sim), not before
+
+            arm = _whole(p1, 0, 1)   # common.xml: 0 disarm, 1 arm
+            self._ack(msg, cmd, denied if arm is None else ap.arm(arm == 1, force=p2 == FORCE_DISARM_MAGIC))
         elif cmd == mavlink2.MAV_CMD_DO_SET_MODE:
-            if int(msg.param1) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                self._ack(msg, cmd, ap.set_mode(int(msg.param2)))
+            base_mode, custom_mode = _whole(p1, 0, 255), _whole(p2, 0, 2**32 - 1)
+            if base_mode is None or custom_mode is None or not base_mode & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                self._ack(msg, cmd, denied)
             else:
-                self._ack(msg, cmd, mavlink2.MAV_RESULT_DENIED)
+                self._ack(msg, cmd, ap.set_mode(custom_mode))
         elif cmd == mavlink2.MAV_CMD_MISSION_START:
-            self._ack(msg, cmd, ap.mission_start(int(msg.param1)))
+            first = _whole(p1, 0, 65535)
+            self._ack(msg, cmd, denied if first is None else ap.mission_start(first))
         elif cmd == mavlink2.MAV_CMD_DO_SET_MISSION_CURRENT:
-            self._ack(msg, cmd, accepted if ap.set_current(int(msg.param1)) else mavlink2.MAV_RESULT_DENIED)
+            seq = _whole(p1, 0, 65535)
+            self._ack(msg, cmd, accepted if seq is not None and ap.set_current(seq) else denied)
         elif cmd == mavlink2.MAV_CMD_DO_CHANGE_SPEED:
-            if int(msg.param1) in (0, 1):
-                self._ack(msg, cmd, accepted if ap.change_speed(float(msg.param2)) else mavlink2.MAV_RESULT_FAILED)
+            if _whole(p1, 0, 1) is None or not math.isfinite(p2):   # 0 airspeed, 1 ground speed (flown as airspeed)
+                self._ack(msg, cmd, denied)
             else:
-                self._ack(msg, cmd, mavlink2.MAV_RESULT_DENIED)
+                self._ack(msg, cmd, accepted if ap.change_speed(p2) else mavlink2.MAV_RESULT_FAILED)
         elif cmd == mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._ack(msg, cmd, ap.set_mode(11))
         elif cmd == mavlink2.MAV_CMD_NAV_LOITER_UNLIM:
             self._ack(msg, cmd, ap.set_mode(12))
         else:
             self._ack(msg, cmd, unsupported)
-
 
 def serve(run_dir: str | Path | None, listen_url: str, *, aircraft: str = DEFAULT_AIRCRAFT, speed: float = 1.0,
           duration_s: float | None = None, signing_key: bytes | None = None,
