@@ -449,8 +449,12 @@ class FlightLoop:
         # The longitude difference wrapped into [-180, 180): JSBSim reports longitudes in
         # [-180, 180], so a flight across the antimeridian would otherwise jump by 360 deg
         # (a home at 179.9999 deg flew 62 m RMS off its plan and was reported ok; issue 12).
+        # Wrapped only when out of range: (x + 180) % 360 - 180 rounds x anew, which moved every
+        # flight by up to 1e-9 m per step and sent the chaotic ones (Algorithm 2's) elsewhere.
         dlat = sample.lat_deg - self._hlat
-        dlon = (sample.lon_deg - self._hlon + 180.0) % 360.0 - 180.0
+        dlon = sample.lon_deg - self._hlon
+        if not -180.0 <= dlon < 180.0:
+            dlon = (dlon + 180.0) % 360.0 - 180.0
         return self.loops.state(sample, k_ee * dlon + k_en * dlat, k_ne * dlon + k_nn * dlat)
 
     def observe(self) -> GuidanceCommand | None:
