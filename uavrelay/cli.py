@@ -465,7 +465,7 @@ class _Parser(argparse.ArgumentParser):
     other input error, instead of a usage block and the message."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+        self.exit(EXIT_BAD_INPUT, one_line(f"{self.prog}: error: {message} (see '{self.prog} --help')") + "\n")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -615,6 +615,12 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def one_line(text: str) -> str:
+    """``text`` as one printable line: line breaks and other control characters a user's value
+    may carry (a name with U+0085 or U+2028 split the error line in two) are shown escaped."""
+    return "".join(c if c.isprintable() or c == "\t" else repr(c)[1:-1] for c in text)
+
+
 #: OS errors that mean a path the user named is wrong (exit 2); any other is a failed run (exit 1).
 _BAD_PATH = (FileNotFoundError, IsADirectoryError, NotADirectoryError)
 
@@ -630,10 +636,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("uavrelay: interrupted", file=sys.stderr)
         return 130
     except (InputError, RunFailure) as exc:
-        print(f"uavrelay {args.command}: error: {exc}", file=sys.stderr)
+        print(one_line(f"uavrelay {args.command}: error: {exc}"), file=sys.stderr)
         return EXIT_BAD_INPUT if isinstance(exc, InputError) else EXIT_FAILED
     except OSError as exc:
-        print(f"uavrelay {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        print(one_line(f"uavrelay {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": ")), file=sys.stderr)
         return EXIT_BAD_INPUT if isinstance(exc, _BAD_PATH) else EXIT_FAILED
 
 
