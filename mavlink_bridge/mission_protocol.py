@@ -44,8 +44,8 @@ from planner.scenario import MAX_SPEED_MPS, Home
 
 from .geodesy import e7_to_deg
 from .link import mavlink2, open_link, recv_until
-from .mission_items import (NAV_COMMANDS, Flavour, MavCmd, MavFrame, Mission, MissionError, MissionItem, build_mission,
-                            first_commanded_airspeed_mps)
+from .mission_items import (MISSION_ITEMS_MAX, NAV_COMMANDS, Flavour, MavCmd, MavFrame, Mission, MissionError, MissionItem,
+                            build_mission, first_commanded_airspeed_mps)
 from .signing import enable_signing, key_fingerprint
 
 __all__ = [
@@ -62,14 +62,10 @@ __all__ = [
     "item_from_message",
     "received_item_result",
     "MAX_MISSION_ITEMS",
-    "MISSION_COUNT_MAX",
     "ALTITUDE_LIMIT_M",
 ]
 
 MISSION_TYPE_MISSION = mavlink2.MAV_MISSION_TYPE_MISSION
-
-MISSION_COUNT_MAX = 65535
-"""The most items a MISSION_COUNT can announce (its ``count`` is a uint16, common.xml)."""
 
 MAX_MISSION_ITEMS = 10000
 """The most items (ArduPilot: home included) the simulated vehicle stores: a MISSION_COUNT above it
@@ -327,8 +323,8 @@ def upload_mission(link, mission: Mission | Iterable[MissionItem], *, target_sys
     raises :class:`MissionTransferError` if the vehicle rejects the mission or stops answering.
     """
     items = tuple(mission.items if isinstance(mission, Mission) else mission)
-    if len(items) > MISSION_COUNT_MAX:
-        raise MissionError(f"mission upload: {len(items)} items, but MISSION_COUNT carries at most {MISSION_COUNT_MAX} "
+    if len(items) > MISSION_ITEMS_MAX:
+        raise MissionError(f"mission upload: {len(items)} items, but MISSION_COUNT carries at most {MISSION_ITEMS_MAX} "
                            f"(a uint16); split the mission")
     return _with_link(link, signing_key, target_system, settings, lambda conn: _upload(conn, items, target_system, target_component, settings, progress, mission_type))
 
@@ -503,8 +499,8 @@ class MissionServer:
                  settings: TransferSettings = TransferSettings(),
                  max_items: int = MAX_MISSION_ITEMS, on_accepted: Callable[[tuple[MissionItem, ...]], None] | None = None,
                  first_user_seq: int = 0, check: Callable[[tuple[MissionItem, ...]], int] | None = None):
-        if not 0 <= max_items <= MISSION_COUNT_MAX:
-            raise InputError(f"MissionServer: max_items = {max_items}, expected 0..{MISSION_COUNT_MAX}")
+        if not 0 <= max_items <= MISSION_ITEMS_MAX:
+            raise InputError(f"MissionServer: max_items = {max_items}, expected 0..{MISSION_ITEMS_MAX}")
         self.send = send
         self.items: tuple[MissionItem, ...] = tuple(items)
         self.settings = settings

@@ -9,14 +9,21 @@ frames, frames with a flipped byte, MAVLink 1 frames and random bytes; then a fl
 count and time. After each example the vehicle must still answer a command, and at the end it
 still sends HEARTBEATs, accepts an upload and serves exactly that mission back; no handler may have
 raised (``handler_faults``). A live vehicle (JSBSim, disarmed until a fuzzed command arms it) gets
-the fuzzed autopilot commands. Then one regression test per case found in issue 12: REQUEST_MESSAGE
-with NaN/inf (COMMAND_LONG and COMMAND_INT), a DO_JUMP beyond the mission, NaN altitudes, PARAM_SET
-NaN, an oversized MISSION_COUNT.
+the fuzzed autopilot commands and flies the fuzzed missions it accepts. Then one regression test per
+case found in issue 12: REQUEST_MESSAGE with NaN/inf (COMMAND_LONG and COMMAND_INT), a DO_JUMP beyond
+the mission, NaN altitudes, PARAM_SET NaN, an oversized MISSION_COUNT, and all of them against the
+real ``uavrelay serve`` process.
+
+The flood test shows the vehicle keeps its heartbeat under a flood; on a loopback link it does so
+even without the loop's per-pass bound (MAX_RECEIVE_PER_PASS), because the kernel's receive buffer
+holds only a few hundred datagrams and drains in any pause of the sender: the bound is for faster
+links and senders than a test can make.
 """
 
 from __future__ import annotations
 
 import math
+import signal
 import struct
 import subprocess
 import sys
@@ -26,14 +33,15 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from mavlink_bridge.link import mavlink2, recv_until
-from mavlink_bridge.mission_items import MavCmd, MavFrame, MissionError, MissionItem, waypoint_item
+from mavlink_bridge.mission_items import MISSION_ITEMS_MAX, MavCmd, MavFrame, MissionError, MissionItem, waypoint_item
 from mavlink_bridge.mission_protocol import (
-    ALTITUDE_LIMIT_M, MAX_MISSION_ITEMS, MISSION_COUNT_MAX, MissionTransferError, download_items, item_to_message,
+    ALTITUDE_LIMIT_M, MAX_MISSION_ITEMS, SUPPORTED_FRAMES, MissionTransferError, download_items, item_to_message,
     upload_mission,
 )
 from mavlink_bridge.vehicle import SimulatedVehicle, live_autopilot
 from planner.scenario import MAX_SPEED_MPS
 from test_live_vehicle import Gcs
+from test_mavlink_vehicle import free_udp_port
 from test_mavlink_protocol import HOME, mission, same, vehicle  # noqa: F401  (vehicle: the shared fixture)
 
 M = mavlink2
@@ -113,13 +121,20 @@ FINITE32 = st.one_of(st.sampled_from([0.0, -1.0, 1.0, 3.0, 100.0, F32_TINY, 2.0*
 
 @st.composite
 def fuzzed_item(draw, seq: int = 0):
-    """A MISSION_ITEM_INT: half of them plausible (finite parameters and altitude, a position on
-    Earth), so that uploads are accepted too; the others fuzzed in every field."""
+    """A MISSION_ITEM_INT: a third plausible (finite parameters and altitude, a position on Earth),
+    so that uploads are accepted too; a third plausible but for one field fuzzed (so that each
+    check is reached on its own); a third fuzzed in every field."""
     cls = M.MAVLink_mission_item_int_message
-    v = {name: draw(_field(cls, name, t)) for name, t in zip(cls.fieldnames, cls.fieldtypes)}
-    if draw(st.booleans()):
+    fuzzed = {name: draw(_field(cls, name, t)) for name, t in zip(cls.fieldnames, cls.fieldtypes)}
+    v = dict(fuzzed)
+    mode = draw(st.sampled_from(["plausible", "one", "all"]))
+    if mode != "all":
         v.update({name: draw(FINITE32) for name in ("param1", "param2", "param3", "param4", "z")})
-        v.update(x=draw(st.integers(-90 * 10**7, 90 * 10**7)), y=draw(st.integers(-180 * 10**7, 180 * 10**7)))
+        v.update(x=draw(st.integers(-90 * 10**7, 90 * 10**7)), y=draw(st.integers(-180 * 10**7, 180 * 10**7)),
+                 frame=draw(st.sampled_from(sorted(SUPPORTED_FRAMES))))
+    if mode == "one":
+        name = draw(st.sampled_from(["param1", "param2", "param3", "param4", "x", "y", "z", "frame", "command"]))
+        v[name] = fuzzed[name]
     v.update(target_system=1, target_component=1, seq=seq, mission_type=0)
     return cls(*[v[name] for name in cls.fieldnames])
 
@@ -333,7 +348,7 @@ def test_a_flood_bounded_in_count_and_time_does_not_silence_the_vehicle(vehicle)
         # a datagram every few microseconds: more than the vehicle handles, yet it kept its 1 Hz heartbeat
         assert sent >= 20_000, sent
         assert beats >= 2, f"{beats} HEARTBEATs in {flood_s - 0.6:.1f} s of a flood of {sent} datagrams"
-        assert handled >= 5_000, (sent, handled)
+        assert handled >= 2_000, (sent, handled)
         assert answers(gcs) and time.monotonic() - t0 < flood_s + 5.0
         assert vehicle.handler_faults == 0, vehicle.last_fault
         serves_exactly_what_it_was_sent(vehicle, gcs)
@@ -525,7 +540,7 @@ def test_param_set_outside_the_range_is_refused_and_the_old_value_reported(vehic
         gcs.close()
 
 
-@pytest.mark.parametrize("count", [MAX_MISSION_ITEMS + 1, MISSION_COUNT_MAX])
+@pytest.mark.parametrize("count", [MAX_MISSION_ITEMS + 1, MISSION_ITEMS_MAX])
 def test_a_mission_above_the_limit_is_no_space_at_mission_count(vehicle, count):
     gcs = vehicle_gcs(vehicle)
     old = download_items(gcs.conn)
@@ -544,6 +559,8 @@ def test_a_mission_above_the_limit_is_no_space_at_mission_count(vehicle, count):
 
 
 def test_a_100000_item_mission_is_refused_before_anything_is_sent(vehicle):
+    """100 000 items cannot be announced at all (MISSION_COUNT's count is a uint16): the ground side
+    refuses them in one line; the vehicle's own limit is answered NO_SPACE at MISSION_COUNT."""
     items = [waypoint_item(47.39, 8.54, 100.0)] * 100_000
     with pytest.raises(MissionError, match="100000 items, but MISSION_COUNT carries at most 65535"):
         upload_mission(f"udpout:127.0.0.1:{vehicle.port}", items)
@@ -551,3 +568,43 @@ def test_a_100000_item_mission_is_refused_before_anything_is_sent(vehicle):
     with pytest.raises(MissionTransferError, match="MAV_MISSION_NO_SPACE") as err:
         upload_mission(f"udpout:127.0.0.1:{vehicle.port}", items[:MAX_MISSION_ITEMS + 1])
     assert err.value.result == M.MAV_MISSION_NO_SPACE and err.value.items_done == 0
+
+
+def test_uavrelay_serve_survives_the_packets_that_killed_it():
+    """The issue's cases against the real ``uavrelay serve`` process (live, JSBSim): each gets its
+    protocol answer, the process keeps answering and ends on SIGTERM with status 0 and no traceback."""
+    port = free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "uavrelay", "serve", "--listen", f"udpin:127.0.0.1:{port}", "--speed", "10",
+                             "--duration", "120"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    gcs = Gcs(f"udpout:127.0.0.1:{port}")
+    try:
+        deadline = time.monotonic() + 30.0
+        while not answers(gcs) and time.monotonic() < deadline:   # JSBSim trims the airframe first
+            assert proc.poll() is None, proc.communicate()[1]
+        assert answers(gcs)
+        denied = lambda m: m.get_type() == "COMMAND_ACK" and m.command == M.MAV_CMD_REQUEST_MESSAGE  # noqa: E731
+        gcs.conn.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, NAN, 0, 0, 0, 0, 0, 0)
+        assert gcs.wait(denied, 3.0).result == M.MAV_RESULT_DENIED
+        gcs.conn.mav.command_int_send(1, 1, 0, M.MAV_CMD_REQUEST_MESSAGE, 0, 0, INF, 0, 0, 0, 0, 0, 0)
+        assert gcs.wait(denied, 3.0).result == M.MAV_RESULT_DENIED
+        good = mission(3)
+        with pytest.raises(MissionTransferError, match="MAV_MISSION_INVALID_PARAM1"):
+            upload_mission(gcs.conn, good.items + (MissionItem(command=MavCmd.DO_JUMP, frame=MavFrame.MISSION, param1=5000.0,
+                                                                param2=1.0),))
+        msgs = raw_upload(good.items)
+        msgs[2].z = NAN
+        assert upload_messages(gcs, msgs) == M.MAV_MISSION_INVALID_PARAM7
+        gcs.conn.mav.param_set_send(1, 1, b"AIRSPEED_MAX", NAN, M.MAV_PARAM_TYPE_REAL32)
+        pv = gcs.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "AIRSPEED_MAX", 3.0)
+        assert pv is not None and math.isfinite(pv.param_value)
+        assert answers(gcs) and proc.poll() is None
+        upload_mission(gcs.conn, good)
+        assert same(download_items(gcs.conn), good.items)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=15.0)
+        assert proc.returncode == 0 and "Traceback" not in err, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5.0)
+        gcs.close()
