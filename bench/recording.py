@@ -99,6 +99,8 @@ def _prepare(run_dir: Path, plan) -> None:
     from planner.bound import ee_upper_bound
     from planner.scenario import scenario_to_toml
     from planner.files import atomic_write_text
+    from flight_sim.validation import DragFit, FlightEntry, ThrustFit
+    from mavlink_bridge.run_summary import RunSummary
     from uavrelay.summary import bound_entry, plan_entry, write_summary
 
     s = plan.scenario
@@ -107,12 +109,19 @@ def _prepare(run_dir: Path, plan) -> None:
     log = _flight_table(plan)
     pq.write_table(log, run_dir / "flight.parquet")
     bound = ee_upper_bound(s)
-    flight = {"aircraft": "bench", "plan": "algorithm1", "mode": "tracking", "status": "ok", "flight_seconds": s.horizon_s,
-              "model_energy_J": 1.0, "model_energy_floored_J": 1.0, "model_energy_identified_J": 1.0,
-              "measured_energy_J": {"thrust_power": 1.1, "drag_power": 1.05, "shaft": 1.5, "electrical": 1.8, "brake": 0.0},
-              "identified": {"c1": s.c1_kg_per_m, "c2": s.c2_kg_m3_per_s4}}
-    write_summary(run_dir / "summary.json", {"plans": {"algorithm1": plan_entry(plan, ee_max_bit_per_J=bound.ee_max_bit_per_J)},
-                                              "bound": bound_entry(bound), "flight": flight, "flights": [flight]})
+    flight = FlightEntry(
+        aircraft="bench", plan="algorithm1", mode="tracking", status="ok", flight_seconds=s.horizon_s, sim_wall_seconds=0.0,
+        track_error_rms_m=0.0, track_error_max_m=0.0, model_energy_J=1.0, model_energy_floored_J=1.0,
+        model_energy_identified_J=1.0,
+        measured_energy_J={"thrust_power": 1.1, "drag_power": 1.05, "shaft": 1.5, "electrical": 1.8, "brake": 0.0},
+        energy_error_pct=None, energy_error_floored_pct=None, wind_ned_mps=(0.0, 0.0, 0.0), turbulence_seed=None,
+        identified=DragFit(s.c1_kg_per_m, s.c2_kg_m3_per_s4, None, None), identified_thrust=ThrustFit(None, None, None),
+        timing_error_s=None, energy_balance_residual_J=0.0, balance_start_s=0.0, regenerated_J=0.0, braking="speed_brake",
+        laps=1, stall_speed_mps=None, own_model_energy_J=None, own_model_measured_J=None, own_model_error_pct=None,
+        own_model_eta=None)
+    write_summary(run_dir / "summary.json", RunSummary(
+        plans={"algorithm1": plan_entry(plan, ee_max_bit_per_J=bound.ee_max_bit_per_J)}, bound=bound_entry(bound),
+        flight=flight, flights=(flight,)))
 
 
 def _already_loaded_by_validate() -> None:

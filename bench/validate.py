@@ -30,10 +30,10 @@ def one_run(scenario, out: Path, aircraft: tuple[str, ...], jobs: int) -> dict:
     t0 = time.perf_counter()
     run = run_validate(scenario, out, aircraft=aircraft, jobs=jobs)
     wall = time.perf_counter() - t0
-    plans = run.summary["plans"]
-    return {"wall_s": wall, "planning_s": run.summary["planning_wall_seconds"], "plans": len(plans),
-            "cached": sum(bool(e.get("cached")) for e in plans.values()), "flights": len(run.summary.get("flights", [])),
-            "failed": len(run.failed), "plan_seconds_sum": sum(e["seconds"] for e in plans.values())}
+    plans = run.summary.plans or {}
+    return {"wall_s": wall, "planning_s": run.summary.planning_wall_seconds, "plans": len(plans),
+            "cached": sum(bool(e.cached) for e in plans.values()), "flights": len(run.summary.flights or ()),
+            "failed": len(run.failed), "plan_seconds_sum": sum(e.seconds for e in plans.values())}
 
 
 def main() -> None:

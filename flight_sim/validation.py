@@ -2,8 +2,8 @@
 
 Nothing here runs JSBSim; every function takes finished :class:`~flight_sim.fly.FlightResult`\\ s,
 plans (:class:`planner.trajectory.Trajectory`) and identifications
-(:class:`~flight_sim.identify.Identification`) and returns a frozen dataclass (with ``as_dict()``
-for ``summary.json``), so the pipeline only calls them. MODEL.md "What the energy model leaves
+(:class:`~flight_sim.identify.Identification`) and returns a frozen dataclass (written to
+``summary.json`` by :mod:`planner.records`), so the pipeline only calls them. MODEL.md "What the energy model leaves
 out" is the subject; the functions are:
 
 - :func:`energy_breakdown`: measured energy (thrust, drag, brake, shaft, electrical power) against
@@ -18,7 +18,8 @@ out" is the subject; the functions are:
   re-plan for it.
 - :func:`ee_ranking`: each plan's energy efficiency as the model predicts it and as measured in
   flight, and whether the two orders agree (Kendall tau).
-- :func:`flight_entry`: one CONTRACT.md ``flight`` / ``flights`` entry.
+- :func:`flight_entry`: one CONTRACT.md ``flight`` / ``flights`` entry (a :class:`FlightEntry`;
+  its fields, and those of the records it holds, are ``summary.json``'s keys: :mod:`planner.records`).
 
 Per-step energies (the breakdown's unit of account). A log of ``n`` rows at times ``t_0..t_{n-1}``
 (uniform step ``dt``, :mod:`flight_sim.fly` logs at the guidance rate) has ``n - 1`` steps; step k
@@ -54,14 +55,15 @@ and ``a_n = (a x v)/|v|`` the normal acceleration relative to the flown air-rela
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
-from typing import Any, Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
 from planner.energy import PowerCoefficients, propulsion_power_W, required_power_W, substep_energies_J
 from planner.errors import InputError
 from planner.evaluate import evaluate, slot_rates
+from planner.records import NOT_WRITTEN, RecordError, omitted
 from planner.scenario import AirframeLimits, Scenario
 from planner.scenario import airframe_scenario as planner_airframe_scenario
 from planner.trajectory import Trajectory
@@ -97,7 +99,12 @@ __all__ = [
     "matched_thrust_work_J",
     "ee_ranking",
     "kendall_tau",
+    "DragFit",
+    "ThrustFit",
+    "ElectricalFit",
+    "FlightEntry",
     "flight_entry",
+    "DecelerationProfile",
     "deceleration_profile",
 ]
 
@@ -212,12 +219,11 @@ class SegmentEnergy:
     identified_J: float | None
     credited_J: float
 
+    JSON_DERIVED: ClassVar[tuple[str, ...]] = ("gap_J",)
+
     @property
     def gap_J(self) -> float:
         return self.measured_J["thrust_power"] - self.model_J
-
-    def as_dict(self) -> dict[str, Any]:
-        return {**asdict(self), "gap_J": self.gap_J}
 
 
 @dataclass(frozen=True)
@@ -240,6 +246,10 @@ class EnergyBreakdown:
     - ``residual_J`` = measured thrust - floored: what no-recovery accounting still leaves
       (installation effect, drag polar vs c1, c2, tracking).
     Shares are None when the gap is not positive.
+
+    In ``summary.json`` (:mod:`planner.records`) ``segments`` and ``turn_detail`` are
+    ``{name: segment}`` maps, the derived totals above are written beside the fields, and
+    ``aircraft``, ``plan``, ``mode`` are the flight entry's (:class:`FlightEntry` fills them in).
     """
 
     aircraft: str
@@ -284,16 +294,24 @@ class EnergyBreakdown:
             raise ValidationError(f"segment {name!r}: expected one of {SEGMENTS}")
         return self.segments[SEGMENTS.index(name)]
 
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "dt_s": self.dt_s, "thresholds": dict(self.thresholds),
-            "segments": {s.segment: s.as_dict() for s in self.segments}, "total": self.total.as_dict(),
-            "turn_detail": {s.segment: s.as_dict() for s in self.turn_detail},
-            "meter_J": dict(self.meter_J), "log_vs_meter_pct": self.log_vs_meter_pct,
-            "gap_J": self.gap_J, "credited_J": self.credited_J, "credited_share": self.credited_share,
-            "brake_J": self.brake_J, "brake_share": self.brake_share, "regenerated_J": self.regenerated_J,
-            "residual_J": self.residual_J,
-        }
+    JSON_DERIVED: ClassVar[tuple[str, ...]] = ("gap_J", "credited_J", "credited_share", "brake_J", "brake_share",
+                                               "residual_J")
+    _FLIGHT_KEYS: ClassVar[tuple[str, ...]] = ("aircraft", "plan", "mode")
+
+    def _json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        for key in self._FLIGHT_KEYS:
+            del data[key]
+        data["segments"] = {s["segment"]: s for s in data["segments"]}
+        data["turn_detail"] = {s["segment"]: s for s in data["turn_detail"]}
+        return data
+
+    @classmethod
+    def _json_in(cls, data: dict[str, Any], where: str) -> dict[str, Any]:
+        for key in ("segments", "turn_detail"):
+            if not isinstance(data.get(key), Mapping):
+                raise RecordError(f"{where}.{key}: expected a JSON object of segments, got {data.get(key)!r:.40}")
+            data[key] = list(data[key].values())
+        return data
 
 
 def energy_breakdown(result: FlightResult, scenario: Scenario, *,
@@ -360,20 +378,17 @@ class TimingError:
 
     ``along_m`` (n,) is ``(q_ref - q) . t_ref`` (positive: behind the scheduled point), ``lag_s``
     (n,) is ``along_m / |v_ref|`` (positive: late) at the rows where the reference moves faster
-    than ``min_speed_mps`` (elsewhere NaN); the figures summarise the finite rows.
+    than ``min_speed_mps`` (elsewhere NaN); the figures summarise the finite rows. The per-row
+    arrays are not part of ``summary.json``: one read back from it has them empty.
     """
 
-    along_m: np.ndarray
-    lag_s: np.ndarray
     along_rms_m: float
     lag_rms_s: float
     lag_mean_s: float
     lag_max_abs_s: float
     lag_final_s: float
-
-    def as_dict(self) -> dict[str, float]:
-        return {"along_rms_m": self.along_rms_m, "lag_rms_s": self.lag_rms_s, "lag_mean_s": self.lag_mean_s,
-                "lag_max_abs_s": self.lag_max_abs_s, "lag_final_s": self.lag_final_s}
+    along_m: np.ndarray = field(default_factory=lambda: np.empty(0), metadata=NOT_WRITTEN)
+    lag_s: np.ndarray = field(default_factory=lambda: np.empty(0), metadata=NOT_WRITTEN)
 
 
 def timing_error(result: FlightResult, min_speed_mps: float = 1.0) -> TimingError | None:
@@ -437,18 +452,12 @@ class StallCheck:
     max_speed_mps: float | None = None
     slots_above: tuple[int, ...] = ()
 
+    JSON_DERIVED: ClassVar[tuple[str, ...]] = ("ok",)
+
     @property
     def ok(self) -> bool:
         """True when no slot asks for less than the limit (load factor included) or more than the high limit."""
         return not self.slots_below and not self.slots_below_turning and not self.slots_above
-
-    def as_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["slots_below"] = list(self.slots_below)
-        d["slots_below_turning"] = list(self.slots_below_turning)
-        d["slots_above"] = list(self.slots_above)
-        d["ok"] = self.ok
-        return d
 
 
 def stall_check(traj: Trajectory, stall_speed_mps: float, margin: float = DEFAULT_STALL_MARGIN, *,
@@ -582,11 +591,22 @@ class Ranking:
     kendall_tau_planned_secrecy: float | None
     agree: bool
 
-    def as_dict(self) -> dict[str, Any]:
-        return {"plans": {p.plan: {k: v for k, v in asdict(p).items() if k != "plan"} for p in self.plans},
-                "model_order": list(self.model_order), "flown_order": list(self.flown_order),
-                "planned_secrecy_order": list(self.planned_secrecy_order), "kendall_tau": self.kendall_tau,
-                "kendall_tau_planned_secrecy": self.kendall_tau_planned_secrecy, "agree": self.agree}
+    def plan(self, name: str) -> PlanEE | None:
+        """The entry of plan ``name`` (None when it was not ranked)."""
+        return next((p for p in self.plans if p.plan == name), None)
+
+    # In summary.json ``plans`` is a ``{plan: entry}`` map (the entry without its ``plan`` key).
+    def _json_out(self, data: dict[str, Any]) -> dict[str, Any]:
+        data["plans"] = {p.pop("plan"): p for p in data["plans"]}
+        return data
+
+    @classmethod
+    def _json_in(cls, data: dict[str, Any], where: str) -> dict[str, Any]:
+        plans = data.get("plans")
+        if not isinstance(plans, Mapping):
+            raise RecordError(f"{where}.plans: expected a JSON object of plans, got {plans!r:.40}")
+        data["plans"] = [{"plan": name, **entry} if isinstance(entry, Mapping) else entry for name, entry in plans.items()]
+        return data
 
 
 def kendall_tau(order_a: tuple[str, ...] | list[str], order_b: tuple[str, ...] | list[str]) -> float | None:
@@ -682,21 +702,136 @@ def ee_ranking(plans: Mapping[str, Trajectory], flights: Mapping[str, FlightResu
 
 # --------------------------------------------------------------------------------------------
 # The summary.json entry
-_NO_IDENTIFIED = {"c1": None, "c2": None, "fit_rms_W": None, "stall_speed_mps": None}
-_NO_IDENTIFIED_THRUST = {"c1": None, "c2": None, "fit_rms_W": None}
+@dataclass(frozen=True)
+class DragFit:
+    """``identified``: c1 [kg/m], c2 [kg m^3/s^4] and RMS residual [W] of the drag-power fit
+    (eq. (1) with the lift load factor) and the 1 g stall speed [m/s] (None: not identified)."""
+
+    c1: float | None
+    c2: float | None
+    fit_rms_W: float | None
+    stall_speed_mps: float | None
+
+    @classmethod
+    def of(cls, identification: Identification) -> DragFit:
+        return cls(float(identification.c1), float(identification.c2), float(identification.fit_rms_W),
+                   float(identification.stall_speed_mps))
+
+    @property
+    def coefficients(self) -> PowerCoefficients | None:
+        """The fit's c1, c2 (None when not identified)."""
+        return None if self.c1 is None or self.c2 is None else PowerCoefficients(self.c1, self.c2)
+
+
+@dataclass(frozen=True)
+class ThrustFit:
+    """``identified_thrust``: c1, c2 and RMS residual [W] of the thrust-power fit against speed alone."""
+
+    c1: float | None
+    c2: float | None
+    fit_rms_W: float | None
+
+    @classmethod
+    def of(cls, identification: Identification) -> ThrustFit:
+        return cls(float(identification.thrust_c1), float(identification.thrust_c2), float(identification.thrust_fit_rms_W))
+
+
+@dataclass(frozen=True)
+class ElectricalFit:
+    """``identified_electrical``: eq. (2) ``P_el = p0_W + c1 v^3 + c2 n^2 / v`` [W] fitted to the
+    trims' motor input power, and its RMS residual [W]."""
+
+    p0_W: float
+    c1: float
+    c2: float
+    fit_rms_W: float
+
+    @classmethod
+    def of(cls, identification: Identification) -> ElectricalFit:
+        e = identification.electrical
+        return cls(float(e.p0_W), float(e.c1), float(e.c2), float(e.fit_rms_W))
+
+
+@dataclass(frozen=True)
+class FlightEntry:
+    """One CONTRACT.md ``flight`` / ``flights`` entry of ``summary.json`` (:func:`flight_entry`
+    says what each number is). The field names are the file's keys (:mod:`planner.records`);
+    ``name`` (``PLAN-AIRCRAFT-MODE``, the ``flights/NAME.parquet`` stem) is derived. Energies [J],
+    ``measured_energy_J`` by channel (``thrust_power, drag_power, shaft, electrical, brake,
+    thrust_positive``), ``wind_ned_mps`` [north, east, down] [m/s]. ``identified_electrical``,
+    ``timing_error``, ``breakdown`` and ``stall_check`` are absent from the file when None.
+    """
+
+    aircraft: str
+    plan: str
+    mode: str
+    status: str
+    flight_seconds: float
+    sim_wall_seconds: float
+    track_error_rms_m: float | None
+    track_error_max_m: float | None
+    model_energy_J: float
+    model_energy_floored_J: float
+    model_energy_identified_J: float | None
+    measured_energy_J: Mapping[str, float]
+    energy_error_pct: float | None
+    energy_error_floored_pct: float | None
+    wind_ned_mps: tuple[float, float, float]
+    turbulence_seed: int | None
+    identified: DragFit
+    identified_thrust: ThrustFit
+    timing_error_s: float | None
+    energy_balance_residual_J: float
+    balance_start_s: float
+    regenerated_J: float
+    braking: str
+    laps: int
+    stall_speed_mps: float | None
+    own_model_energy_J: float | None
+    own_model_measured_J: float | None
+    own_model_error_pct: float | None
+    own_model_eta: float | None
+    identified_electrical: ElectricalFit | None = omitted()
+    timing_error: TimingError | None = omitted()
+    breakdown: EnergyBreakdown | None = omitted()
+    stall_check: StallCheck | None = omitted()
+
+    JSON_DERIVED: ClassVar[tuple[str, ...]] = ("name",)
+
+    @property
+    def name(self) -> str:
+        """``PLAN-AIRCRAFT-MODE``: the flight's name in ``flights/NAME.parquet`` and the report."""
+        return f"{self.plan}-{self.aircraft}-{self.mode}"
+
+    @property
+    def ok(self) -> bool:
+        """The flight ran to its end and flew its plan (status "ok")."""
+        return self.status == "ok"
+
+    @property
+    def finished(self) -> bool:
+        """The flight ran to its end, tracked or not (status "ok" or "not tracked: ...")."""
+        return self.ok or self.status.startswith("not tracked")
+
+    # The breakdown's aircraft, plan and mode are the entry's (not repeated in the file).
+    @classmethod
+    def _json_in(cls, data: dict[str, Any], where: str) -> dict[str, Any]:
+        if isinstance(data.get("breakdown"), Mapping):
+            data["breakdown"] = {**data["breakdown"], **{k: data.get(k) for k in EnergyBreakdown._FLIGHT_KEYS}}
+        return data
 
 
 def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str, *,
                  identification: Identification | None = None, breakdown: EnergyBreakdown | None = None,
-                 stall: StallCheck | None = None, scenario: Scenario | None = None) -> dict[str, Any]:
-    """One CONTRACT.md ``flight`` / ``flights`` entry for ``result``.
+                 stall: StallCheck | None = None, scenario: Scenario | None = None) -> FlightEntry:
+    """One CONTRACT.md ``flight`` / ``flights`` entry for ``result`` (a :class:`FlightEntry`).
 
-    Every contract key (from :meth:`FlightResult.summary_dict`, including ``wind_ned_mps`` [N, E, D]
+    Every contract key of :class:`~flight_sim.fly.FlightResult` (including ``wind_ned_mps`` [N, E, D]
     [m/s] and ``turbulence_seed`` (None without turbulence), with ``plan``, ``aircraft`` and
-    ``mode`` as given, and ``identified`` / ``identified_thrust`` from
-    :meth:`Identification.to_summary`; None (JSON null) for what is unknown: the identified values
-    without an identification (the flight's stall speed still fills ``stall_speed_mps``), an
-    error percentage without a positive measured energy), plus
+    ``mode`` as given, and ``identified`` / ``identified_thrust`` / ``identified_electrical`` of the
+    identification; None (JSON null) for what is unknown: the identified values
+    without an identification (the flight's stall speed still fills ``stall_speed_mps``; no
+    ``identified_electrical``), an error percentage without a positive measured energy), plus
     ``name`` = ``f"{plan_name}-{aircraft}-{mode}"`` (the ``flights/NAME.parquet`` stem). When
     the flight carries no ``model_energy_identified_J`` and an identification is given, it is
     computed here on the flown air-relative velocities (:func:`flight_sim.energy_meter.predict_energies`, which
@@ -713,45 +848,54 @@ def flight_entry(result: FlightResult, plan_name: str, aircraft: str, mode: str,
     eta = 0, since that model never books the windmilling propeller's braking as work), and
     ``own_model_error_pct`` = ``100 (own - measured) / measured`` (None when unknown).
     """
-    entry = result.summary_dict()
-    entry.update(aircraft=aircraft, plan=plan_name, mode=mode)
+    identified_J = result.model_energy_identified_J
     if identification is not None:
-        entry.update(identification.to_summary())
-        if entry["model_energy_identified_J"] is None and scenario is not None and len(result.log) >= 3:
-            track = FlownTrack.from_log(result.log)
-            entry["model_energy_identified_J"] = predict_energies(track, scenario, identification.coefficients).identified_J
+        fits = (DragFit.of(identification), ThrustFit.of(identification), ElectricalFit.of(identification))
+        if identified_J is None and scenario is not None and len(result.log) >= 3:
+            identified_J = predict_energies(FlownTrack.from_log(result.log), scenario, identification.coefficients).identified_J
     else:
-        entry["identified"] = {**_NO_IDENTIFIED, "stall_speed_mps": result.stall_speed_mps}
-        entry["identified_thrust"] = dict(_NO_IDENTIFIED_THRUST)
-    entry["name"] = f"{plan_name}-{aircraft}-{mode}"
+        fits = (DragFit(None, None, None, result.stall_speed_mps), ThrustFit(None, None, None), None)
     timing = timing_error(result)
-    entry["timing_error_s"] = timing.lag_rms_s if timing is not None else None
-    if timing is not None:
-        entry["timing_error"] = timing.as_dict()
-    if breakdown is not None:
-        entry["breakdown"] = breakdown.as_dict()
-    if stall is not None:
-        entry["stall_check"] = stall.as_dict()
-    entry.update(energy_balance_residual_J=result.energy_balance_residual_J, balance_start_s=result.balance_start_s,
-                 regenerated_J=result.regenerated_J,
-                 braking=result.braking, laps=result.laps, stall_speed_mps=result.stall_speed_mps)
     # The energy model the plan was made with, on the flown air-relative track, against the
     # measured thrust work that matches it (CONTRACT.md "Flight-aware plans"; docstring).
     own = (None if scenario is None or not result.finished
            else model_energy_on_track_J(FlownTrack.from_log(result.log), scenario.energy_model))
     eta = None if scenario is None else scenario.recovery_efficiency
     measured = None if eta is None else matched_thrust_work_J(result.measured_energy_J, eta)
-    entry["own_model_energy_J"] = own
-    entry["own_model_measured_J"] = measured
-    entry["own_model_error_pct"] = (100.0 * (own - measured) / measured
-                                    if own is not None and measured is not None and measured > 0 else None)
-    entry["own_model_eta"] = eta
-    return entry
+    return FlightEntry(
+        aircraft=aircraft, plan=plan_name, mode=mode, status=result.status, flight_seconds=result.flight_seconds,
+        sim_wall_seconds=result.sim_wall_seconds, track_error_rms_m=result.track_error_rms_m,
+        track_error_max_m=result.track_error_max_m, model_energy_J=result.model_energy_J,
+        model_energy_floored_J=result.model_energy_floored_J, model_energy_identified_J=identified_J,
+        measured_energy_J=dict(result.measured_energy_J), energy_error_pct=result.energy_error_pct,
+        energy_error_floored_pct=result.energy_error_floored_pct,
+        wind_ned_mps=tuple(float(w) for w in result.wind_ned_mps), turbulence_seed=result.turbulence_seed,
+        identified=fits[0], identified_thrust=fits[1], identified_electrical=fits[2],
+        timing_error_s=timing.lag_rms_s if timing is not None else None, timing_error=timing,
+        breakdown=breakdown, stall_check=stall,
+        energy_balance_residual_J=result.energy_balance_residual_J, balance_start_s=result.balance_start_s,
+        regenerated_J=result.regenerated_J, braking=result.braking, laps=result.laps,
+        stall_speed_mps=result.stall_speed_mps, own_model_energy_J=own, own_model_measured_J=measured,
+        own_model_error_pct=(100.0 * (own - measured) / measured
+                             if own is not None and measured is not None and measured > 0 else None),
+        own_model_eta=eta,
+    )
 
 
 # --------------------------------------------------------------------------------------------
 # Deceleration profile: how much of a plan's braking drag alone can do
-def deceleration_profile(plan: Trajectory, coefficients: PowerCoefficients, mass_kg: float) -> dict[str, float]:
+@dataclass(frozen=True)
+class DecelerationProfile:
+    """How hard a plan brakes against what the airframe's drag alone sheds (:func:`deceleration_profile`)."""
+
+    max_decel_mps2: float
+    drag_decel_at_mean_speed_mps2: float
+    fraction_beyond_drag: float
+    coasting_fraction: float
+    braking_J: float
+
+
+def deceleration_profile(plan: Trajectory, coefficients: PowerCoefficients, mass_kg: float) -> DecelerationProfile:
     """A plan's decelerations against what the airframe's drag alone can shed (MODEL.md
     "What the energy model leaves out").
 
@@ -777,10 +921,10 @@ def deceleration_profile(plan: Trajectory, coefficients: PowerCoefficients, mass
     drag = (s.dt_s / e.shape[1]) * propulsion_power_W(v_air, a, c1_kg_per_m, c2_kg_m3_per_s4, s.g_mps2)[:, None]
     mean_v = float(speed.mean())
     straight = (c1_kg_per_m * mean_v**3 + c2_kg_m3_per_s4 / mean_v) / (mass_kg * mean_v)
-    return {
-        "max_decel_mps2": float(max(0.0, -along.min())),
-        "drag_decel_at_mean_speed_mps2": float(straight),
-        "fraction_beyond_drag": float(np.mean(e < -0.1 * drag)),
-        "coasting_fraction": float(np.mean(np.abs(e) <= 0.1 * drag)),
-        "braking_J": float(np.sum(np.maximum(-e, 0.0))),
-    }
+    return DecelerationProfile(
+        max_decel_mps2=float(max(0.0, -along.min())),
+        drag_decel_at_mean_speed_mps2=float(straight),
+        fraction_beyond_drag=float(np.mean(e < -0.1 * drag)),
+        coasting_fraction=float(np.mean(np.abs(e) <= 0.1 * drag)),
+        braking_J=float(np.sum(np.maximum(-e, 0.0))),
+    )

@@ -48,10 +48,9 @@ Reading back: :func:`read_recording` lists entity paths and row counts with ``re
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -61,6 +60,11 @@ from planner.evaluate import slot_rates
 from planner.files import atomic_path
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
+
+if TYPE_CHECKING:  # the summary types import flight_sim; a recording of plans alone does not need it
+    from flight_sim.validation import FlightEntry
+
+    from .run_summary import RunSummary
 
 __all__ = [
     "RECORDING_FILE",
@@ -206,30 +210,26 @@ def _log_pose(rec: Any, entity: str, t_s: np.ndarray, xyz_m: np.ndarray, rot: np
                      columns=rr.Transform3D.columns(translation=np.asarray(xyz_m, float), quaternion=quaternions_xyzw(rot)))
 
 
-def _summary_markdown(summary: Mapping[str, Any]) -> str:
+def _summary_markdown(summary: RunSummary) -> str:
     """summary.json as markdown: the plans' key figures, the bound, the flights, then the JSON."""
     lines = ["# uavrelay run summary", ""]
-    plans = summary.get("plans") or {}
+    plans = summary.plans or {}
     if plans:
         lines += ["| plan | EE [kbit/J] | secrecy [Mbit] | energy [kJ] | avg speed [m/s] | avg power [W] | converged |",
                   "|---|---:|---:|---:|---:|---:|---|"]
         for name, p in plans.items():
-            def f(key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
-                v = p.get(key)
-                return format(v * scale, fmt) if isinstance(v, (int, float)) and not isinstance(v, bool) else "-"
-            lines.append(f"| {name} | {f('ee_bit_per_J', 1e-3)} | {f('secrecy_bits', 1e-6)} | {f('energy_J', 1e-3)} | "
-                         f"{f('avg_speed_mps', 1, '.2f')} | {f('avg_power_W', 1, '.2f')} | {p.get('converged', '-')} |")
+            def f(v: float, scale: float = 1.0, fmt: str = ".3f") -> str:
+                return format(v * scale, fmt) if np.isfinite(v) else "-"
+            lines.append(f"| {name} | {f(p.ee_bit_per_J, 1e-3)} | {f(p.secrecy_bits, 1e-6)} | {f(p.energy_J, 1e-3)} | "
+                         f"{f(p.avg_speed_mps, 1, '.2f')} | {f(p.avg_power_W, 1, '.2f')} | {p.converged} |")
         lines.append("")
-    bound = summary.get("bound") or {}
-    if bound.get("ee_max_bit_per_J") is not None:
-        lines += [f"Bound: worst-case secrecy <= {bound.get('secrecy_se_max', float('nan')):.3f} bit/s/Hz, "
-                  f"EE <= {bound['ee_max_bit_per_J'] / 1e3:.3f} kbit/J.", ""]
-    flights = summary.get("flights") or ([summary["flight"]] if summary.get("flight") else [])
-    for fl in flights:
-        meas = (fl.get("measured_energy_J") or {}).get("thrust_power")
-        lines.append(f"- flight {fl.get('plan', '?')} / {fl.get('aircraft', '?')} / {fl.get('mode', '?')}: {fl.get('status', '?')}, "
-                     f"model {fl.get('model_energy_J')} J, measured thrust {meas} J, error {fl.get('energy_error_pct')} %")
-    lines += ["", "```json", json.dumps(summary, indent=1, default=str), "```"]
+    if summary.bound is not None:
+        lines += [f"Bound: worst-case secrecy <= {summary.bound.secrecy_se_max:.3f} bit/s/Hz, "
+                  f"EE <= {summary.bound.ee_max_bit_per_J / 1e3:.3f} kbit/J.", ""]
+    for fl in summary.all_flights:
+        lines.append(f"- flight {fl.plan} / {fl.aircraft} / {fl.mode}: {fl.status}, model {fl.model_energy_J} J, "
+                     f"measured thrust {fl.measured_energy_J.get('thrust_power')} J, error {fl.energy_error_pct} %")
+    lines += ["", "```json", summary.to_json_text(), "```"]
     return "\n".join(lines)
 
 
@@ -337,29 +337,21 @@ def _log_plan(rec: Any, k: int, name: str, traj: Trajectory, primary: bool) -> N
         _log_pose(rec, f"/world/plans/{e}/uav", t, np.column_stack([q, np.full(len(q), s.altitude_m)]), rot, color)
 
 
-def _flight_entry(summary: Mapping[str, Any] | None, name: str) -> Mapping[str, Any] | None:
-    """The summary entry of flight ``name``: ``flight`` for the primary, else the ``flights`` entry
-    whose ``name`` (or plan-aircraft-mode, joined by ``-`` or ``_``) matches."""
-    if not summary:
+def _flight_entry(summary: RunSummary | None, name: str) -> FlightEntry | None:
+    """The summary entry of flight ``name``: ``flight`` for the primary (``flight.parquet``), else
+    the flight named ``name`` (``PLAN-AIRCRAFT-MODE``, the ``flights/NAME.parquet`` stem)."""
+    if summary is None:
         return None
-    if name == "flight":
-        return summary.get("flight")
-    for e in summary.get("flights") or []:
-        keys = {str(e.get("name"))}
-        parts = [str(e.get(k)) for k in ("plan", "aircraft", "mode") if e.get(k)]
-        keys |= {"-".join(parts), "_".join(parts)}
-        if name in keys:
-            return e
-    return None
+    return summary.flight if name == "flight" else summary.find_flight(name)
 
 
 _MEASURED = (("thrust", "thrust_power_W"), ("drag", "drag_power_W"), ("shaft", "shaft_power_W"),
              ("electrical", "electrical_power_W"), ("brake", "brake_power_W"))
 
 
-def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry: Mapping[str, Any] | None) -> None:
+def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry: FlightEntry | None) -> None:
     from flight_sim.flown_track import FlownTrack
-    from flight_sim.modelled_power import identified_coefficients, modelled_power_along_flight
+    from flight_sim.modelled_power import modelled_power_along_flight
 
     rr = _rr()
     e, color = _entity_name(name), _color(k + 5)
@@ -370,7 +362,7 @@ def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry
     if east is None or north is None or up is None:
         raise RecordingError(f"flight '{name}': the log lacks east_m, north_m or up_m (CONTRACT.md 'Flight log columns')")
     xyz = np.column_stack([east, north, up])
-    label = f"flown: {name}" + (f" ({entry.get('plan')}, {entry.get('aircraft')})" if entry else "")
+    label = f"flown: {name}" + (f" ({entry.plan}, {entry.aircraft})" if entry is not None else "")
     rec.log(f"/world/flights/{e}/path", rr.LineStrips3D([xyz], radii=0.7, colors=[color], labels=[label]), static=True)
     rec.log(f"/map/flights/{e}", rr.LineStrips2D([_map_xy(xyz)], radii=0.7, colors=[color], labels=[label]), static=True)
     roll, pitch, yaw = (_column(log, c) for c in ("roll_rad", "pitch_rad", "yaw_rad"))
@@ -381,7 +373,7 @@ def _log_flight(rec: Any, k: int, name: str, log: Any, scenario: Scenario, entry
         v = _column(log, col)
         if v is not None:
             _series(rec, f"/speed/flights/{e}/{sub}", t, v, f"{name} {sub}", color, width=1.5 if sub == "airspeed" else 0.8)
-    identified = identified_coefficients((entry or {}).get("identified"))
+    identified = entry.identified.coefficients if entry is not None else None
     if _column(log, "ve_mps") is not None and _column(log, "vn_mps") is not None:
         model = modelled_power_along_flight(FlownTrack.from_log(log), scenario, identified)
         _series(rec, f"/power/flights/{e}/model", t, model.paper_W, f"{name} model (paper c1 c2)", (60, 60, 60))
@@ -416,7 +408,7 @@ def write_recording(
     plans: Mapping[str, Trajectory],
     *,
     flights: Mapping[str, Any] | None = None,
-    summary: Mapping[str, Any] | None = None,
+    summary: RunSummary | None = None,
     primary: str = "algorithm1",
     recording_id: str | None = None,
 ) -> Path:
@@ -427,7 +419,7 @@ def write_recording(
     planned pose series. ``flights``: name -> flight log, a pyarrow Table with CONTRACT.md's
     columns or a path to its Parquet file (``flight`` for the primary flight, the file stem for
     ``flights/NAME.parquet``); the summary entry of each supplies its identified c1, c2.
-    ``summary``: the summary.json dict, logged as a markdown document. No viewer is started.
+    ``summary``: the run's summary (:class:`~mavlink_bridge.run_summary.RunSummary`), logged as a markdown document. No viewer is started.
     """
     rr = _rr()
     target = Path(rrd_path)
@@ -451,7 +443,7 @@ def write_recording(
     return target
 
 
-def load_run(run_dir: str | Path) -> tuple[Scenario, dict[str, Trajectory], dict[str, Path], dict[str, Any] | None]:
+def load_run(run_dir: str | Path) -> tuple[Scenario, dict[str, Trajectory], dict[str, Path], RunSummary | None]:
     """Everything a recording shows, from a run directory (CONTRACT.md "A run directory").
 
     Returns (scenario, plans, flights, summary): ``scenario.toml`` (else the primary plan's
@@ -479,10 +471,9 @@ def load_run(run_dir: str | Path) -> tuple[Scenario, dict[str, Trajectory], dict
         flights[p.stem] = p
     summary = None
     if (d / "summary.json").is_file():
-        try:
-            summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise RecordingError(f"summary '{d / 'summary.json'}': line {exc.lineno} column {exc.colno}: not valid JSON: {exc.msg}") from None
+        from .run_summary import RunSummary
+
+        summary = RunSummary.from_json_text((d / "summary.json").read_text(encoding="utf-8"), where=f"summary '{d / 'summary.json'}'")
     return scenario, plans, flights, summary
 
 

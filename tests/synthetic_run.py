@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+import json
+
 import math
 
 import numpy as np
@@ -20,6 +22,8 @@ import pyarrow as pa
 from planner.evaluate import slot_rates
 from planner.scenario import load_scenario
 from planner.trajectory import IterationRecord, Trajectory
+from mavlink_bridge.run_summary import RunSummary
+from planner.records import to_json
 from uavrelay.summary import plan_entry
 
 FLIGHT_COLUMNS = ("t_s, east_m, north_m, up_m, lat_deg, lon_deg, alt_m, airspeed_mps, groundspeed_mps, "
@@ -100,7 +104,7 @@ def flight_entry(plan="algorithm1", aircraft="paper_uav", mode="tracking", statu
 
 def summary_dict(plans: dict, ee_max=9876.5, with_flights=True) -> dict:
     s = {"format": "uavrelay.summary/1",
-         "plans": {name: plan_entry(traj, ee_max_bit_per_J=ee_max) for name, traj in plans.items()},
+         "plans": {name: to_json(plan_entry(traj, ee_max_bit_per_J=ee_max)) for name, traj in plans.items()},
          "bound": {"secrecy_se_max": 1.0123, "ee_max_bit_per_J": ee_max, "point_m": [0.0, -70.0]}}
     if with_flights:
         s["flight"] = flight_entry()
@@ -345,3 +349,37 @@ def calibration_summary(iterations: int = 3, converged: bool = True) -> dict:
                                    "c2_ci95": [0.99 * f2, 1.013 * f2], "fit_rms_W": 0.25, "samples_used": 2401}})
     return {"format": "uavrelay.summary/1", "scenario": "paper", "aircraft": "aerosonde", "mode": "tracking", "plans": {},
             "flights": [], "calibration": records, "calibration_converged": converged, "wall_seconds": 282.8}
+
+
+# --------------------------------------------------------------------------------------------
+# The synthetic summaries above hold what their tests look at; the typed summary needs every key.
+_FLIGHT_DEFAULTS = {"wind_ned_mps": [0.0, 0.0, 0.0], "turbulence_seed": None, "timing_error_s": None,
+                    "energy_balance_residual_J": 0.0, "balance_start_s": 0.0, "regenerated_J": 0.0,
+                    "braking": "speed_brake", "laps": 1, "own_model_energy_J": None, "own_model_measured_J": None,
+                    "own_model_error_pct": None, "own_model_eta": None}
+_ELECTRICAL = {"p0_W": 40.0, "c1": 2e-3, "c2": 3000.0, "fit_rms_W": 7.5}
+
+
+def complete_summary(summary: dict) -> dict:
+    """``summary`` (a synthetic summary dict, not changed) with the keys it leaves out filled with
+    neutral values (None, 0, the flight's own stall speed), so that it reads as a
+    :class:`mavlink_bridge.run_summary.RunSummary`."""
+    s = json.loads(json.dumps(summary))
+
+    def flight(e: dict) -> dict:
+        return {**_FLIGHT_DEFAULTS, "stall_speed_mps": (e.get("identified") or {}).get("stall_speed_mps"), **e}
+
+    if s.get("bound") is not None:
+        s["bound"] = {"min_power_W": None, "min_power_speed_mps": None, **s["bound"]}
+    if s.get("flight") is not None:
+        s["flight"] = flight(s["flight"])
+    if s.get("flights") is not None:
+        s["flights"] = [flight(e) for e in s["flights"]]
+    for a in (s.get("airframes") or {}).values():
+        a.setdefault("identified_electrical", dict(_ELECTRICAL))
+    return s
+
+
+def typed_summary(summary: dict) -> RunSummary:
+    """The typed form of a synthetic summary dict (:func:`complete_summary`)."""
+    return RunSummary.from_json(complete_summary(summary), "synthetic summary")

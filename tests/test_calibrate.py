@@ -28,23 +28,23 @@ def test_calibration_moves_from_the_papers_coefficients_to_the_airframes(calibra
     run, scenario = calibrated
     first = run.iterations[0]
     # iteration 0 plans with the scenario's (the paper's) coefficients ...
-    assert (first["c1_kg_per_m"], first["c2_kg_m3_per_s4"]) == (scenario.c1_kg_per_m, scenario.c2_kg_m3_per_s4)
-    assert all(r["status"] == "ok" for r in run.iterations)
+    assert (first.c1_kg_per_m, first.c2_kg_m3_per_s4) == (scenario.c1_kg_per_m, scenario.c2_kg_m3_per_s4)
+    assert all(r.status == "ok" for r in run.iterations)
     # ... whose model, 15 times below the Aerosonde's c1, misses its thrust work by far (-43 % when
     # measured); the fit from the flight log lands near the trimmed identification (c1 = 0.0139
     # kg/m; measured 0.0140) and the next plan, made with it, is priced far closer to its flight.
     # (At this coarse slot length the eta = 0 model on the flown log over-counts by about 12 %:
     # the altitude hold trades speed for height, which a horizontal model floors; at N = 200
     # validate measures 1-2 %.)
-    assert first["own_model_error_pct"] < -25.0
-    fitted = first["fitted"]
-    assert 0.011 < fitted["c1_kg_per_m"] < 0.017
-    assert fitted["c1_ci95"][0] <= fitted["c1_kg_per_m"] <= fitted["c1_ci95"][1]
+    assert first.own_model_error_pct < -25.0
+    fitted = first.fitted
+    assert 0.011 < fitted.c1_kg_per_m < 0.017
+    assert fitted.c1_ci95[0] <= fitted.c1_kg_per_m <= fitted.c1_ci95[1]
     second = run.iterations[1]
-    assert second["c1_kg_per_m"] == fitted["c1_kg_per_m"] and second["c2_kg_m3_per_s4"] == fitted["c2_kg_m3_per_s4"]
-    assert abs(second["own_model_error_pct"]) < abs(first["own_model_error_pct"]) / 2
+    assert second.c1_kg_per_m == fitted.c1_kg_per_m and second.c2_kg_m3_per_s4 == fitted.c2_kg_m3_per_s4
+    assert abs(second.own_model_error_pct) < abs(first.own_model_error_pct) / 2
     # the flown EE gains by half, then settles (less than 1 % change) within the 3 rounds
-    assert second["flown_ee_bit_per_J"] > 1.3 * first["flown_ee_bit_per_J"]
+    assert second.flown_ee_bit_per_J > 1.3 * first.flown_ee_bit_per_J
     assert run.converged
 
 

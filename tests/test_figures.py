@@ -36,7 +36,7 @@ from uavrelay.figures import (
     run_plans,
     with_radius,
 )
-from synthetic_run import circle_plan, flight_log, paper_scenario, summary_dict
+from synthetic_run import circle_plan, flight_log, paper_scenario, summary_dict, typed_summary
 
 N = 40
 EXPECTED_PX = (round(FIGSIZE_IN[0] * DPI), round(FIGSIZE_IN[1] * DPI))
@@ -170,9 +170,9 @@ def test_planned_power_repeats_each_lap(scenario):
 def test_flight_figures(scenario, tmp_path):
     plan = circle_plan(scenario)
     log = flight_log(scenario, duration_s=15.0)
-    summary = summary_dict({"algorithm1": plan})
-    assert_png(plot_power_along_flight(log, scenario, tmp_path / "flight_power.png", plan=plan, identified=identified_coefficients(summary["flight"]["identified"])))
-    assert_png(plot_energy_predicted_vs_measured(summary["flights"], tmp_path / "flight_energy.png"))
+    summary = typed_summary(summary_dict({"algorithm1": plan}))
+    assert_png(plot_power_along_flight(log, scenario, tmp_path / "flight_power.png", plan=plan, identified=summary.flight.identified.coefficients))
+    assert_png(plot_energy_predicted_vs_measured(summary.flights, tmp_path / "flight_energy.png"))
     with pytest.raises(ValueError, match="no flights"):
         plot_energy_predicted_vs_measured([], tmp_path / "none.png")
 
@@ -297,8 +297,8 @@ def test_every_figure_is_legible_png_and_svg(scenario, tmp_path, drawn):
              "zeng_ee": circle_plan(scenario, radius_m=120.0, algorithm="zeng_ee"),
              "flight_aware_paper_uav": circle_plan(scenario, radius_m=90.0, algorithm="flight_aware_paper_uav"),
              "flight_aware_aerosonde": circle_plan(scenario, radius_m=100.0, algorithm="flight_aware_aerosonde")}
-    summary = validation_summary(plans)
-    assert len(summary["flights"]) >= 10
+    summary = typed_summary(validation_summary(plans))
+    assert len(summary.flights) >= 10
     run_figures(tmp_path, scenario, plans)
     sweep = radius_sweep(scenario, plan_for, (60.0, 45.0, 30.0, 0.0), jobs=1)
     plot_ee_vs_radius(sweep, tmp_path / FIGURE_FILES["ee_vs_radius"])
@@ -308,8 +308,8 @@ def test_every_figure_is_legible_png_and_svg(scenario, tmp_path, drawn):
     plot_transmit_power({"UAV peak 1 W": plans["algorithm1"], "UAV peak 3 W": plans["circular"]}, tmp_path / "transmit_two.png")
     log = flight_log(scenario, duration_s=15.0)
     plot_power_along_flight(log, scenario, tmp_path / "flight_power.png", plan=plans["algorithm1"],
-                            identified=identified_coefficients(summary["flight"]["identified"]))
-    plot_energy_predicted_vs_measured(summary["flights"], tmp_path / "flight_energy.png")
+                            identified=summary.flight.identified.coefficients)
+    plot_energy_predicted_vs_measured(summary.flights, tmp_path / "flight_energy.png")
     assert len(drawn) == 9, sorted(drawn)
     problems = {name: (_overlapping_texts(fig), _legend_over_data(fig)) for name, fig in drawn.items()}
     assert not {k: v for k, v in problems.items() if v[0] or v[1]}, "overlapping texts, or a legend over data"

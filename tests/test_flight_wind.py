@@ -37,6 +37,13 @@ TAIL = (0.0, 5.0, 0.0)
 HEAD = (0.0, -5.0, 0.0)
 
 
+def to_json_entry(*args, **kwargs) -> dict:
+    """flight_entry's summary.json form (its keys and JSON values)."""
+    from planner.records import to_json
+
+    return to_json(flight_entry(*args, **kwargs))
+
+
 @pytest.fixture(scope="module")
 def straight():
     scen = load_scenario("paper")
@@ -125,9 +132,9 @@ def test_turbulence_is_seeded(straight):
     # Severity 3 gusts push a 10 kg airframe around: it still completes the leg near its schedule.
     assert a.track_error_rms_m < 15.0
     # The flight's summary entry (flight.json, summary.json) says what it was flown in.
-    entry = flight_entry(a, "straight", "paper_uav", "tracking")
+    entry = to_json_entry(a, "straight", "paper_uav", "tracking")
     assert entry["wind_ned_mps"] == [0.0, 3.0, 0.0] and entry["turbulence_seed"] == 7
-    calm_entry = json.loads(json.dumps(flight_entry(calm, "straight", "paper_uav", "tracking"), allow_nan=False))
+    calm_entry = json.loads(json.dumps(to_json_entry(calm, "straight", "paper_uav", "tracking"), allow_nan=False))
     assert calm_entry["wind_ned_mps"] == [0.0, 3.0, 0.0] and calm_entry["turbulence_seed"] is None
 
 
@@ -260,7 +267,7 @@ def test_a_plan_made_for_the_wind_flown_in_it_meets_its_model_within_3_percent(f
     assert r.ok, r.status
     air_speed = np.hypot(*own.air_velocity_mps(plan.v_mps).T)
     assert np.mean(air_speed < own.v_min_mps + 0.05) > 0.05   # it does fly at v_min in the wind
-    entry = flight_entry(r, "flight_aware_paper_uav", "paper_uav", "tracking", identification=ident, scenario=own)
+    entry = to_json_entry(r, "flight_aware_paper_uav", "paper_uav", "tracking", identification=ident, scenario=own)
     assert entry["own_model_eta"] == 0.0
     assert entry["own_model_measured_J"] == r.measured_energy_J["thrust_positive"]
     assert abs(entry["own_model_error_pct"]) < 3.0, entry["own_model_error_pct"]

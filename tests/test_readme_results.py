@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from synthetic_run import IDENTIFIED, calibration_summary, circle_plan, paper_scenario, validation_flight, validation_summary
+from synthetic_run import IDENTIFIED, calibration_summary, complete_summary, circle_plan, paper_scenario, validation_flight, validation_summary
 from uavrelay import readme_results as rr
 from uavrelay.report import PAPER_TABLE_I
 
@@ -57,7 +57,7 @@ def make_run(d: Path, **changes) -> Path:
         s["plans"][name]["cached"] = False
     s.update(changes)
     d.mkdir(parents=True, exist_ok=True)
-    (d / "summary.json").write_text(json.dumps(s, indent=1))
+    (d / "summary.json").write_text(json.dumps(complete_summary(s), indent=1))
     for name, traj in plans.items():
         traj.replace(algorithm=name).save(d / "plans" / f"{name}.json")
     return d
@@ -68,7 +68,7 @@ def make_calibration(d: Path, **changes) -> Path:
     s = calibration_summary()
     s.update(changes)
     d.mkdir(parents=True, exist_ok=True)
-    (d / "summary.json").write_text(json.dumps(s, indent=1))
+    (d / "summary.json").write_text(json.dumps(complete_summary(s), indent=1))
     return d
 
 
@@ -200,7 +200,7 @@ def test_cached_plans_and_failed_flights_are_said(tmp_path):
     for e in s["plans"].values():
         e["cached"] = True
     s["flights"][3]["status"] = "failed: stalled at t = 3.0 s"
-    (d / "summary.json").write_text(json.dumps(s))
+    (d / "summary.json").write_text(json.dumps(complete_summary(s)))
     text = rr.run_paragraph(rr.load_results(d)).replace("\n", " ")
     assert "every plan from the plan cache" in text
     assert "11 of 13 flights completed; zeng_ee-paper_uav-tracking failed: stalled at t = 3.0 s, zeng_ee-aerosonde" in text
@@ -291,7 +291,7 @@ def test_bad_inputs_name_what_is_wrong(run, tmp_path):
     old = make_run(tmp_path / "old")
     s = json.loads((old / "summary.json").read_text())
     del s["wall_seconds"]
-    (old / "summary.json").write_text(json.dumps(s))
+    (old / "summary.json").write_text(json.dumps(complete_summary(s)))
     with pytest.raises(rr.ReadmeResultsError, match="summary.wall_seconds"):
         rr.render_blocks(rr.load_results(old))
     s = json.loads((run / "summary.json").read_text())

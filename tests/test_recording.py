@@ -36,7 +36,8 @@ from mavlink_bridge.recording import (
 )
 from mavlink_bridge.viewer import ViewerPorts, start_viewer, viewer_command, viewer_ports, web_viewer_url
 from planner.evaluate import slot_rates
-from synthetic_run import circle_plan, flight_log, paper_scenario, summary_dict
+from mavlink_bridge.run_summary import SummaryError
+from synthetic_run import circle_plan, flight_log, paper_scenario, summary_dict, typed_summary
 
 N = 60
 
@@ -46,7 +47,7 @@ def run():
     sc = paper_scenario(N)
     plans = {"algorithm1": circle_plan(sc), "circular": circle_plan(sc, center_m=(300.0, 100.0), radius_m=200.0, algorithm="circular")}
     log = flight_log(sc, duration_s=20.0)
-    return sc, plans, log, summary_dict(plans)
+    return sc, plans, log, typed_summary(summary_dict(plans))
 
 
 @pytest.fixture(scope="module")
@@ -120,7 +121,7 @@ def test_summary_document_and_blueprint(run, rrd):
     _, _, _, summary = run
     _, text = read_column(rrd, "/summary", "TextDocument:text")
     doc = str(text[0])
-    assert "| algorithm1 |" in doc and f"{summary['plans']['algorithm1']['ee_bit_per_J'] / 1e3:.3f}" in doc
+    assert "| algorithm1 |" in doc and f"{summary.plans['algorithm1'].ee_bit_per_J / 1e3:.3f}" in doc
     _, media = read_column(rrd, "/summary", "TextDocument:media_type")
     assert str(media[0]) == "text/markdown"
     c = read_recording(rrd)
@@ -189,7 +190,7 @@ def test_run_directory_and_parquet(run, tmp_path):
     pq.write_table(log, tmp_path / "flight.parquet")
     (tmp_path / "flights").mkdir()
     pq.write_table(log.slice(0, 100), tmp_path / "flights" / "circular-paper_uav-tracking.parquet")
-    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    (tmp_path / "summary.json").write_text(summary.to_json_text())
     scenario, loaded, flights, summ = load_run(tmp_path)
     assert list(loaded) == ["algorithm1", "circular"] and set(flights) == {"flight", "circular-paper_uav-tracking"}
     path = write_run_recording(tmp_path)
@@ -200,7 +201,7 @@ def test_run_directory_and_parquet(run, tmp_path):
     assert "/power/flights/circular-paper_uav-tracking/model_identified" in e
     assert not list(tmp_path.glob(".recording.rrd.*"))  # the temporary file was renamed away
     (tmp_path / "summary.json").write_text("{")
-    with pytest.raises(RecordingError, match=r"summary.json': line 1 column 2: not valid JSON"):
+    with pytest.raises(SummaryError, match=r"summary.json': line 1 column 2: not valid JSON"):
         load_run(tmp_path)
 
 

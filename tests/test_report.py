@@ -12,7 +12,7 @@ import re
 import pytest
 
 from uavrelay.report import PAPER_TABLE_I, PLAN_COLUMNS, render_report, write_report
-from synthetic_run import circle_plan, paper_scenario, summary_dict
+from synthetic_run import circle_plan, complete_summary, paper_scenario, summary_dict
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +132,7 @@ def test_run_outputs_from_a_run_directory(tmp_path):
         traj.save(tmp_path / "plans" / f"{name}.json")
     pq.write_table(flight_log(sc, duration_s=10.0), tmp_path / "flight.parquet")
     summary = summary_dict(plans)
-    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    (tmp_path / "summary.json").write_text(json.dumps(complete_summary(summary)))
     out = write_run_outputs(tmp_path)
     names = [p.name for p in out.figures]
     assert names == ["trajectories.png", "convergence_ee.png", "convergence_energy.png", "transmit_power.png",

@@ -42,6 +42,13 @@ from planner.scenario import load_scenario
 DT = 0.05  # the log step of flight_sim.fly (20 Hz guidance)
 
 
+def to_json_entry(*args, **kwargs) -> dict:
+    """flight_entry's summary.json form (its keys and JSON values)."""
+    from planner.records import to_json
+
+    return to_json(flight_entry(*args, **kwargs))
+
+
 # -- synthetic flights ------------------------------------------------------------------------
 def _phases():
     """Straight 10 s at 15 m/s east, accelerate 5 s at +1 m/s^2, a 10 s left turn at 20 m/s on
@@ -313,7 +320,9 @@ def test_flown_secrecy_and_ranking_of_two_plans(flights, racetrack, far_racetrac
     assert near.measured_energy_J == supplied_energy_J(flights["racetrack_near"])
     assert near.flown_ee_bit_per_J == pytest.approx(near.flown_secrecy_bits / flights["racetrack_near"].measured_energy_J["thrust_positive"])
     assert near.planned_secrecy_flown_ee_bit_per_J == pytest.approx(near.planned_secrecy_bits / near.measured_energy_J)
-    json.dumps(r.as_dict())
+    from planner.records import to_json
+
+    assert set(json.loads(json.dumps(to_json(r)))["plans"]) == {p.plan for p in r.plans}
     with pytest.raises(ValidationError, match="no flight"):
         ee_ranking({**plans, "other": racetrack}, flights)
 
@@ -330,7 +339,7 @@ def test_flight_entry_has_every_contract_key(flights, racetrack, identified):
     res = flights["racetrack_near"]
     ident = identified["paper_uav"]
     b = energy_breakdown(res, racetrack.scenario, identified=ident.coefficients)
-    entry = flight_entry(res, "racetrack_near", "paper_uav", "tracking", identification=ident, breakdown=b,
+    entry = to_json_entry(res, "racetrack_near", "paper_uav", "tracking", identification=ident, breakdown=b,
                          stall=stall_check(racetrack, ident.stall_speed_mps))
     for key, kind in _CONTRACT_FLIGHT_KEYS.items():
         assert isinstance(entry[key], kind), (key, type(entry[key]))
@@ -347,7 +356,7 @@ def test_flight_entry_has_every_contract_key(flights, racetrack, identified):
     json.dumps(entry, allow_nan=False)
     # Without an identification the identified values are null, and the identified prediction
     # is computed here when the flight lacks it (the paper's c1, c2 on paper_uav: same numbers).
-    bare = flight_entry(res, "racetrack_near", "paper_uav", "tracking")
+    bare = to_json_entry(res, "racetrack_near", "paper_uav", "tracking")
     assert set(_CONTRACT_FLIGHT_KEYS) <= set(bare)
     assert bare["identified"]["c1"] is None and bare["identified"]["stall_speed_mps"] == pytest.approx(res.stall_speed_mps)
     json.dumps(bare, allow_nan=False)
@@ -365,12 +374,12 @@ def test_own_model_error_compares_with_the_thrust_work_that_matches_the_model(fl
     assert positive > net
     assert matched_thrust_work_J(m, 1.0) == net and matched_thrust_work_J(m, 0.0) == positive
     assert matched_thrust_work_J(m, 0.25) == pytest.approx(positive + 0.25 * (net - positive), rel=1e-12)
-    paper = flight_entry(res, "racetrack_near", "paper_uav", "tracking", scenario=racetrack.scenario)
+    paper = to_json_entry(res, "racetrack_near", "paper_uav", "tracking", scenario=racetrack.scenario)
     assert paper["own_model_eta"] == 1.0 and paper["own_model_measured_J"] == net
     assert paper["own_model_energy_J"] == pytest.approx(res.model_energy_J, rel=1e-9)
     assert paper["own_model_error_pct"] == pytest.approx(res.energy_error_pct, rel=1e-9)
     no_recovery = racetrack.scenario.with_changes(recovery_efficiency=0.0)
-    own = flight_entry(res, "racetrack_near", "paper_uav", "tracking", scenario=no_recovery)
+    own = to_json_entry(res, "racetrack_near", "paper_uav", "tracking", scenario=no_recovery)
     assert own["own_model_eta"] == 0.0 and own["own_model_measured_J"] == positive
     assert own["own_model_error_pct"] == pytest.approx(100.0 * (own["own_model_energy_J"] / positive - 1.0), rel=1e-12)
     assert supplied_energy_J(res) == positive
@@ -379,7 +388,7 @@ def test_own_model_error_compares_with_the_thrust_work_that_matches_the_model(fl
 def test_a_failed_flight_still_gets_an_entry_and_is_not_ranked(flights, racetrack, far_racetrack, tmp_path):
     broken = fly(racetrack, "no_such_airframe", "tracking", root=tmp_path)
     assert broken.status.startswith("failed")
-    entry = flight_entry(broken, "racetrack_near", "no_such_airframe", "tracking")
+    entry = to_json_entry(broken, "racetrack_near", "no_such_airframe", "tracking")
     assert set(_CONTRACT_FLIGHT_KEYS) <= set(entry) and entry["status"] == broken.status
     assert entry["timing_error_s"] is None
     json.dumps(entry, allow_nan=False)

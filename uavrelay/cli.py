@@ -362,15 +362,15 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     with RichReporter() as reporter, _planning_executor(_jobs(args.jobs)) as executor:
         run = run_validate(scenario, out, aircraft=aircraft, options=options, reporter=reporter,
                            jobs=jobs, cache=args.cache, executor=executor, force=args.force)
-    flight = run.summary.get("flight", {})
-    print(f"wrote {out}/: {len(run.summary['plans'])} plans, {len(run.summary.get('flights', []))} flights, report.md")
-    if flight.get("status") == "ok":
-        print(f"primary flight ({flight['plan']} on {flight['aircraft']}, {flight['mode']}): measured thrust work "
-              f"{flight['measured_energy_J']['thrust_power'] / 1e3:.1f} kJ; the paper's model says "
-              f"{flight['model_energy_J'] / 1e3:.1f} kJ ({flight['energy_error_pct']:+.1f} %), floored "
-              f"{flight['model_energy_floored_J'] / 1e3:.1f} kJ ({flight['energy_error_floored_pct']:+.1f} %)")
+    flight, flights = run.summary.flight, run.summary.flights or ()
+    print(f"wrote {out}/: {len(run.summary.plans or {})} plans, {len(flights)} flights, report.md")
+    if flight is not None and flight.ok:
+        print(f"primary flight ({flight.plan} on {flight.aircraft}, {flight.mode}): measured thrust work "
+              f"{flight.measured_energy_J['thrust_power'] / 1e3:.1f} kJ; the paper's model says "
+              f"{flight.model_energy_J / 1e3:.1f} kJ ({flight.energy_error_pct:+.1f} %), floored "
+              f"{flight.model_energy_floored_J / 1e3:.1f} kJ ({flight.energy_error_floored_pct:+.1f} %)")
     if run.failed:
-        print(f"uavrelay validate: {len(run.failed)} of {len(run.summary.get('flights', []))} flights failed: "
+        print(f"uavrelay validate: {len(run.failed)} of {len(flights)} flights failed: "
               + "; ".join(run.failed), file=sys.stderr)
         return EXIT_FAILED
     return 0
@@ -389,15 +389,15 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         run = run_calibrate(scenario, out, aircraft=aircraft, iterations=args.iterations, mode=args.mode,
                             options=options, reporter=reporter, force=args.force)
     for r in run.iterations:
-        flown = "n/a" if r["flown_ee_bit_per_J"] is None else f"{r['flown_ee_bit_per_J']:.1f}"
-        err = "n/a" if r["own_model_error_pct"] is None else f"{r['own_model_error_pct']:+.1f} %"
-        print(f"iteration {r['iteration']}: c1 = {r['c1_kg_per_m']:.4g}, c2 = {r['c2_kg_m3_per_s4']:.4g}; plan EE "
-              f"{r['plan_ee_bit_per_J']:.1f} bit/J, flown EE {flown} bit/J, own model {err} ({r['status']})")
+        flown = "n/a" if r.flown_ee_bit_per_J is None else f"{r.flown_ee_bit_per_J:.1f}"
+        err = "n/a" if r.own_model_error_pct is None else f"{r.own_model_error_pct:+.1f} %"
+        print(f"iteration {r.iteration}: c1 = {r.c1_kg_per_m:.4g}, c2 = {r.c2_kg_m3_per_s4:.4g}; plan EE "
+              f"{r.plan_ee_bit_per_J:.1f} bit/J, flown EE {flown} bit/J, own model {err} ({r.status})")
     print(f"wrote {out}/: summary.json, report.md; "
           + ("the flown EE settled" if run.converged else "the flown EE did not settle"))
     last = run.iterations[-1] if run.iterations else None
-    if last is None or not last["status"] == "ok":
-        print(f"uavrelay calibrate: iteration {len(run.iterations) - 1} ended '{last['status'] if last else 'none'}'",
+    if last is None or not last.status == "ok":
+        print(f"uavrelay calibrate: iteration {len(run.iterations) - 1} ended '{last.status if last else 'none'}'",
               file=sys.stderr)
         return EXIT_FAILED
     return 0
@@ -415,11 +415,11 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         entry = run_fly(source, out, aircraft=aircraft, mode=args.mode, scenario=scenario,
                         laps=args.laps, braking=args.braking, reporter=reporter, options=options, force=args.force)
     print(f"wrote {out}/flight.parquet and flight.json")
-    if entry["status"].startswith("failed"):
-        print(f"uavrelay fly: the flight {entry['status']}", file=sys.stderr)
+    if entry.status.startswith("failed"):
+        print(f"uavrelay fly: the flight {entry.status}", file=sys.stderr)
         return EXIT_FAILED
-    if entry["status"] != "ok":  # finished, but far from the plan: measured, not a failure
-        print(f"uavrelay fly: the flight finished but was {entry['status']}; its energies are measured on the path it flew",
+    if entry.status != "ok":  # finished, but far from the plan: measured, not a failure
+        print(f"uavrelay fly: the flight finished but was {entry.status}; its energies are measured on the path it flew",
               file=sys.stderr)
     return 0
 

@@ -46,6 +46,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from flight_sim.flown_track import FlownTrack
+from flight_sim.validation import FlightEntry
 from flight_sim.modelled_power import as_table, log_column, log_columns, modelled_power_along_flight, planned_power_at
 from planner.energy import PowerCoefficients
 from planner.errors import InputError
@@ -513,11 +514,10 @@ def plot_power_along_flight(
     return save_figure(fig, path)
 
 
-def _label(entry: Mapping[str, Any], index: int) -> str:
+def _label(entry: FlightEntry, index: int) -> str:
     """Two lines: the plan, then airframe and mode (``flight N`` when the entry names none)."""
-    plan = str(entry.get("plan") or "")
-    rest = ", ".join(str(entry[k]) for k in ("aircraft", "mode") if entry.get(k))
-    return "\n".join(p for p in (plan, rest) if p) or f"flight {index + 1}"
+    rest = ", ".join(v for v in (entry.aircraft, entry.mode) if v)
+    return "\n".join(p for p in (entry.plan, rest) if p) or f"flight {index + 1}"
 
 
 def _text_width_px(fig: Any, text: str, fontsize: float) -> float:
@@ -532,10 +532,10 @@ def _num(x: Any) -> float:
     return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(float(x)) else math.nan
 
 
-def plot_energy_predicted_vs_measured(flights: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+def plot_energy_predicted_vs_measured(flights: Sequence[FlightEntry], path: str | Path) -> Path:
     """Energy of each flight predicted (model, floored, identified) against measured (PNG and SVG).
 
-    ``flights``: summary.json's ``flights`` entries (CONTRACT.md). Grouped horizontal bars per
+    ``flights``: the summary's flight entries (:class:`flight_sim.validation.FlightEntry`). Grouped horizontal bars per
     flight, in kJ, first flight on top: ``model_energy_J``, ``model_energy_floored_J``,
     ``model_energy_identified_J`` and the measured ``thrust_power`` and ``drag_power`` energies; a
     failed or not-tracked flight is drawn hatched and labelled so. Flights are rows (their
@@ -544,11 +544,11 @@ def plot_energy_predicted_vs_measured(flights: Sequence[Mapping[str, Any]], path
     if not flights:
         raise InputError("plot_energy_predicted_vs_measured: no flights given (summary 'flights' is empty)")
     series = [
-        ("model (paper c1, c2)", lambda e: e.get("model_energy_J"), "0.25"),
-        ("model floored", lambda e: e.get("model_energy_floored_J"), "0.55"),
-        ("model identified", lambda e: e.get("model_energy_identified_J"), "tab:purple"),
-        ("measured thrust power", lambda e: (e.get("measured_energy_J") or {}).get("thrust_power"), "tab:orange"),
-        ("measured drag power", lambda e: (e.get("measured_energy_J") or {}).get("drag_power"), "tab:red"),
+        ("model (paper c1, c2)", lambda e: e.model_energy_J, "0.25"),
+        ("model floored", lambda e: e.model_energy_floored_J, "0.55"),
+        ("model identified", lambda e: e.model_energy_identified_J, "tab:purple"),
+        ("measured thrust power", lambda e: e.measured_energy_J.get("thrust_power"), "tab:orange"),
+        ("measured drag power", lambda e: e.measured_energy_J.get("drag_power"), "tab:red"),
     ]
     margins = {"left": 0.2, "bottom": 0.16, "top": 0.94}
     fig, ax = new_figure(margins=margins)
@@ -558,14 +558,13 @@ def plot_energy_predicted_vs_measured(flights: Sequence[Mapping[str, Any]], path
         values = np.array([_num(get(e)) for e in flights]) / 1e3
         bars = ax.barh(y + (k - (len(series) - 1) / 2) * height, np.nan_to_num(values), height, label=label, color=color)
         for bar, e in zip(bars, flights):
-            if str(e.get("status", "ok")) != "ok":
+            if not e.ok:
                 bar.set_hatch("//")
 
-    def mark(e: Mapping[str, Any]) -> str:
-        status = str(e.get("status", "ok"))
-        return "" if status == "ok" else " (not tracked)" if status.startswith("not tracked") else " (failed)"
+    def mark(e: FlightEntry) -> str:
+        return "" if e.ok else " (not tracked)" if e.finished else " (failed)"
 
-    def name(e: Mapping[str, Any], i: int) -> str:
+    def name(e: FlightEntry, i: int) -> str:
         first, _, rest = _label(e, i).partition("\n")
         return first + mark(e) + ("\n" + rest if rest else "")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from concurrent.futures import Executor
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -19,7 +19,10 @@ from planner.scenario import Scenario
 from planner.trajectory import IterationRecord, Trajectory
 from mavlink_bridge.run_directory import RunDirectory
 
-from .summary import bound_entry, json_clean, plan_entry, write_summary
+from flight_sim.validation import FlightEntry, Ranking
+from mavlink_bridge.run_summary import CalibrationFit, CalibrationRecord, PlanEntry, ReplanRecord, RunSummary
+
+from .summary import bound_entry, plan_entry
 
 __all__ = ["ALGORITHMS", "DEFAULT_ALGORITHMS", "PlanRun", "run_plan", "Reporter", "UnknownAlgorithmError"]
 
@@ -78,11 +81,12 @@ DEFAULT_JOBS = 2
 
 @dataclass
 class PlanRun:
-    """What the planning stage produced: the plans, by name, and the summary parts."""
+    """What the planning stage produced: the plans, by name, and the summary (``bound``, ``plans``,
+    ``planning_wall_seconds``)."""
 
     scenario: Scenario
     plans: dict[str, Trajectory] = field(default_factory=dict)
-    summary: dict[str, Any] = field(default_factory=dict)
+    summary: RunSummary = field(default_factory=RunSummary)
 
 
 def run_plan(scenario: Scenario, out_dir: str | Path | RunDirectory, algorithms: tuple[str, ...] = DEFAULT_ALGORITHMS,
@@ -126,10 +130,10 @@ def _plan_into(out: RunDirectory, scenario: Scenario, algorithms: tuple[str, ...
     run = PlanRun(scenario)
     t0 = time.perf_counter()
     bound = ee_upper_bound(scenario)
-    run.summary["bound"] = bound_entry(bound)
+    plan_entries: dict[str, Any] = {}
+    run.summary = RunSummary(bound=bound_entry(bound), plans=plan_entries)
     rep.note(f"bound: best worst-case secrecy {bound.secrecy_se_max:.3f} bit/s/Hz, EE <= {bound.ee_max_bit_per_J:.0f} bit/J "
              f"({time.perf_counter() - t0:.1f} s)")
-    run.summary["plans"] = {}
     tasks = {name: (ALGORITHMS[name], scenario) for name in algorithms}
     tasks.update(extra or {})
     store, keys, hits = (PlanCache() if cache else None), {}, {}
@@ -156,14 +160,13 @@ def _plan_into(out: RunDirectory, scenario: Scenario, algorithms: tuple[str, ...
             except OSError as exc:
                 rep.note(f"plan cache: could not store {name} in {store.directory}: {exc}")
         planned[name] = traj
-        entry = plan_entry(traj, ee_max_bit_per_J=bound.ee_max_bit_per_J if name in algorithms else None)
-        entry["cached"] = cached
-        run.summary["plans"][name] = entry
-        write_summary(out.summary_path, run.summary)
+        entry = plan_entry(traj, ee_max_bit_per_J=bound.ee_max_bit_per_J if name in algorithms else None, cached=cached)
+        plan_entries[name] = entry
+        out.write_summary(replace(run.summary, plans=dict(plan_entries)))
         rep.done(name, (f"cached {keys[name][:12]}: " if cached else "")
-                 + f"EE {entry['ee_bit_per_J']:.1f} bit/J, {entry['iterations']} iterations, "
-                   f"{entry['seconds']:.1f} s{' when planned' if cached else ''}, "
-                   f"{'converged' if entry['converged'] else 'NOT converged: ' + entry['status']}")
+                 + f"EE {entry.ee_bit_per_J:.1f} bit/J, {entry.iterations} iterations, "
+                   f"{entry.seconds:.1f} s{' when planned' if cached else ''}, "
+                   f"{'converged' if entry.converged else 'NOT converged: ' + entry.status}")
 
     for name, traj in hits.items():
         finished(name, traj, cached=True)
@@ -173,10 +176,11 @@ def _plan_into(out: RunDirectory, scenario: Scenario, algorithms: tuple[str, ...
             rep.start(f"planning: {len(planned)}/{len(tasks)} done, waiting for "
                       f"{', '.join(n for n in tasks if n not in planned)}")
     run.plans = {name: planned[name] for name in tasks}  # in the order asked for
-    run.summary["plans"] = {name: run.summary["plans"][name] for name in tasks}
-    run.summary["planning_wall_seconds"] = time.perf_counter() - t0  # bound, cache look-ups and planning
-    write_summary(out.summary_path, run.summary)
-    rep.note(f"planning: {len(planned)} plans ({len(hits)} from the cache) in {run.summary['planning_wall_seconds']:.1f} s")
+    # in the order asked for; planning_wall_seconds: bound, cache look-ups and planning
+    run.summary = replace(run.summary, plans={name: plan_entries[name] for name in tasks},
+                          planning_wall_seconds=time.perf_counter() - t0)
+    out.write_summary(run.summary)
+    rep.note(f"planning: {len(planned)} plans ({len(hits)} from the cache) in {run.summary.planning_wall_seconds:.1f} s")
     return run
 
 
@@ -209,7 +213,7 @@ class ValidateRun:
     """What ``uavrelay validate`` produced; ``failed`` lists the flights that did not finish."""
 
     plan: PlanRun
-    summary: dict[str, Any]
+    summary: RunSummary
     failed: list[str]
     out_dir: Path
 
@@ -263,32 +267,28 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
 
     # Every airframe also flies its own flight-aware Algorithm 1 plan (CONTRACT.md "Flight-aware plans").
     replans: dict[str, tuple[str, Scenario]] = {}
-    replan_notes: dict[str, dict[str, Any]] = {}
+    replanned: dict[str, ReplanRecord] = {}
     for name in aircraft:
         try:
             replans[name] = (flight_aware_plan_name(name), airframe_scenario(scenario, idents[name], recovery_efficiency=0.0))
         except ValueError as exc:
             rep.note(f"no flight-aware plan for {name}: {exc}")
-            replan_notes[name] = {"status": f"failed: {exc}"}
+            replanned[name] = ReplanRecord(status=f"failed: {exc}")
     plan_run = run_plan(scenario, out, algorithms, rep, jobs=jobs, cache=cache, executor=executor,
                         extra={plan_name: (algorithm1, own) for plan_name, own in replans.values()})
-    summary = plan_run.summary
-    summary["airframes"] = {name: {**i.to_summary(), "mass_kg": i.mass_kg} for name, i in idents.items()}
-    summary["replanned"] = replan_notes
-    for name, (plan_name, own) in replans.items():
-        summary["replanned"][name] = {"plan": plan_name, "scenario": own.name, "c1_kg_per_m": own.c1_kg_per_m,
-                                      "c2_kg_m3_per_s4": own.c2_kg_m3_per_s4, "v_min_mps": own.v_min_mps,
-                                      "v_max_mps": own.v_max_mps, "a_max_mps2": own.a_max_mps2,
-                                      "mass_kg": own.mass_kg, "eta": own.recovery_efficiency,
-                                      "wind_en_mps": list(own.wind_en_mps)}
-
     # How hard each airframe's plans brake against what its drag alone can shed.
-    from flight_sim.validation import deceleration_profile
+    from flight_sim.validation import DragFit, ElectricalFit, ThrustFit, deceleration_profile
+    from mavlink_bridge.run_summary import AirframeRecord
 
-    for name, (plan_name, _) in replans.items():
+    for name, (plan_name, own) in replans.items():
         i = idents[name]
-        summary["replanned"][name]["deceleration"] = {
-            p: deceleration_profile(plan_run.plans[p], i.coefficients, i.mass_kg) for p in (PRIMARY_PLAN, plan_name)}
+        replanned[name] = ReplanRecord(
+            plan=plan_name, scenario=own.name, c1_kg_per_m=own.c1_kg_per_m, c2_kg_m3_per_s4=own.c2_kg_m3_per_s4,
+            v_min_mps=own.v_min_mps, v_max_mps=own.v_max_mps, a_max_mps2=own.a_max_mps2, mass_kg=own.mass_kg,
+            eta=own.recovery_efficiency, wind_en_mps=tuple(own.wind_en_mps),
+            deceleration={p: deceleration_profile(plan_run.plans[p], i.coefficients, i.mass_kg) for p in (PRIMARY_PLAN, plan_name)})
+    summary = replace(plan_run.summary, replanned=replanned, airframes={
+        name: AirframeRecord(DragFit.of(i), ThrustFit.of(i), ElectricalFit.of(i), i.mass_kg) for name, i in idents.items()})
 
     # Which plans fly on which airframe: every plan of the scenario, plus the airframe's own re-plan.
     base_plans = {name: plan_run.plans[name] for name in algorithms}
@@ -296,9 +296,10 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
     for name, (plan_name, _) in replans.items():
         plans_for[name][plan_name] = plan_run.plans[plan_name]
 
-    entries: list[dict[str, Any]] = []
+    entries: list[FlightEntry] = []
     failed: list[str] = []
-    summary["rankings"] = {}
+    rankings: dict[str, Ranking] = {}
+    primary_entry: FlightEntry | None = None
     total = sum(len(p) for p in plans_for.values()) * len(MODES)
     done = 0
     wind_ned = flight_wind_ned_mps(scenario, options)
@@ -314,19 +315,20 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
                 results[plan_name] = res
                 entry = flight_summary(res, traj, plan_name, ident)
                 primary = (plan_name, name, mode) == (PRIMARY_PLAN, PRIMARY_AIRCRAFT, PRIMARY_MODE)
-                res.log.save(out.flight_path(entry["name"], primary=primary))
+                res.log.save(out.flight_path(entry.name, primary=primary))
                 if primary:
-                    summary["flight"] = entry
+                    primary_entry = entry
                 entries.append(entry)
                 if not res.finished:  # a flight not tracked is measured and reported, not failed
-                    failed.append(f"{entry['name']} ({res.status})")
-                rep.done(entry["name"], _flight_line(entry))
-            summary["flights"] = entries
-            summary["rankings"][f"{name}-{mode}"] = ee_ranking(plans_for[name], results).as_dict()
-            write_summary(out.summary_path, summary)
-    if "flight" not in summary and entries:
-        summary["flight"] = entries[0]
-    write_summary(out.summary_path, summary)
+                    failed.append(f"{entry.name} ({res.status})")
+                rep.done(entry.name, _flight_line(entry))
+            rankings[f"{name}-{mode}"] = ee_ranking(plans_for[name], results)
+            summary = replace(summary, rankings=dict(rankings), flight=primary_entry, flights=tuple(entries))
+            out.write_summary(summary)
+    if summary.flight is None and entries:
+        summary = replace(summary, flight=entries[0])
+    summary = replace(summary, rankings=rankings)  # an empty map when nothing flew
+    out.write_summary(summary)
 
     from mavlink_bridge import write_run_outputs as write_mavlink_outputs
 
@@ -338,8 +340,8 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
     looked = write_looking_outputs(out.root, primary=PRIMARY_PLAN)
     rep.note(f"recording, {len(looked.figures)} figures and report.md written "
              f"({looked.recording_s + looked.figures_s + looked.report_s:.1f} s)")
-    summary["wall_seconds"] = time.perf_counter() - t_run  # the whole run, outputs included
-    write_summary(out.summary_path, summary)
+    summary = replace(summary, wall_seconds=time.perf_counter() - t_run)  # the whole run, outputs included
+    out.write_summary(summary)
     return ValidateRun(plan_run, summary, failed, out.root)
 
 
@@ -353,7 +355,7 @@ def flight_wind_ned_mps(scenario: Scenario, options: FlightOptions = FlightOptio
     return wind_ned
 
 
-def flight_summary(res: Any, traj: Trajectory, plan_name: str, ident: Any) -> dict[str, Any]:
+def flight_summary(res: Any, traj: Trajectory, plan_name: str, ident: Any) -> FlightEntry:
     """A finished flight's summary entry (CONTRACT.md ``flight`` keys), with its energy breakdown
     (none for a flight that failed or logged too little) and the plan's stall check against the
     airframe's identified stall speed."""
@@ -367,15 +369,15 @@ def flight_summary(res: Any, traj: Trajectory, plan_name: str, ident: Any) -> di
                         stall=stall_check(traj, ident.stall_speed_mps), scenario=traj.scenario)
 
 
-def _flight_line(entry: dict[str, Any]) -> str:
-    if entry["status"] != "ok":
-        return entry["status"]
-    measured = entry["measured_energy_J"]["thrust_power"]
-    return (f"track {entry['track_error_rms_m']:.1f} m RMS, thrust work {measured / 1e3:.1f} kJ, "
-            f"model {entry['model_energy_J'] / 1e3:.1f} kJ ({entry['energy_error_pct']:+.1f} %), "
-            f"floored {entry['model_energy_floored_J'] / 1e3:.1f} kJ ({entry['energy_error_floored_pct']:+.1f} %)"
-            + (f", own model (eta {entry['own_model_eta']:g}) {entry['own_model_error_pct']:+.1f} %"
-               if entry.get("own_model_error_pct") is not None and entry.get("own_model_eta") != 1.0 else ""))
+def _flight_line(entry: FlightEntry) -> str:
+    if entry.status != "ok":
+        return entry.status
+    measured = entry.measured_energy_J["thrust_power"]
+    return (f"track {entry.track_error_rms_m:.1f} m RMS, thrust work {measured / 1e3:.1f} kJ, "
+            f"model {entry.model_energy_J / 1e3:.1f} kJ ({entry.energy_error_pct:+.1f} %), "
+            f"floored {entry.model_energy_floored_J / 1e3:.1f} kJ ({entry.energy_error_floored_pct:+.1f} %)"
+            + (f", own model (eta {entry.own_model_eta:g}) {entry.own_model_error_pct:+.1f} %"
+               if entry.own_model_error_pct is not None and entry.own_model_eta != 1.0 else ""))
 
 
 # --------------------------------------------------------------------------------------------
@@ -422,7 +424,7 @@ def run_fly(source: str | Path, out_dir: str | Path, *, aircraft: str = PRIMARY_
 
 
 def _fly_into(out: RunDirectory, traj: Trajectory, waypoints: Any, source_name: str, *, aircraft: str, mode: str | None,
-              laps: int, options: FlightOptions, braking: str, reporter: Reporter) -> dict[str, Any]:
+              laps: int, options: FlightOptions, braking: str, reporter: Reporter) -> FlightEntry:
     from flight_sim.fly import fly
     from flight_sim.identify import identify
 
@@ -436,8 +438,10 @@ def _fly_into(out: RunDirectory, traj: Trajectory, waypoints: Any, source_name: 
     res.log.save(out.flight_log_path)
     import json
 
-    out.write_text(out.flight_entry_path, json.dumps(json_clean(entry), indent=1))
-    rep.done(entry["name"], _flight_line(entry))
+    from planner.records import to_json
+
+    out.write_text(out.flight_entry_path, json.dumps(to_json(entry), indent=1))
+    rep.done(entry.name, _flight_line(entry))
     return entry
 
 
@@ -453,9 +457,9 @@ CALIBRATION_TOL = 0.01
 class CalibrateRun:
     """What ``uavrelay calibrate`` produced: the iterations (CONTRACT.md ``summary.calibration``)."""
 
-    iterations: list[dict[str, Any]]
+    iterations: tuple[CalibrationRecord, ...]
     converged: bool
-    summary: dict[str, Any]
+    summary: RunSummary
     out_dir: Path
 
 
@@ -498,9 +502,20 @@ def _calibrate_into(out: RunDirectory, scenario: Scenario, *, aircraft: str, ite
     ident = identify(aircraft)
     out.write_scenario(scenario)
     c1, c2 = scenario.c1_kg_per_m, scenario.c2_kg_m3_per_s4
-    summary: dict[str, Any] = {"scenario": scenario.name, "aircraft": aircraft, "mode": mode, "plans": {},
-                               "flights": [], "calibration": []}
-    records: list[dict[str, Any]] = summary["calibration"]
+    plans: dict[str, PlanEntry] = {}
+    flights: list[FlightEntry] = []
+    records: list[CalibrationRecord] = []
+    summary = RunSummary(scenario=scenario.name, aircraft=aircraft, mode=mode, plans={}, flights=(), calibration=())
+
+    def written(record: CalibrationRecord) -> RunSummary:
+        """The summary with this iteration's record (replacing its earlier form), written."""
+        if records and records[-1].iteration == record.iteration:
+            records.pop()
+        records.append(record)
+        new = replace(summary, plans=dict(plans), flights=tuple(flights), calibration=tuple(records))
+        out.write_summary(new)
+        return new
+
     previous: Trajectory | None = None
     converged = False
     for k in range(iterations):
@@ -510,49 +525,47 @@ def _calibrate_into(out: RunDirectory, scenario: Scenario, *, aircraft: str, ite
         rep.start(f"calibration {k + 1}/{iterations}: planning with c1 = {c1:.4g}, c2 = {c2:.4g}")
         plan = algorithm1(own, initial=previous).replace(algorithm=name)
         out.write_plan(name, plan)
-        summary["plans"][name] = plan_entry(plan)
+        plans[name] = plan_entry(plan)
         rep.start(f"calibration {k + 1}/{iterations}: flying {name} on {aircraft}, {mode} mode")
         res = fly(plan, aircraft=aircraft, mode=mode, wind_ned_mps=options.wind_ned_mps,
                   turbulence_seed=options.turbulence_seed, identified=ident.coefficients)
         entry = flight_entry(res, name, aircraft, mode, identification=ident, scenario=own)
-        log_path = out.flight_path(entry["name"])
+        log_path = out.flight_path(entry.name)
         res.log.save(log_path)
-        summary["flights"].append(entry)
-        record: dict[str, Any] = {
-            "iteration": k, "c1_kg_per_m": float(c1), "c2_kg_m3_per_s4": float(c2),
-            "plan_ee_bit_per_J": summary["plans"][name]["ee_bit_per_J"], "plan_iterations": plan.iterations,
-            "plan_seconds": plan.seconds, "status": res.status, "track_error_rms_m": res.track_error_rms_m,
-            "flown_ee_bit_per_J": None, "own_model_error_pct": entry["own_model_error_pct"], "fitted": None,
-        }
-        records.append(record)
-        if res.ok and supplied_energy_J(res) > 0:
-            record["flown_ee_bit_per_J"] = flown_secrecy_bits(plan, res) / supplied_energy_J(res)
+        flights.append(entry)
+        flown_ee = (flown_secrecy_bits(plan, res) / supplied_energy_J(res)
+                    if res.ok and supplied_energy_J(res) > 0 else None)
+        status = res.status
         try:
             fit = fit_log(read_parquet_series(log_path), mass_kg=ident.mass_kg, gravity_mps2=ident.gravity_mps2,
                           mass_source="airframe") if res.ok else None
         except LogFitError as exc:
-            record["status"] = f"failed: log fit: {exc}"
+            status = f"failed: log fit: {exc}"
             fit = None
-        write_summary(out.summary_path, summary)
-        if fit is None or fit.thrust is None or record["flown_ee_bit_per_J"] is None:
-            rep.note(f"calibration stopped at iteration {k}: {record['status']}")
+        record = CalibrationRecord(
+            iteration=k, c1_kg_per_m=float(c1), c2_kg_m3_per_s4=float(c2), plan_ee_bit_per_J=plans[name].ee_bit_per_J,
+            plan_iterations=plan.iterations, plan_seconds=plan.seconds, status=status,
+            track_error_rms_m=res.track_error_rms_m, flown_ee_bit_per_J=flown_ee,
+            own_model_error_pct=entry.own_model_error_pct, fitted=None)
+        summary = written(record)
+        if fit is None or fit.thrust is None or flown_ee is None:
+            rep.note(f"calibration stopped at iteration {k}: {record.status}")
             break
-        record["fitted"] = {"c1_kg_per_m": fit.thrust.c1, "c2_kg_m3_per_s4": fit.thrust.c2,
-                            "c1_ci95": list(fit.thrust.c1_ci95), "c2_ci95": list(fit.thrust.c2_ci95),
-                            "fit_rms_W": fit.thrust.fit_rms_W, "samples_used": fit.samples_used}
-        rep.done(name, f"plan EE {record['plan_ee_bit_per_J']:.1f} bit/J, flown EE {record['flown_ee_bit_per_J']:.1f} bit/J, "
-                       f"own model {record['own_model_error_pct']:+.1f} %; fitted c1 = {fit.thrust.c1:.4g}, c2 = {fit.thrust.c2:.4g}")
-        write_summary(out.summary_path, summary)
+        record = replace(record, fitted=CalibrationFit(
+            c1_kg_per_m=fit.thrust.c1, c2_kg_m3_per_s4=fit.thrust.c2, c1_ci95=tuple(fit.thrust.c1_ci95),
+            c2_ci95=tuple(fit.thrust.c2_ci95), fit_rms_W=fit.thrust.fit_rms_W, samples_used=fit.samples_used))
+        rep.done(name, f"plan EE {record.plan_ee_bit_per_J:.1f} bit/J, flown EE {flown_ee:.1f} bit/J, "
+                       f"own model {record.own_model_error_pct:+.1f} %; fitted c1 = {fit.thrust.c1:.4g}, c2 = {fit.thrust.c2:.4g}")
+        summary = written(record)
         if k > 0:
-            before = records[k - 1]["flown_ee_bit_per_J"]
-            if abs(record["flown_ee_bit_per_J"] - before) < CALIBRATION_TOL * abs(before):
+            before = records[k - 1].flown_ee_bit_per_J
+            if abs(flown_ee - before) < CALIBRATION_TOL * abs(before):
                 converged = True
                 break
         c1, c2, previous = fit.thrust.c1, fit.thrust.c2, plan
-    summary["calibration_converged"] = converged
-    summary["wall_seconds"] = time.perf_counter() - t_run
-    write_summary(out.summary_path, summary)
+    summary = replace(summary, calibration_converged=converged, wall_seconds=time.perf_counter() - t_run)
+    out.write_summary(summary)
     from .report import calibration_report
 
-    out.write_text(out.report_path, calibration_report(summary))
-    return CalibrateRun(records, converged, summary, out.root)
+    out.write_text(out.report_path, calibration_report(summary.to_json()))
+    return CalibrateRun(tuple(records), converged, summary, out.root)

@@ -28,7 +28,6 @@ around today's text in README.md.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import sys
@@ -93,13 +92,11 @@ def _need(value: Any, what: str) -> float:
 
 
 def _read(d: Path, command: str) -> Mapping[str, Any]:
+    """The run's summary, checked by its type (format, keys, types), as its JSON values."""
     path = d / "summary.json"
-    try:
-        return read_summary(path)
-    except FileNotFoundError:
-        raise ReadmeResultsError(f"run directory '{d}': no summary.json (run `uavrelay {command} --out {d}` first)") from None
-    except json.JSONDecodeError as exc:
-        raise ReadmeResultsError(f"summary file '{path}': not valid JSON: {exc}") from None
+    if not path.is_file():
+        raise ReadmeResultsError(f"run directory '{d}': no summary.json (run `uavrelay {command} --out {d}` first)")
+    return read_summary(path).to_json()
 
 
 def load_results(run_dir: str | Path, calibration_dir: str | Path | None = None) -> Results:

@@ -1069,25 +1069,23 @@ def write_run_outputs(run_dir: str | Path, *, primary: str = "algorithm1") -> Ru
     ``figures/*.png`` and ``.svg`` (uavrelay.figures.run_figures; with flights also ``flight_power.png`` for the
     primary flight against its plan and ``flight_energy.png`` for every flight) and ``report.md``.
     """
-    from flight_sim.modelled_power import identified_coefficients
     from mavlink_bridge.recording import RECORDING_FILE, load_run, write_recording
 
     from .figures import plot_energy_predicted_vs_measured, plot_power_along_flight, run_figures
 
     d = Path(run_dir)
     scenario, plans, flights, summary = load_run(d)
-    summary = summary or {}
     t0 = time.perf_counter()
     rrd = write_recording(d / RECORDING_FILE, scenario, plans, flights=flights, summary=summary, primary=primary)
     t1 = time.perf_counter()
     figs = run_figures(d / "figures", scenario, plans, primary=primary)
-    primary_flight = summary.get("flight") or {}
+    primary_flight = summary.flight if summary is not None else None
     if "flight" in flights:
-        plan = plans.get(str(primary_flight.get("plan", primary)))
+        plan = plans.get(primary_flight.plan if primary_flight is not None else primary)
         figs.append(plot_power_along_flight(flights["flight"], scenario, d / "figures" / "flight_power.png", plan=plan,
-                                            identified=identified_coefficients(primary_flight.get("identified"))))
-    if _flights(summary):
-        figs.append(plot_energy_predicted_vs_measured(_flights(summary), d / "figures" / "flight_energy.png"))
+                                            identified=primary_flight.identified.coefficients if primary_flight else None))
+    if summary is not None and summary.all_flights:
+        figs.append(plot_energy_predicted_vs_measured(summary.all_flights, d / "figures" / "flight_energy.png"))
     t2 = time.perf_counter()
-    report = write_report(d, summary, figs)
+    report = write_report(d, summary.to_json() if summary is not None else {}, figs)
     return RunOutputs(rrd, tuple(figs), report, t1 - t0, t2 - t1, time.perf_counter() - t2)

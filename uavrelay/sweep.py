@@ -602,10 +602,10 @@ def run_case(case: SweepCase) -> CaseResult:
                        plan_seconds=time.perf_counter() - t0)
             rows.append(row)
             return
-        row.update(status="ok", reason=None if entry["converged"] else entry["status"], converged=entry["converged"],
-                   ee_bit_per_J=entry["ee_bit_per_J"], secrecy_bits=entry["secrecy_bits"], energy_J=entry["energy_J"],
-                   energy_paper_J=entry["energy_by_model_J"]["paper"],
-                   energy_floored_J=entry["energy_by_model_J"]["floored"], ratio_to_bound=entry.get("ratio_to_bound"),
+        row.update(status="ok", reason=None if entry.converged else entry.status, converged=entry.converged,
+                   ee_bit_per_J=entry.ee_bit_per_J, secrecy_bits=entry.secrecy_bits, energy_J=entry.energy_J,
+                   energy_paper_J=entry.energy_by_model_J["paper"],
+                   energy_floored_J=entry.energy_by_model_J["floored"], ratio_to_bound=entry.ratio_to_bound,
                    plan_seconds=time.perf_counter() - t0)
         rows.append(row)
         plans[name] = traj
@@ -649,18 +649,18 @@ def run_case(case: SweepCase) -> CaseResult:
                                  "fly_seconds": time.perf_counter() - t0})
                     continue
                 seconds[name] = time.perf_counter() - t0
-            ranking = ee_ranking({n: plans[n] for n in flying}, results).as_dict()["plans"] if flying else {}
+            ranking = ee_ranking({n: plans[n] for n in flying}, results) if flying else None
             for name in flying:
                 e = entries[name]
-                status, reason = _status(e["status"])
-                thrust = e["measured_energy_J"]["thrust_power"] if results[name].finished else None
+                status, reason = _status(e.status)
+                thrust = e.measured_energy_J["thrust_power"] if results[name].finished else None
                 rows.append({**plan_rows[name], "aircraft": aircraft, "mode": mode, "status": status, "reason": reason,
-                             "flown_ee_bit_per_J": ranking[name]["flown_ee_bit_per_J"], "measured_energy_J": thrust,
-                             "energy_error_pct": e["energy_error_pct"], "energy_error_floored_pct": e["energy_error_floored_pct"],
-                             "energy_error_identified_pct": _pct(e.get("model_energy_identified_J"), thrust),
-                             "own_model_error_pct": e["own_model_error_pct"],
-                             "brake_J": e["measured_energy_J"]["brake"] if thrust is not None else None,
-                             "track_error_rms_m": e["track_error_rms_m"], "fly_seconds": seconds[name]})
+                             "flown_ee_bit_per_J": ranking.plan(name).flown_ee_bit_per_J, "measured_energy_J": thrust,
+                             "energy_error_pct": e.energy_error_pct, "energy_error_floored_pct": e.energy_error_floored_pct,
+                             "energy_error_identified_pct": _pct(e.model_energy_identified_J, thrust),
+                             "own_model_error_pct": e.own_model_error_pct,
+                             "brake_J": e.measured_energy_J["brake"] if thrust is not None else None,
+                             "track_error_rms_m": e.track_error_rms_m, "fly_seconds": seconds[name]})
     seconds = time.perf_counter() - t_case
     for row in rows:
         row["case_seconds"] = seconds
