@@ -1,19 +1,25 @@
-"""Benchmark of the planner's optimiser (issue 2): Algorithm 1 on `paper`, and P2's growth with N.
+"""Benchmark of the planner's optimiser (issues 2 and 13): today's (reference) path and the fast path side by side.
 
-    python bench/plan.py            # everything (a few minutes on 2 cores)
-    python bench/plan.py --quick    # Algorithm 1 and N = 100, 200, 400 only
+    python bench/plan.py            # everything (about 15 minutes on 2 shared cores)
+    python bench/plan.py --quick    # Algorithm 1 at N = 200 only, steps at N = 100, 200, 400
 
-Prints (1) Algorithm 1 on the `paper` preset: wall time, iterations, exact EE, and the share of
-wall time spent inside Clarabel (cvxpy's solver_stats.solve_time, summed by
-planner.solver.clarabel_seconds); (2) one trajectory step (P2) for N = 100 ... 1600, each in
-a fresh process so that its peak memory (ru_maxrss) is its own: time of the first solve (build +
-compile + solve), of a second solve at the same iterate, Clarabel's share, and the fitted growth
-exponent of the per-step time against N (and its ratio to the N = 100 step, the baseline measured
-in the same run); (3) the DPP decision: the same step with cvxpy's parameter re-use at small N;
-(4) the flight-aware P2 step (eta = 0: no free braking, MODEL.md) against the paper-model step at
-the same iterate, alternating in one process, and Algorithm 1 under both models.
-Goals (issue 2): paper converged < 10 s, >= 70 % inside Clarabel, growth <= N^1.5, N = 1600 < 4 GB;
-(issue 8) the flight-aware step <= 1.3 x the paper-model step.
+The reference path compiles P1 and P2 through cvxpy at every solve (``fast=False``); the fast
+path (the default, planner.solver.DEFAULT_FAST) solves through their compiled conic forms
+(planner.solver.ConicForm), P2 first without Clarabel's iterative refinement and P1 with
+Clarabel's default regularisation (planner.power_step.P1_FAST_ATTEMPTS). Prints
+(1) Algorithm 1 under both paths on `paper` (N = 200) and N = 800, and the flight-aware model
+(eta = 0) at N = 200: wall time, iterations, the share of wall time inside Clarabel (Clarabel's
+own solve time, summed by planner.solver.clarabel_seconds), exact EE, and the ratios fast /
+reference measured in the same run (also the time the fast run took to first reach the
+reference run's final EE, from its history); (2) one trajectory step (P2) for N = 100 ... 1600
+under both paths, each N in a fresh process so that its peak memory (ru_maxrss) is its own: the
+first solve (build + compile + solve), a re-solve at the same iterate, Clarabel's share, the fitted
+growth exponent against N; (3) the reference path's DPP decision; (4) the flight-aware P2 step
+against the paper-model step (fast path).
+Goals (issue 13): Algorithm 1 <= 0.5 x the reference's wall time, >= 85 % inside the solver,
+EE equal or higher (1e-6 relative), step growth <= N^1.5, N = 1600 under 1 GB; (issue 8) the
+flight-aware step <= 1.3 x the paper-model step. Wall times on a shared machine are noisy: read
+the ratios, which are measured in the same run.
 """
 
 from __future__ import annotations
@@ -33,83 +39,117 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def one_step(n: int, reuse: bool | None) -> dict:
-    """Build and solve P2 twice at the default initial iterate of `paper` with N slots."""
+def one_step(n: int, reuse: bool | None, fast: bool = False) -> dict:
+    """Build and solve P2 twice at the default initial iterate of `paper` with N slots (the
+    reference path with ``reuse`` forced if given, or the fast path with the algorithm's attempts)."""
     from planner import power_step as ps
     from planner.evaluate import evaluate
     from planner.initial import initial_trajectory
     from planner.scenario import load_scenario
+    from planner.solver import CLARABEL_ATTEMPTS, fast_attempts
     from planner.trajectory_step import TrajectoryStepProblem
 
     s = load_scenario("paper").with_changes(slots=n)
     traj = initial_trajectory(s)
-    sol = ps.solve_power_step(s, traj.q_m)
+    sol = ps.solve_power_step(s, traj.q_m, fast=fast)
     traj = traj.replace(p_b_W=sol.p_b_W, p_u_W=sol.p_u_W, zeta=sol.zeta)
     m = evaluate(traj)
     lam = m.secrecy_bits / (s.bandwidth_Hz * s.dt_s) / m.energy_J
+    attempts = fast_attempts(CLARABEL_ATTEMPTS) if fast else CLARABEL_ATTEMPTS
     t0 = time.perf_counter()
     prob = TrajectoryStepProblem(s)
     if reuse is not None:
         prob.reuse = reuse
-    prob.solve(traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam)
+
+    def solve():
+        return prob.solve(traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam, attempts=attempts, fast=fast)
+
+    solve()
     t_first = time.perf_counter() - t0
-    again = [prob.solve(traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam) for _ in range(3)]
+    again = [solve() for _ in range(3)]
     k = int(np.argsort([r.wall_seconds for r in again])[1])  # the median of three re-solves
     return {
-        "n": n, "reuse": prob.reuse, "first_s": t_first, "second_s": again[k].wall_seconds,
+        "n": n, "reuse": prob.reuse, "fast": fast, "first_s": t_first, "second_s": again[k].wall_seconds,
         "second_solver_s": again[k].solve_seconds, "status": "/".join(sorted({r.status for r in again})),
         "attempts": again[k].attempts,
         "peak_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
 
 
-def run_step_subprocess(n: int, reuse: bool | None) -> dict:
+def run_step_subprocess(n: int, reuse: bool | None, fast: bool = False) -> dict:
     args = [sys.executable, __file__, "--step", str(n)]
     if reuse is not None:
         args += ["--reuse", "1" if reuse else "0"]
+    if fast:
+        args += ["--fast"]
     out = subprocess.run(args, capture_output=True, text=True, check=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def bench_algorithm1() -> None:
+def _algorithm1_run(s, fast: bool) -> dict:
+    """Algorithm 1 on ``s`` under one path: wall time, Clarabel's time, iterations, exact EE, history."""
     from planner import solver
     from planner.algorithms import algorithm1
     from planner.evaluate import evaluate
-    from planner.scenario import load_scenario
 
-    s = load_scenario("paper")
     c0 = solver.clarabel_seconds()
     t0 = time.perf_counter()
-    plan = algorithm1(s)
+    plan = algorithm1(s, fast=fast)
     wall = time.perf_counter() - t0
-    inside = solver.clarabel_seconds() - c0
-    m = evaluate(plan)
-    print("== Algorithm 1 on 'paper' (N = %d)" % s.slots)
-    print(f"wall {wall:.2f} s, iterations {plan.iterations - 1} (+ the initial point), converged {plan.converged} "
-          f"({plan.status})")
-    print(f"exact EE {m.ee_bit_per_J:.1f} bit/J, secrecy {m.secrecy_bits:.4g} bit, energy {m.energy_J:.1f} J")
-    print(f"inside Clarabel {inside:.2f} s = {100 * inside / wall:.0f} % of wall time (goal >= 70 %, < 10 s)")
+    return {"wall_s": wall, "inside_s": solver.clarabel_seconds() - c0, "iterations": plan.iterations - 1,
+            "ee": evaluate(plan).ee_bit_per_J, "status": plan.status,
+            "history": [(h.ee_bit_per_J, h.seconds) for h in plan.history]}
+
+
+def bench_algorithm1(cases: list[tuple[str, int, float]]) -> None:
+    """Algorithm 1 under the reference path and the fast path, side by side, for each
+    ``(label, N, eta)`` (the `paper` preset with N slots over its horizon and recovery efficiency eta)."""
+    from planner.scenario import load_scenario
+
+    print("== Algorithm 1: today's reference path (cvxpy compile per solve) and the fast path (compiled conic form)")
+    print(f"{'case':<22} {'path':<10} {'wall [s]':>9} {'its':>4} {'s/it':>6} {'in Clarabel':>11} {'exact EE [bit/J]':>18}  stop")
+    for label, n, eta in cases:
+        s = load_scenario("paper").with_changes(slots=n, recovery_efficiency=eta)
+        runs = {"reference": _algorithm1_run(s, False), "fast": _algorithm1_run(s, True)}
+        for path, r in runs.items():
+            print(f"{label:<22} {path:<10} {r['wall_s']:>9.2f} {r['iterations']:>4} {r['wall_s'] / max(r['iterations'], 1):>6.2f} "
+                  f"{100 * r['inside_s'] / r['wall_s']:>10.0f}% {r['ee']:>18.3f}  {r['status'][:48]}")
+        ref, fast = runs["reference"], runs["fast"]
+        # when the fast run first reached the reference run's final EE (its history's cumulative seconds)
+        elapsed, reach = 0.0, None
+        for ee, sec in fast["history"]:
+            elapsed += sec
+            if ee >= ref["ee"] * (1 - 1e-6):
+                reach = elapsed
+                break
+        reach_text = f"{reach / ref['wall_s']:.2f} x (after {reach:.1f} s)" if reach is not None else "never"
+        print(f"{'':<22} fast / reference: wall {fast['wall_s'] / ref['wall_s']:.2f} x (goal <= 0.5 x), per iteration "
+              f"{(fast['wall_s'] / max(fast['iterations'], 1)) / (ref['wall_s'] / max(ref['iterations'], 1)):.2f} x, "
+              f"EE {fast['ee'] / ref['ee'] - 1:+.2e} relative (goal >= -1e-6), reached the reference's EE at {reach_text}")
 
 
 def bench_growth(ns: list[int]) -> None:
-    print("== one trajectory step (P2), fresh process per N, compiled per solve (N > DPP_REUSE_MAX_SLOTS)")
-    rows = [run_step_subprocess(n, False) for n in ns]
-    base = rows[0]["second_s"]
-    print(f"{'N':>6} {'first [s]':>10} {'step [s]':>9} {'x N=%d' % ns[0]:>8} {'Clarabel %':>10} {'peak MB':>8}  attempts  status")
-    for r in rows:
-        print(f"{r['n']:>6} {r['first_s']:>10.2f} {r['second_s']:>9.2f} {r['second_s'] / base:>8.1f} "
-              f"{100 * r['second_solver_s'] / r['second_s']:>10.0f} {r['peak_MB']:>8.0f}  {r['attempts']:>8}  {r['status']}")
-    n = np.array([r["n"] for r in rows], dtype=float)
-    t = np.array([r["second_s"] for r in rows])
-    slope = np.polyfit(np.log(n), np.log(t), 1)[0]
-    print(f"fitted growth of the step time: N^{slope:.2f} (goal <= N^1.5); peak memory at N = {int(n[-1])}: "
-          f"{rows[-1]['peak_MB'] / 1024:.2f} GB (goal < 4 GB)")
+    print("== one trajectory step (P2) under both paths, fresh process per N (reference: compiled per solve for N > DPP_REUSE_MAX_SLOTS)")
+    rows = {path: [run_step_subprocess(n, False if path == "reference" else None, path == "fast") for n in ns]
+            for path in ("reference", "fast")}
+    print(f"{'N':>6} {'path':<10} {'first [s]':>10} {'step [s]':>9} {'x N=%d' % ns[0]:>8} {'Clarabel %':>10} {'peak MB':>8}  attempts  status")
+    for i, n in enumerate(ns):
+        for path, rs in rows.items():
+            r, base = rs[i], rs[0]["second_s"]
+            print(f"{n:>6} {path:<10} {r['first_s']:>10.2f} {r['second_s']:>9.3f} {r['second_s'] / base:>8.1f} "
+                  f"{100 * r['second_solver_s'] / r['second_s']:>10.0f} {r['peak_MB']:>8.0f}  {r['attempts']:>8}  {r['status']}")
+    for path, rs in rows.items():
+        n = np.array([r["n"] for r in rs], dtype=float)
+        t = np.array([r["second_s"] for r in rs])
+        slope = np.polyfit(np.log(n), np.log(t), 1)[0]
+        print(f"{path}: fitted growth of the step time N^{slope:.2f} (goal <= N^1.5); peak memory at N = {int(n[-1])}: "
+              f"{rs[-1]['peak_MB'] / 1024:.2f} GB (goal < 1 GB)")
 
 
 def bench_dpp(ns: list[int]) -> None:
     print("== DPP decision: the same step with cvxpy parameter re-use (compile once, then substitute)")
     for n in ns:
-        r = run_step_subprocess(n, True)
+        r = run_step_subprocess(n, True)  # both on the reference path
         f = run_step_subprocess(n, False)
         print(f"N = {n}: re-use: first {r['first_s']:.2f} s, then {r['second_s']:.2f} s per step, peak {r['peak_MB']:.0f} MB; "
               f"fresh compile: {f['second_s']:.2f} s per step, peak {f['peak_MB']:.0f} MB; re-use pays after "
@@ -159,11 +199,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--step", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--reuse", type=int, choices=(0, 1), help=argparse.SUPPRESS)
-    ap.add_argument("--quick", action="store_true", help="N up to 400 only")
+    ap.add_argument("--fast", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--quick", action="store_true", help="Algorithm 1 at N = 200 only, steps up to N = 400")
     ap.add_argument("--flight-aware", action="store_true", help="only the flight-aware step against the paper-model step")
     args = ap.parse_args()
     if args.step:
-        print(json.dumps(one_step(args.step, None if args.reuse is None else bool(args.reuse))))
+        print(json.dumps(one_step(args.step, None if args.reuse is None else bool(args.reuse), args.fast)))
         return
     import warnings
 
@@ -171,7 +212,8 @@ def main() -> None:
     if args.flight_aware:
         bench_flight_aware()
         return
-    bench_algorithm1()
+    cases = [("paper N=200", 200, 1.0)] + ([] if args.quick else [("paper N=800", 800, 1.0), ("flight-aware N=200", 200, 0.0)])
+    bench_algorithm1(cases)
     bench_growth([100, 200, 400] if args.quick else [100, 200, 400, 800, 1600])
     bench_dpp([100, 200])
     bench_flight_aware()

@@ -44,7 +44,7 @@ from .circular import constant_powers
 from .evaluate import PlanMetrics, evaluate, slot_rates
 from .initial import initial_trajectory
 from .power_step import solve_power_step
-from .solver import CLARABEL_ATTEMPTS
+from .solver import CLARABEL_ATTEMPTS, DEFAULT_FAST, fast_attempts
 from .scenario import Scenario
 from .trajectory import IterationRecord, Trajectory
 from .trajectory_step import RobustForm, TrajectoryStepProblem, trajectory_step_problem
@@ -95,38 +95,41 @@ def _feasible(m: PlanMetrics) -> bool:
     return m.flight_violation <= FEASIBILITY_TOL
 
 
-def _with_powers(traj: Trajectory, fixed: tuple[np.ndarray, np.ndarray] | None) -> Trajectory:
+def _with_powers(traj: Trajectory, fixed: tuple[np.ndarray, np.ndarray] | None, fast: bool = DEFAULT_FAST) -> Trajectory:
     """The trajectory with P1's powers (or the fixed ones) and their greedy forwarding."""
     s = traj.scenario
     if fixed is None:
-        sol = solve_power_step(s, traj.q_m)
+        sol = solve_power_step(s, traj.q_m, fast=fast)
         return traj.replace(p_b_W=sol.p_b_W, p_u_W=sol.p_u_W, zeta=sol.zeta)
     p_b, p_u = fixed
     return traj.replace(p_b_W=p_b, p_u_W=p_u, zeta=slot_rates(s, traj.q_m, p_b, p_u).zeta)
 
 
 def _propose(problem: TrajectoryStepProblem, cur: Trajectory, lam: float, attempts: tuple[dict[str, float], ...],
-             objective: Objective, fixed_powers: tuple[np.ndarray, np.ndarray] | None
+             objective: Objective, fixed_powers: tuple[np.ndarray, np.ndarray] | None, fast: bool = DEFAULT_FAST
              ) -> tuple[_Judged | None, float, str]:
     """One P2 solve at ``cur`` then P1: (judged candidate or None, surrogate EE lower bound, status)."""
     end = cur.v_mps[-1] + cur.scenario.dt_s * cur.a_mps2[-1]  # used by non-periodic missions only
-    step = problem.solve(cur.q_m, cur.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts, end_mps=end, a_mps2=cur.a_mps2)
+    step = problem.solve(cur.q_m, cur.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts, end_mps=end, a_mps2=cur.a_mps2,
+                         fast=fast)
     if step.status not in ("optimal", "optimal_inaccurate"):
         return None, math.nan, step.status
     s = cur.scenario
     moved = cur.replace(q_m=step.q_m, v_mps=step.v_mps, a_mps2=step.a_mps2)
     lower = s.bandwidth_Hz * s.dt_s * step.secrecy_lb / step.energy_ub_J
-    return _judge(_with_powers(moved, fixed_powers), objective), lower, step.status
+    return _judge(_with_powers(moved, fixed_powers, fast), objective), lower, step.status
 
 
 def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objective, tol: float, max_iterations: int,
          robust_form: RobustForm, progress: Progress | None, fixed_powers: tuple[np.ndarray, np.ndarray] | None = None,
-         t_start: float | None = None, stop_window: int = DEFAULT_STOP_WINDOW) -> Trajectory:
+         t_start: float | None = None, stop_window: int = DEFAULT_STOP_WINDOW, fast: bool = DEFAULT_FAST) -> Trajectory:
     """The shared SCA loop of every algorithm here (see the module docstring).
 
     ``t_start``: ``time.perf_counter()`` when the caller began (so that the plan's ``seconds``
     include building the start trajectory). History ``seconds`` are per iteration; iteration 0
-    (the start with P1's powers) includes building the start.
+    (the start with P1's powers) includes building the start. ``fast``: P1 and P2 through their
+    compiled conic forms (planner.solver.ConicForm) or, if False, through cvxpy's compile per
+    solve (the reference path).
     """
     if not tol > 0:
         raise InputError(f"{name}: tol = {tol!r}, expected > 0 (a relative change of the objective)")
@@ -149,7 +152,11 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
             progress(rec)
         return rec
 
-    best = _judge(_with_powers(start.replace(algorithm=name, scenario=s), fixed_powers), objective)
+    # P2's attempts per iteration; the fast path first tries without iterative refinement, and
+    # on a rejected candidate with the reference path's settings before the tighter ones.
+    schedule = ((fast_attempts(CLARABEL_ATTEMPTS), CLARABEL_ATTEMPTS, CLARABEL_ATTEMPTS[1:2]) if fast
+                else (CLARABEL_ATTEMPTS, CLARABEL_ATTEMPTS[1:2]))
+    best = _judge(_with_powers(start.replace(algorithm=name, scenario=s), fixed_powers, fast), objective)
     history = [record(0, best, math.nan, time.perf_counter() - t_start, "initial")]
     accepted = [best.value]  # the objective of every accepted iterate, for the stop rule
     converged, status = False, f"max_iterations ({max_iterations}) reached"
@@ -157,8 +164,8 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
         t_it = time.perf_counter()
         lam = best.slot_sum / best.metrics.energy_J if objective in ("ee", "user_ee") else 0.0
         cand, lower, step_status = None, math.nan, "not solved"
-        for attempts in (CLARABEL_ATTEMPTS, CLARABEL_ATTEMPTS[1:2]):  # then once more, tighter
-            got, lower, step_status = _propose(problem, best.traj, lam, attempts, objective, fixed_powers)
+        for attempts in schedule:  # then once more, tighter
+            got, lower, step_status = _propose(problem, best.traj, lam, attempts, objective, fixed_powers, fast)
             if got is not None and _feasible(got.metrics) and got.value >= best.value * (1 - _ACCEPT_SLACK):
                 cand = got
                 break
@@ -183,32 +190,36 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
 
 def algorithm1(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
                max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, robust_form: RobustForm = "cone",
-               progress: Progress | None = None) -> Trajectory:
+               progress: Progress | None = None, fast: bool = DEFAULT_FAST) -> Trajectory:
     """Algorithm 1: maximise the exact worst-case energy efficiency ``S / E`` [bit/J].
 
     ``initial``: a start trajectory (default planner.initial's loop); ``tol``, ``stop_window``:
     stop when the exact EE has gained less than ``tol`` (relative) over the last ``stop_window``
     accepted iterations; ``robust_form``: "cone" (default) or "lmi"
     (the paper's S-procedure LMIs; same optimum, slower); ``progress``: called with each
-    IterationRecord. Returns a Trajectory named "algorithm1" with its history.
+    IterationRecord; ``fast``: solve P1 and P2 through their compiled conic forms (default
+    planner.solver.DEFAULT_FAST) or through cvxpy's compile per solve (the reference path,
+    ``fast=False``). Returns a Trajectory named "algorithm1" with its history.
     """
     t0 = time.perf_counter()
     return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm1", objective="ee", tol=tol,
-                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0)
+                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0,
+                fast=fast)
 
 
 def algorithm2(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
                max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, robust_form: RobustForm = "cone",
-               progress: Progress | None = None) -> Trajectory:
-    """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count)."""
+               progress: Progress | None = None, fast: bool = DEFAULT_FAST) -> Trajectory:
+    """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count; ``fast`` as algorithm1's)."""
     t0 = time.perf_counter()
     return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,
-                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0)
+                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0,
+                fast=fast)
 
 
 def non_robust(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
                max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, robust_form: RobustForm = "cone",
-               progress: Progress | None = None) -> Trajectory:
+               progress: Progress | None = None, fast: bool = DEFAULT_FAST) -> Trajectory:
     """Algorithm 1 planned as if every adversary sat at its disk's centre (R_a = 0).
 
     The returned plan carries the TRUE ``scenario``: planner.evaluate judges it under the true
@@ -218,12 +229,14 @@ def non_robust(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
     nominal = scenario.non_robust()
     start = None if initial is None else initial.replace(scenario=nominal)
     plan = _sca(nominal, initial_trajectory(nominal, start), name="non_robust", objective="ee", tol=tol,
-                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0)
+                max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0,
+                fast=fast)
     return plan.replace(scenario=scenario)
 
 
 def zeng_ee(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
-            max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, progress: Progress | None = None) -> Trajectory:
+            max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, progress: Progress | None = None,
+            fast: bool = DEFAULT_FAST) -> Trajectory:
     """Zeng & Zhang 2017's EE trajectory for the user's rate at fixed average powers.
 
     The planner maximises ``B dt sum R_u / E`` (no secrecy, no causality) with ``p_u = P_u,avg``
@@ -234,4 +247,4 @@ def zeng_ee(scenario: Scenario, initial: Trajectory | None = None, *, tol: float
     t0 = time.perf_counter()
     start = initial_trajectory(scenario, initial, loiter_m=np.asarray(scenario.user_m, dtype=float))
     return _sca(scenario, start, name="zeng_ee", objective="user_ee", tol=tol, max_iterations=max_iterations, stop_window=stop_window,
-                robust_form="cone", progress=progress, fixed_powers=constant_powers(scenario), t_start=t0)
+                robust_form="cone", progress=progress, fixed_powers=constant_powers(scenario), t_start=t0, fast=fast)

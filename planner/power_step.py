@@ -42,7 +42,7 @@ import numpy as np
 from .channel import squared_distance_m2
 from .evaluate import min_adversary_distance_m2, slot_rates
 from .scenario import Scenario
-from .solver import CLARABEL_ATTEMPTS, DPP_REUSE_MAX_SLOTS, solve_clarabel
+from .solver import CLARABEL_ATTEMPTS, DEFAULT_FAST, DPP_REUSE_MAX_SLOTS, ConicForm, solve_clarabel
 from .errors import InputError, RunFailure
 
 __all__ = [
@@ -51,6 +51,7 @@ __all__ = [
     "solve_power_step",
     "causality_constraints",
     "P1_ATTEMPTS",
+    "P1_FAST_ATTEMPTS",
 ]
 
 LN2 = math.log(2.0)
@@ -63,6 +64,13 @@ _LOGIT_FLOOR = -30.0
 #: they gain: P1 takes the first usable point (1e-7 tolerances, stronger static
 #: regularisation), and its powers are then made exactly feasible and judged exactly.
 P1_ATTEMPTS: tuple[dict[str, float], ...] = (CLARABEL_ATTEMPTS[2], CLARABEL_ATTEMPTS[0], CLARABEL_ATTEMPTS[1])
+
+#: The fast path's P1 attempts: Clarabel's defaults (1e-8 tolerances and static regularisation)
+#: first. The stronger regularisation of P1_ATTEMPTS[0] biases the point: measured on `paper`
+#: (N = 200, the start, a plan and three perturbed plans, eta = 1 and 0) the defaults' powers
+#: have 3e-4 to 5e-4 more exact secrecy, in half the Clarabel time (39-120 iterations against
+#: 42-224); "almost solved" is accepted as before. The reference path keeps P1_ATTEMPTS.
+P1_FAST_ATTEMPTS: tuple[dict[str, float], ...] = (CLARABEL_ATTEMPTS[0], *P1_ATTEMPTS)
 
 
 def causality_constraints(zeta: cp.Expression, r_b: cp.Expression, buffer: cp.Variable) -> list[cp.Constraint]:
@@ -150,9 +158,20 @@ class PowerStepProblem:
         if not self.dpp:  # a programming error: re-solves would recompile every time
             raise AssertionError("power step problem is not DPP")
         self.reuse = n <= DPP_REUSE_MAX_SLOTS
+        self._conic: ConicForm | None = None
 
-    def solve(self, q_m: np.ndarray) -> PowerStep:
-        """P1 for the trajectory ``q_m`` (N, 2) [m]; see the module docstring for the problem."""
+    def conic_form(self) -> ConicForm:
+        """P1's conic form for the fast path (planner.solver.ConicForm), compiled on first use."""
+        if self._conic is None:
+            self._conic = ConicForm(self.problem)
+        return self._conic
+
+    def solve(self, q_m: np.ndarray, *, fast: bool = DEFAULT_FAST) -> PowerStep:
+        """P1 for the trajectory ``q_m`` (N, 2) [m]; see the module docstring for the problem.
+
+        ``fast``: solve through the problem's compiled conic form (planner.solver.ConicForm)
+        instead of cvxpy's per-solve compile (the reference path); same optimum to the solver's
+        tolerance (planner.solver.DEFAULT_FAST says which is the default and why)."""
         s = self.scenario
         t0 = time.perf_counter()
         q = np.asarray(q_m, dtype=float)
@@ -184,7 +203,8 @@ class PowerStepProblem:
         self.avg_budget.value = self.n_fwd * s.uav_avg_W + float(np.sum(k_u))
         if s.has_bs:
             self.g_b.value = gamma / squared_distance_m2(q, s.bs_m, s.altitude_m)[:-1]
-        outcome = solve_clarabel(self.problem, P1_ATTEMPTS, reuse=self.reuse, accept_inaccurate=True)
+        outcome = solve_clarabel(self.problem, P1_FAST_ATTEMPTS if fast else P1_ATTEMPTS, reuse=self.reuse,
+                                 accept_inaccurate=True, conic=self.conic_form() if fast else None)
         if not outcome.usable or self.zeta.value is None:
             raise RunFailure(
                 f"power step (P1) failed for scenario '{s.name}': Clarabel status '{outcome.status}' after "
@@ -236,6 +256,7 @@ def _problem_for(scenario: Scenario) -> PowerStepProblem:
     return PowerStepProblem(scenario)
 
 
-def solve_power_step(scenario: Scenario, q_m: np.ndarray) -> PowerStep:
-    """P1 for the trajectory ``q_m`` (N, 2) [m] of ``scenario`` (the problem is cached per scenario)."""
-    return _problem_for(scenario).solve(q_m)
+def solve_power_step(scenario: Scenario, q_m: np.ndarray, *, fast: bool = DEFAULT_FAST) -> PowerStep:
+    """P1 for the trajectory ``q_m`` (N, 2) [m] of ``scenario`` (the problem is cached per scenario;
+    ``fast``: see :meth:`PowerStepProblem.solve`)."""
+    return _problem_for(scenario).solve(q_m, fast=fast)

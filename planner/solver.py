@@ -12,9 +12,17 @@ import time
 import warnings
 from dataclasses import dataclass
 
+import clarabel
 import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from cvxpy.constraints import PSD, SOC, ExpCone, NonNeg, PowCone3D, SvecPSD, Zero
+from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL, dims_to_solver_cones
+from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
+from cvxpy.reductions.solvers.solver import Solver
 
-__all__ = ["CLARABEL_ATTEMPTS", "DPP_REUSE_MAX_SLOTS", "SolveOutcome", "clarabel_seconds", "solve_clarabel"]
+__all__ = ["CLARABEL_ATTEMPTS", "DEFAULT_FAST", "DPP_REUSE_MAX_SLOTS", "ConicForm", "NO_REFINEMENT", "SolveOutcome", "clarabel_seconds",
+           "fast_attempts", "solve_clarabel"]
 
 #: Clarabel's defaults for the settings the attempts change. Every attempt sets all of them, and
 #: every solve builds a fresh Clarabel solver (cvxpy ``warm_start=False``): with cvxpy's default
@@ -31,6 +39,19 @@ CLARABEL_ATTEMPTS: tuple[dict[str, float], ...] = (
     {**_CLARABEL_DEFAULTS, "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7, "max_iter": 400,
      "static_regularization_constant": 1e-7},
 )
+
+
+#: The fast path's first attempt: Clarabel's iterative refinement of each KKT solve off. The
+#: interior-point iterations are as many (its termination checks the true residuals, so "optimal"
+#: means the same tolerances) but each is cheaper: measured on P2 at the start of `paper`, 0.67 ->
+#: 0.47 s at N = 200 and 2.6 -> 1.6 s at N = 800 (44 and 33 iterations both ways). If it does not
+#: end "optimal" the reference attempts follow.
+NO_REFINEMENT = {"iterative_refinement_enable": False}
+
+
+def fast_attempts(attempts: tuple[dict[str, float], ...]) -> tuple[dict[str, float], ...]:
+    """``attempts`` preceded by their first with :data:`NO_REFINEMENT` (the fast path's order)."""
+    return ({**attempts[0], **NO_REFINEMENT}, *attempts)
 
 
 @dataclass(frozen=True)
@@ -56,12 +77,22 @@ class SolveOutcome:
 #: cvxpy's DPP re-use (compile once, then only substitute parameters) pays at small N, but its
 #: first compile grows like N^2.3 in time and memory (measured by bench/plan.py: P2 at N = 400 took
 #: 51 s and 9.5 GB to compile once, against about 0.2 s per solve without re-use). Above this many
-#: slots every solve is compiled afresh (``ignore_dpp=True``: linear in N).
+#: slots every solve of the reference path is compiled afresh (``ignore_dpp=True``: linear in N).
+#: Nearly all of that compile is cvxpy's last step, the re-ordering of the parameter tensor's rows
+#: into the solver's cone layout (a sparse product over every (variable, parameter) column);
+#: :class:`ConicForm` (the fast path) stops before it and re-orders the numbers instead.
 DPP_REUSE_MAX_SLOTS = 100
+
+#: Whether P1 and P2 (and so Algorithms 1 and 2 and the baselines) solve through their compiled
+#: :class:`ConicForm` by default (the fast path) or compile through cvxpy at every solve (the
+#: reference path, which planned tests/data/algorithm1_paper_small_reference.json bit for bit).
+#: Both solve the same problem with the same Clarabel settings; the decision and its measurement
+#: are in bench/plan.py (the two paths side by side).
+DEFAULT_FAST = True
 
 
 def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS,
-                   reuse: bool = True, accept_inaccurate: bool = False) -> SolveOutcome:
+                   reuse: bool = True, accept_inaccurate: bool = False, conic: ConicForm | None = None) -> SolveOutcome:
     """Solve ``problem`` with Clarabel, retrying with other tolerances until "optimal".
 
     Clarabel sometimes ends "almost solved" (cvxpy: "optimal_inaccurate") or with insufficient
@@ -72,6 +103,8 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     ``reuse=False`` compiles the problem afresh (cvxpy ``ignore_dpp``; see DPP_REUSE_MAX_SLOTS).
     ``accept_inaccurate=True`` stops at the first usable attempt ("optimal_inaccurate" included),
     for callers that repair and judge the point exactly themselves (P1).
+    ``conic``: the problem's :class:`ConicForm` (the fast path: no cvxpy compile per solve;
+    ``reuse`` is then not used). Either way the solution lands in ``problem``'s variables.
     Clarabel's time is also added to :func:`clarabel_seconds`'s running total.
     """
     t0 = time.perf_counter()
@@ -81,7 +114,7 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     n = 0
     for opts in attempts:
         n += 1
-        status, seconds = _solve_once(problem, opts, reuse)
+        status, seconds = _solve_once(problem, opts, reuse, conic)
         solver_s += seconds
         if status == "optimal" or (accept_inaccurate and status == "optimal_inaccurate"):
             _CLARABEL_SECONDS[0] += solver_s
@@ -90,18 +123,22 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
             best = opts
     if best is not None and best is not attempts[-1]:
         n += 1
-        status, seconds = _solve_once(problem, best, reuse)
+        status, seconds = _solve_once(problem, best, reuse, conic)
         solver_s += seconds
     _CLARABEL_SECONDS[0] += solver_s
     return SolveOutcome(status, solver_s, time.perf_counter() - t0, n)
 
 
-def _solve_once(problem: cp.Problem, opts: dict[str, float], reuse: bool) -> tuple[str, float]:
+def _solve_once(problem: cp.Problem, opts: dict[str, float], reuse: bool,
+                conic: ConicForm | None = None) -> tuple[str, float]:
     """One Clarabel solve with settings ``opts``: (cvxpy status or "solver_error: ...", Clarabel's seconds)."""
     try:
         with warnings.catch_warnings():  # "solution may be inaccurate": handled by the caller
             warnings.simplefilter("ignore", UserWarning)
-            problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, warm_start=False, **opts)
+            if conic is not None:
+                conic.solve(opts)
+            else:
+                problem.solve(solver=cp.CLARABEL, ignore_dpp=not reuse, warm_start=False, **opts)
         status = str(problem.status)
     except cp.error.SolverError as exc:  # e.g. Clarabel's InsufficientProgress without a point
         status = f"solver_error: {str(exc).splitlines()[0][:80]}"
@@ -116,3 +153,97 @@ _CLARABEL_SECONDS = [0.0]
 def clarabel_seconds() -> float:
     """Running total of the time spent inside Clarabel by :func:`solve_clarabel` in this process [s]."""
     return _CLARABEL_SECONDS[0]
+
+
+class ConicForm:
+    """A DPP cvxpy problem's conic form, compiled once; each :meth:`solve` only computes numbers.
+
+    The fast path of P1 and P2 (issue 13). cvxpy's DPP compile turns ``problem`` into a
+    parameter tensor ``T`` with ``[A | b] = T theta`` (``theta`` the parameters' values, the
+    sparsity fixed by the problem's structure). Its expensive part is the last step, which
+    re-orders ``T``'s rows into Clarabel's cone layout (each SOC's ``t`` next to its ``x``, each
+    exponential cone's three rows together; ``R`` below) as a sparse product over every
+    (variable, parameter) column of ``T``: most of the N^2.3 time and memory the reference path's
+    DPP decision measured. Here the compile stops before that step, and every solve applies ``R``
+    to the numbers instead:
+
+        A_clarabel = -R A(theta),   b_clarabel = R b(theta),   q = c(theta),   P = triu(P(theta)),
+
+    (Clarabel: ``A x + s = b``, ``s`` in the cones; cvxpy: ``A x + b`` in the cones), builds a
+    fresh Clarabel solver with the attempt's settings (cvxpy ``warm_start=False``, as the
+    reference path) and hands the result back through cvxpy's own inversion, so the solution
+    lands in ``problem``'s variables, ``problem.value``, ``status`` and ``solver_stats``
+    exactly as after ``problem.solve``. Explicit zeros are kept (``keep_zeros``): the pattern is
+    the same every solve. Same problem, same solver: only the data path differs (the equality
+    rows come out in the same order but the constants are folded differently), so the optimum
+    agrees with the reference path's to the solver's tolerance (tests/test_conic_step.py).
+    """
+
+    def __init__(self, problem: cp.Problem) -> None:
+        t0 = time.perf_counter()
+        if not problem.is_dcp(dpp=True):
+            raise ValueError("ConicForm: the problem is not DPP (its parameters must enter affinely)")
+        self.problem = problem
+        self.chain = problem._construct_chain(solver=cp.CLARABEL)
+        prog = problem
+        self._inverse: list = []
+        with warnings.catch_warnings():  # "... don't support CPP backend ...": cvxpy picks SCIPY itself
+            warnings.simplefilter("ignore", UserWarning)
+            for reduction in self.chain.reductions[:-1]:  # all but Clarabel's own formatting
+                prog, inverse = reduction.apply(prog)
+                self._inverse.append(inverse)
+        self.prog = prog
+        self.quadratic = prog.P is not None
+        self.restructure = _restructure_rows(prog)
+        self.cones = dims_to_solver_cones(prog.cone_dims)
+        cmap = prog.constr_map
+        self._solver_inverse = {
+            Solver.VAR_ID: prog.x.id, ConicSolver.DIMS: prog.cone_dims, Solver.EQ_CONSTR: cmap[Zero],
+            Solver.NEQ_CONSTR: cmap[NonNeg] + cmap[SOC] + cmap.get(PSD, []) + cmap.get(SvecPSD, []) + cmap[ExpCone]
+            + cmap[PowCone3D],
+        }
+        self.build_seconds = time.perf_counter() - t0
+
+    def data(self) -> tuple[sp.csc_matrix, np.ndarray, float, sp.csc_matrix, np.ndarray]:
+        """Clarabel's ``(P, q, offset, A, b)`` at the parameters' current values."""
+        if self.quadratic:
+            p, c, d, a, b = self.prog.apply_parameters(quad_obj=True, keep_zeros=True)
+            p = sp.triu(p, format="csc")
+        else:
+            c, d, a, b = self.prog.apply_parameters(keep_zeros=True)
+            p = sp.csc_matrix((c.size, c.size))
+        return p, c, float(d), -(self.restructure @ a).tocsc(), self.restructure @ b
+
+    def solve(self, opts: dict[str, float]) -> None:
+        """One Clarabel solve with settings ``opts`` (Clarabel setting names); the result is
+        unpacked into the problem (cvxpy raises SolverError on a failed solve, as ``problem.solve``)."""
+        p, c, d, a, b = self.data()
+        settings = CLARABEL.parse_solver_opts(False, dict(opts))
+        result = clarabel.DefaultSolver(p, c, a, b, self.cones, settings).solve()
+        inverse = {**self._solver_inverse, "offset": d}
+        self.problem.unpack_results(result, self.chain, [*self._inverse, inverse])
+
+
+def _restructure_rows(prog) -> sp.csr_matrix:
+    """The row operator ``R`` of cvxpy's ``ConicSolver.format_constraints`` as one sparse matrix:
+    -I for equalities (cvxpy's sign convention for the zero cone), I for inequalities and PSD
+    triangles, and the interleaving permutations of the SOC and exponential/power cone rows."""
+    blocks = []
+    for con in prog.constraints:
+        height = sum(arg.size for arg in con.args)
+        if type(con) is Zero:
+            blocks.append(-sp.identity(con.size, format="csr"))
+        elif type(con) is SOC:
+            x_dim = con.args[1].shape[0] if con.args[1].shape else 1
+            k = con.args[0].size
+            blocks.append(sp.hstack([ConicSolver.get_spacing_matrix((height, k), x_dim, 1, k, 0),
+                                     ConicSolver.get_spacing_matrix((height, con.args[1].size), 1, x_dim, k, 1)]))
+        elif type(con) in (ExpCone, PowCone3D):
+            order = CLARABEL.EXP_CONE_ORDER if type(con) is ExpCone else (0, 1, 2)
+            blocks.append(sp.hstack([ConicSolver.get_spacing_matrix((height, arg.size), 2, 1, arg.size, order[i])
+                                     for i, arg in enumerate(con.args)]))
+        elif type(con) in (NonNeg, PSD, SvecPSD):
+            blocks.append(sp.identity(con.size, format="csr"))
+        else:
+            raise ValueError(f"ConicForm: constraint type {type(con).__name__} is not supported")
+    return sp.block_diag(blocks, format="csr")

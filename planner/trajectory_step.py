@@ -76,7 +76,7 @@ import numpy as np
 
 from .channel import squared_distance_m2
 from .power_step import LN2, causality_constraints
-from .solver import CLARABEL_ATTEMPTS, DPP_REUSE_MAX_SLOTS, SolveOutcome, solve_clarabel
+from .solver import CLARABEL_ATTEMPTS, DEFAULT_FAST, DPP_REUSE_MAX_SLOTS, ConicForm, SolveOutcome, solve_clarabel
 from .scenario import Scenario
 from .errors import InputError
 
@@ -275,6 +275,13 @@ class TrajectoryStepProblem:
         self.reuse = n <= DPP_REUSE_MAX_SLOTS
         self.build_seconds = time.perf_counter() - t0
         self.solves = 0
+        self._conic: ConicForm | None = None
+
+    def conic_form(self) -> ConicForm:
+        """P2's conic form for the fast path (planner.solver.ConicForm), compiled on first use."""
+        if self._conic is None:
+            self._conic = ConicForm(self.problem)
+        return self._conic
 
     def _no_free_braking_energy(self, v_air: cp.Expression, a: cp.Expression, tau: cp.Expression, acc: cp.Expression,
                                 cons: list[cp.Constraint]) -> cp.Expression:
@@ -394,7 +401,7 @@ class TrajectoryStepProblem:
     def solve(self, q_m: np.ndarray, v_mps: np.ndarray, p_b_W: np.ndarray, p_u_W: np.ndarray,
               lam: float, attempts: tuple[dict[str, float], ...] = CLARABEL_ATTEMPTS,
               launch_mps: np.ndarray | None = None, end_mps: np.ndarray | None = None,
-              a_mps2: np.ndarray | None = None) -> TrajectoryStep:
+              a_mps2: np.ndarray | None = None, fast: bool = DEFAULT_FAST) -> TrajectoryStep:
         """P2 at the iterate ``(q_m, v_mps)`` [m, m/s] with powers ``p_b_W``, ``p_u_W`` (N,) [W]
         and Dinkelbach ratio ``lam`` [(bit/s/Hz slot) per J] (0: secrecy or rate only);
         ``attempts``: the Clarabel settings tried in turn (planner.solver.solve_clarabel);
@@ -403,7 +410,9 @@ class TrajectoryStepProblem:
         [m/s] (default ``v_mps[-1]``), where the end's speed slack is linearised (see
         :func:`_end_linearisation_point`); ``a_mps2`` (N, 2): the iterate's accelerations
         [m/s^2], needed by the flight-aware energy bound (``eta < 1``) only. Velocities are
-        ground velocities; the wind is taken off here."""
+        ground velocities; the wind is taken off here. ``fast``: solve through the compiled conic
+        form (planner.solver.ConicForm) instead of cvxpy's per-solve compile (the reference path);
+        same optimum to the solver's tolerance (planner.solver.DEFAULT_FAST)."""
         t0 = time.perf_counter()
         s, L = self.scenario, LENGTH_UNIT_M
         q_k = np.asarray(q_m, dtype=float) / L
@@ -450,7 +459,8 @@ class TrajectoryStepProblem:
             with np.errstate(divide="ignore"):
                 self.log_gp.value = np.where(mask, np.log(np.where(mask, self.gamma * p_u, 1.0)), 0.0)
             self.dk2.value = np.array([squared_distance_m2(q_f, np.asarray(d.center_m) / L, 0.0) for d in s.adversaries])
-        outcome: SolveOutcome = solve_clarabel(self.problem, attempts, reuse=self.reuse)
+        outcome: SolveOutcome = solve_clarabel(self.problem, attempts, reuse=self.reuse,
+                                               conic=self.conic_form() if fast else None)
         self.solves += 1
         n = s.slots
         if not outcome.usable or self.q.value is None:
@@ -508,6 +518,8 @@ def trajectory_step_problem(scenario: Scenario, mode: Mode = "secrecy", robust_f
 
 def solve_trajectory_step(scenario: Scenario, q_m: np.ndarray, v_mps: np.ndarray, p_b_W: np.ndarray,
                           p_u_W: np.ndarray, lam: float, *, mode: Mode = "secrecy",
-                          robust_form: RobustForm = "cone", a_mps2: np.ndarray | None = None) -> TrajectoryStep:
+                          robust_form: RobustForm = "cone", a_mps2: np.ndarray | None = None,
+                          fast: bool = DEFAULT_FAST) -> TrajectoryStep:
     """P2 at an iterate (the problem is built once per (scenario, mode, form) and cached)."""
-    return trajectory_step_problem(scenario, mode, robust_form).solve(q_m, v_mps, p_b_W, p_u_W, lam, a_mps2=a_mps2)
+    return trajectory_step_problem(scenario, mode, robust_form).solve(q_m, v_mps, p_b_W, p_u_W, lam, a_mps2=a_mps2,
+                                                                     fast=fast)

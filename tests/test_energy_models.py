@@ -120,7 +120,7 @@ def test_paper_model_reproduces_the_plan_of_the_previous_version_bit_for_bit():
     # The reference was planned by the version before energy models existed (same scenario, 8
     # iterations, the one-iteration stop rule); eta = 1 must build and solve the same problems.
     ref = Trajectory.load(REFERENCE)
-    plan = algorithm1(small_paper(), max_iterations=8, stop_window=1)
+    plan = algorithm1(small_paper(), max_iterations=8, stop_window=1, fast=False)  # the reference path
     for name in ("q_m", "v_mps", "a_mps2", "p_b_W", "p_u_W", "zeta"):
         np.testing.assert_array_equal(getattr(plan, name), getattr(ref, name), err_msg=name)
 
