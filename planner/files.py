@@ -17,10 +17,11 @@ otherwise escape as another exception or mislead later:
 Non-finite numbers (JSON's ``NaN``/``Infinity`` and ``1e400``, TOML's ``nan``/``inf``) are
 parsed and left to the loaders, which refuse them field by field, naming the field.
 
-The limits: :data:`MAX_INPUT_BYTES` (64 MiB) is 10x the largest file the project writes that a
-loader reads back (a 5000-slot trajectory: about 2.5 MB; a 65535-item .plan: about 30 MB, so
-the wire limit of MISSION_COUNT fits); :data:`MAX_NESTING_DEPTH` (32) is 5x the deepest file
-the project writes (a .plan item's params: depth 5).
+The limits: :data:`MAX_INPUT_BYTES` (64 MiB) holds the largest file the project writes that a
+loader reads back: a .plan of the most items MISSION_COUNT can announce (65535) is 37 MB, a
+trajectory of the most slots (5000) 1.0 MB (both measured on files written by the project's
+writers). :data:`MAX_NESTING_DEPTH` (32) is 5x the deepest file the project writes (a .plan
+item's params: depth 5).
 """
 
 from __future__ import annotations

@@ -101,10 +101,11 @@ class ScenarioError(InputError):
 # -- limits (README "Reliability"): each refused at load with its range --------------------------
 MAX_SLOTS = 5000
 """Most slots N a scenario may have. Every planner step is one convex problem with O(N)
-variables and constraints (MODEL.md); at the paper's N = 200 one Algorithm 1 run takes tens of
-seconds, and 100,000 slots ran for minutes at 1.7 GB before the first iteration (issue 12).
-5000 keeps a step within what the two-core CI machine solves in minutes and a trajectory file
-within 3 MB."""
+variables and constraints (MODEL.md); 100,000 slots ran for minutes at 1.7 GB before the first
+iteration (issue 12). Measured on the shared two-core machine (one Algorithm 1 iteration on the
+paper preset): N = 1000 in 11.8 s at 186 MB peak, N = 5000 in 227 s at 789 MB, so a 5000-slot
+plan still fits any machine's memory and shows its progress every few minutes; its trajectory
+file is 1.0 MB."""
 
 MAX_HORIZON_S = 3600.0
 """Longest mission horizon T [s]: one hour, a small fixed-wing's endurance, and what a JSBSim
