@@ -8,8 +8,9 @@ every field, wrong "types" included: a NaN where a count is meant, garbage in a 
 frames, frames with a flipped byte, MAVLink 1 frames and random bytes; then a flood bounded in
 count and time. After each example the vehicle must still answer a command, and at the end it
 still sends HEARTBEATs, accepts an upload and serves exactly that mission back; no handler may have
-raised (``handler_faults``). A live vehicle (JSBSim, disarmed until a fuzzed command arms it) gets
-the fuzzed autopilot commands and flies the fuzzed missions it accepts. Then one regression test per
+raised (``handler_faults``). A live vehicle (JSBSim, armed by the test) gets fuzzed autopilot
+commands (which may disarm it, switch modes, jump in the mission) and flies the fuzzed missions it
+accepts. Then one regression test per
 case found in issue 12: REQUEST_MESSAGE with NaN/inf (COMMAND_LONG and COMMAND_INT), a DO_JUMP beyond
 the mission, NaN altitudes, PARAM_SET NaN, an oversized MISSION_COUNT, and all of them against the
 real ``uavrelay serve`` process.
@@ -32,7 +33,7 @@ import time
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from mavlink_bridge.link import mavlink2, recv_until
+from mavlink_bridge.link import mavlink2
 from mavlink_bridge.mission_items import MISSION_ITEMS_MAX, MavCmd, MavFrame, MissionError, MissionItem, waypoint_item
 from mavlink_bridge.mission_protocol import (
     ALTITUDE_LIMIT_M, MAX_MISSION_ITEMS, SUPPORTED_FRAMES, MissionTransferError, download_items, item_to_message,
@@ -361,7 +362,7 @@ def test_a_flood_bounded_in_count_and_time_does_not_silence_the_vehicle(vehicle)
 
 @pytest.fixture(scope="module")
 def live_vehicle():
-    """One live vehicle (JSBSim paper_uav, disarmed: the simulation holds until a command arms it)."""
+    """One live vehicle (JSBSim paper_uav; disarmed, the simulation holds, until a test arms it)."""
     v = SimulatedVehicle("udpin:127.0.0.1:0", autopilot=live_autopilot("paper_uav", HOME), speed=10.0).start()
     yield v
     v.stop()
@@ -441,6 +442,31 @@ def test_request_message_with_a_bad_id_is_denied(vehicle, kind, value):
         ack = gcs.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == M.MAV_CMD_REQUEST_MESSAGE, 3.0)
         assert ack is not None and ack.result == M.MAV_RESULT_DENIED
         assert answers(gcs) and vehicle.handler_faults == 0
+    finally:
+        gcs.close()
+
+
+@pytest.mark.parametrize("kind", ["COMMAND_LONG", "COMMAND_INT"])
+def test_autopilot_commands_with_bad_parameters_are_denied(live_vehicle, kind):
+    """Every parameter an autopilot command reads is checked: NaN, inf, fractions, sequence numbers
+    the mission does not have are MAV_RESULT_DENIED; DO_JUMP is no command here (UNSUPPORTED)."""
+    gcs = vehicle_gcs(live_vehicle)
+    cases = [(M.MAV_CMD_COMPONENT_ARM_DISARM, NAN, 0.0), (M.MAV_CMD_COMPONENT_ARM_DISARM, 0.5, 0.0),
+             (M.MAV_CMD_DO_SET_MODE, NAN, 10.0), (M.MAV_CMD_DO_SET_MODE, 1.0, INF), (M.MAV_CMD_DO_SET_MODE, 1.0, 10.5),
+             (M.MAV_CMD_MISSION_START, 5000.0, 0.0), (M.MAV_CMD_MISSION_START, -INF, 0.0),
+             (M.MAV_CMD_DO_SET_MISSION_CURRENT, 5000.0, 0.0), (M.MAV_CMD_DO_SET_MISSION_CURRENT, NAN, 0.0),
+             (M.MAV_CMD_DO_CHANGE_SPEED, 0.0, INF), (M.MAV_CMD_DO_CHANGE_SPEED, NAN, 18.0),
+             (M.MAV_CMD_SET_MESSAGE_INTERVAL, 33.0, NAN), (M.MAV_CMD_SET_MESSAGE_INTERVAL, INF, 1e5)]
+    try:
+        for cmd, p1, p2 in cases + [(M.MAV_CMD_DO_JUMP, 5000.0, 1.0)]:
+            if kind == "COMMAND_LONG":
+                gcs.conn.mav.command_long_send(1, 1, cmd, 0, p1, p2, 0, 0, 0, 0, 0)
+            else:
+                gcs.conn.mav.command_int_send(1, 1, 0, cmd, 0, 0, p1, p2, 0, 0, 0, 0, 0)
+            ack = gcs.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd, 3.0)
+            expected = M.MAV_RESULT_UNSUPPORTED if cmd == M.MAV_CMD_DO_JUMP else M.MAV_RESULT_DENIED
+            assert ack is not None and ack.result == expected, (cmd, p1, p2, ack)
+        assert answers(gcs) and live_vehicle.handler_faults == 0
     finally:
         gcs.close()
 
