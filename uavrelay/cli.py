@@ -229,6 +229,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     print(f"stopped ({report.stopped_by}) after {report.wall_s:.1f} s, {report.flight_s:.1f} s of flight"
           f"{f' ({report.flight_status})' if report.flight_status else ''}: {report.sent} messages sent, "
           f"{report.uploads_accepted} uploads accepted, {report.refused_frames} frames refused", file=sys.stderr)
+    if report.handler_faults:
+        print(f"serve: {report.handler_faults} received messages raised an internal error (a bug: please report it; "
+              "each was answered with a STATUSTEXT naming its type, and the vehicle went on)", file=sys.stderr)
     for path in report.paths:
         print(f"wrote {path}")
     return 1 if report.flight_status.startswith("failed") else 0
