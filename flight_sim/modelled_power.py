@@ -18,7 +18,7 @@ and accelerations are its :class:`flight_sim.flown_track.FlownTrack`'s. The figu
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -32,22 +32,12 @@ from .flown_track import FlownTrack, as_table, log_column, log_columns
 __all__ = [
     "FlightLogError",
     "ModelledPower",
-    "identified_coefficients",
     "as_table",
     "log_column",
     "log_columns",
     "modelled_power_along_flight",
     "planned_power_at",
 ]
-
-
-def identified_coefficients(part: Mapping[str, Any] | None) -> PowerCoefficients | None:
-    """The c1, c2 of a summary's ``identified`` part (flight_sim.identify.Identification.to_summary's
-    ``c1``, ``c2``) as :class:`planner.energy.PowerCoefficients`, or None when there is no part or
-    its c1, c2 are null (a flight without an identification)."""
-    if not part or part.get("c1") is None or part.get("c2") is None:
-        return None
-    return PowerCoefficients(part["c1"], part["c2"])
 
 
 @dataclass(frozen=True)
@@ -74,8 +64,8 @@ def modelled_power_along_flight(log: Any, scenario: Scenario, identified: PowerC
     over the steps is its energy. The floored power is per step
     ``max(P(v, a) + m a.(v + a dt/2), 0)`` (planner.energy.required_power_W, the
     summand of planner.energy.floored_energy_J; the scenario's
-    mass ``m`` [kg]). ``identified``: the identified c1, c2 (:func:`identified_coefficients` of
-    summary ``flight.identified``) or None. ``log`` is a flight log or its
+    mass ``m`` [kg]). ``identified``: the identified c1, c2 (a summary flight entry's
+    ``identified.coefficients``, :class:`flight_sim.validation.DragFit`) or None. ``log`` is a flight log or its
     :class:`~flight_sim.flown_track.FlownTrack` (an older log without the wind columns: still air).
     """
     track = log if isinstance(log, FlownTrack) else FlownTrack.from_log(log)

@@ -16,7 +16,7 @@ import pytest
 from PIL import Image
 
 from flight_sim.flown_track import FlownTrack
-from flight_sim.modelled_power import FlightLogError, identified_coefficients, modelled_power_along_flight, planned_power_at
+from flight_sim.modelled_power import FlightLogError, modelled_power_along_flight, planned_power_at
 from planner.energy import PowerCoefficients
 from planner.evaluate import evaluate
 from uavrelay.figures import (

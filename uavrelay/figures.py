@@ -480,8 +480,8 @@ def plot_power_along_flight(
     Upper panel: the measured thrust, drag, shaft and electrical power of the log (those present)
     and the model on the flown velocities (paper c1, c2; floored; identified c1, c2), plus the
     plan's own modelled power when ``plan`` is given. Lower panel: flown airspeed. All in W, m/s.
-    ``identified``: the airframe's identified c1, c2 (flight_sim.modelled_power.identified_coefficients
-    of summary ``flight.identified``) or None.
+    ``identified``: the airframe's identified c1, c2 (the summary flight entry's
+    ``identified.coefficients``) or None.
     """
     log = as_table(log)
     track = FlownTrack.from_log(log)
