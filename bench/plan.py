@@ -9,7 +9,9 @@ path (the default, planner.solver.DEFAULT_FAST) solves through their compiled co
 Clarabel's default regularisation (planner.power_step.P1_FAST_ATTEMPTS). Prints
 (1) Algorithm 1 under both paths on `paper` (N = 200) and N = 800, and the flight-aware model
 (eta = 0) at N = 200: wall time, iterations, the share of wall time inside Clarabel (Clarabel's
-own solve time, summed by planner.solver.clarabel_seconds), exact EE, and the ratios fast /
+own solve time, summed by planner.solver.clarabel_seconds), Clarabel's interior-point iterations
+(planner.solver.clarabel_iterations: solver work that the machine's load does not disturb) and
+time per iteration, exact EE, and the ratios fast /
 reference measured in the same run (also the time the fast run took to first reach the
 reference run's final EE, from its history); (2) one trajectory step (P2) for N = 100 ... 1600
 under both paths, each N in a fresh process so that its peak memory (ru_maxrss) is its own: the
@@ -92,28 +94,32 @@ def _algorithm1_run(s, fast: bool) -> dict:
     from planner.algorithms import algorithm1
     from planner.evaluate import evaluate
 
-    c0 = solver.clarabel_seconds()
+    c0, i0 = solver.clarabel_seconds(), solver.clarabel_iterations()
     t0 = time.perf_counter()
     plan = algorithm1(s, fast=fast)
     wall = time.perf_counter() - t0
     return {"wall_s": wall, "inside_s": solver.clarabel_seconds() - c0, "iterations": plan.iterations - 1,
+            "ipm": solver.clarabel_iterations() - i0,
             "ee": evaluate(plan).ee_bit_per_J, "status": plan.status,
-            "history": [(h.ee_bit_per_J, h.seconds) for h in plan.history]}
+            "history": [(h.ee_bit_per_J, h.seconds) for h in plan.history], "plan": plan}
 
 
-def bench_algorithm1(cases: list[tuple[str, int, float]]) -> None:
+def bench_algorithm1(cases: list[tuple[str, int, float]]) -> dict[str, dict[str, dict]]:
     """Algorithm 1 under the reference path and the fast path, side by side, for each
     ``(label, N, eta)`` (the `paper` preset with N slots over its horizon and recovery efficiency eta)."""
     from planner.scenario import load_scenario
 
     print("== Algorithm 1: today's reference path (cvxpy compile per solve) and the fast path (compiled conic form)")
-    print(f"{'case':<22} {'path':<10} {'wall [s]':>9} {'its':>4} {'s/it':>6} {'in Clarabel':>11} {'exact EE [bit/J]':>18}  stop")
+    results = {}
+    print(f"{'case':<20} {'path':<10} {'wall [s]':>9} {'its':>4} {'s/it':>6} {'in Clarabel':>11} {'IPM its':>8} "
+          f"{'ms/IPM it':>9} {'exact EE [bit/J]':>17}  stop")
     for label, n, eta in cases:
         s = load_scenario("paper").with_changes(slots=n, recovery_efficiency=eta)
-        runs = {"reference": _algorithm1_run(s, False), "fast": _algorithm1_run(s, True)}
+        runs = results[label] = {"reference": _algorithm1_run(s, False), "fast": _algorithm1_run(s, True)}
         for path, r in runs.items():
-            print(f"{label:<22} {path:<10} {r['wall_s']:>9.2f} {r['iterations']:>4} {r['wall_s'] / max(r['iterations'], 1):>6.2f} "
-                  f"{100 * r['inside_s'] / r['wall_s']:>10.0f}% {r['ee']:>18.3f}  {r['status'][:48]}")
+            print(f"{label:<20} {path:<10} {r['wall_s']:>9.2f} {r['iterations']:>4} {r['wall_s'] / max(r['iterations'], 1):>6.2f} "
+                  f"{100 * r['inside_s'] / r['wall_s']:>10.0f}% {r['ipm']:>8} {1e3 * r['inside_s'] / max(r['ipm'], 1):>9.2f} "
+                  f"{r['ee']:>17.3f}  {r['status'][:44]}")
         ref, fast = runs["reference"], runs["fast"]
         # when the fast run first reached the reference run's final EE (its history's cumulative seconds)
         elapsed, reach = 0.0, None
@@ -123,9 +129,11 @@ def bench_algorithm1(cases: list[tuple[str, int, float]]) -> None:
                 reach = elapsed
                 break
         reach_text = f"{reach / ref['wall_s']:.2f} x (after {reach:.1f} s)" if reach is not None else "never"
-        print(f"{'':<22} fast / reference: wall {fast['wall_s'] / ref['wall_s']:.2f} x (goal <= 0.5 x), per iteration "
+        print(f"{'':<20} fast / reference: wall {fast['wall_s'] / ref['wall_s']:.2f} x (goal <= 0.5 x), Clarabel iterations "
+              f"{fast['ipm'] / ref['ipm']:.2f} x, per SCA iteration "
               f"{(fast['wall_s'] / max(fast['iterations'], 1)) / (ref['wall_s'] / max(ref['iterations'], 1)):.2f} x, "
               f"EE {fast['ee'] / ref['ee'] - 1:+.2e} relative (goal >= -1e-6), reached the reference's EE at {reach_text}")
+    return results
 
 
 def bench_growth(ns: list[int]) -> None:
@@ -156,10 +164,10 @@ def bench_dpp(ns: list[int]) -> None:
               f"{max(r['first_s'] - f['first_s'], 0) / max(f['second_s'] - r['second_s'], 1e-9):.0f} steps")
 
 
-def bench_flight_aware(repeats: int = 5) -> None:
+def bench_flight_aware(repeats: int = 5, paper_plan=None) -> None:
     """P2 with eta = 0 against P2 with eta = 1 on `paper` (N = 200) at the same iterates (the start
-    with P1's powers, and Algorithm 1's plan), solved alternately so that load on the machine hits
-    both alike; then Algorithm 1 under both models."""
+    with P1's powers, and Algorithm 1's plan: ``paper_plan`` if given, else Algorithm 1 is run under
+    both models first), solved alternately so that load on the machine hits both alike."""
     from planner import power_step as ps
     from planner.algorithms import algorithm1
     from planner.evaluate import evaluate
@@ -172,8 +180,8 @@ def bench_flight_aware(repeats: int = 5) -> None:
     start = initial_trajectory(paper)
     sol = ps.solve_power_step(paper, start.q_m)
     start = start.replace(p_b_W=sol.p_b_W, p_u_W=sol.p_u_W, zeta=sol.zeta)
-    plans = {}
-    for name, s in (("paper (eta = 1)", paper), ("flight-aware (eta = 0)", aware)):
+    plans = {} if paper_plan is None else {"paper (eta = 1)": paper_plan}
+    for name, s in (() if paper_plan is not None else (("paper (eta = 1)", paper), ("flight-aware (eta = 0)", aware))):
         t0 = time.perf_counter()
         plans[name] = algorithm1(s)
         print(f"Algorithm 1, {name}: {time.perf_counter() - t0:.1f} s, {plans[name].iterations - 1} iterations, "
@@ -213,10 +221,10 @@ def main() -> None:
         bench_flight_aware()
         return
     cases = [("paper N=200", 200, 1.0)] + ([] if args.quick else [("paper N=800", 800, 1.0), ("flight-aware N=200", 200, 0.0)])
-    bench_algorithm1(cases)
+    results = bench_algorithm1(cases)
     bench_growth([100, 200, 400] if args.quick else [100, 200, 400, 800, 1600])
-    bench_dpp([100, 200])
-    bench_flight_aware()
+    bench_dpp([100] if args.quick else [100, 200])
+    bench_flight_aware(paper_plan=results["paper N=200"]["fast"]["plan"])
 
 
 if __name__ == "__main__":

@@ -59,6 +59,11 @@ DEFAULT_STOP_WINDOW = 3
 #: An iterate whose kinematics residual or speed/acceleration violation exceeds this [m, m/s,
 #: m/s^2] is rejected (Clarabel's feasibility tolerance in 100 m units is far below it).
 FEASIBILITY_TOL = 1e-5
+#: The fast path's tolerance schedule: while the last accepted iteration gained more than
+#: LOOSE_GAIN (relative), P2 is first solved to Clarabel gaps of LOOSE_GAP (looser early, the
+#: usual 1e-8 at the end); a candidate it rejects is re-solved with the usual attempts.
+LOOSE_GAIN: float | None = 1e-3
+LOOSE_GAP = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6}
 #: Relative slack when comparing exact objectives (below Clarabel's accuracy).
 _ACCEPT_SLACK = 1e-9
 
@@ -154,8 +159,9 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
 
     # P2's attempts per iteration; the fast path first tries without iterative refinement, and
     # on a rejected candidate with the reference path's settings before the tighter ones.
-    schedule = ((fast_attempts(CLARABEL_ATTEMPTS), CLARABEL_ATTEMPTS, CLARABEL_ATTEMPTS[1:2]) if fast
-                else (CLARABEL_ATTEMPTS, CLARABEL_ATTEMPTS[1:2]))
+    tight = (fast_attempts(CLARABEL_ATTEMPTS), CLARABEL_ATTEMPTS, CLARABEL_ATTEMPTS[1:2]) if fast \
+        else (CLARABEL_ATTEMPTS, CLARABEL_ATTEMPTS[1:2])
+    loose = ((dict(tight[0][0], **LOOSE_GAP),) + tight[0], *tight[1:])
     best = _judge(_with_powers(start.replace(algorithm=name, scenario=s), fixed_powers, fast), objective)
     history = [record(0, best, math.nan, time.perf_counter() - t_start, "initial")]
     accepted = [best.value]  # the objective of every accepted iterate, for the stop rule
@@ -164,6 +170,8 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
         t_it = time.perf_counter()
         lam = best.slot_sum / best.metrics.energy_J if objective in ("ee", "user_ee") else 0.0
         cand, lower, step_status = None, math.nan, "not solved"
+        gain = (accepted[-1] - accepted[-2]) / max(abs(accepted[-2]), 1e-300) if len(accepted) > 1 else math.inf
+        schedule = loose if fast and LOOSE_GAIN is not None and gain > LOOSE_GAIN else tight
         for attempts in schedule:  # then once more, tighter
             got, lower, step_status = _propose(problem, best.traj, lam, attempts, objective, fixed_powers, fast)
             if got is not None and _feasible(got.metrics) and got.value >= best.value * (1 - _ACCEPT_SLACK):

@@ -26,7 +26,9 @@ slots in which each node transmits, as planner.evaluate judges them. In cvxpy at
 
 Without a base station (``scenario.bs_m is None``) the UAV is the source: every slot 1..N
 forwards, there is no ``p_b`` and no causality. The problem is built once per scenario (cvxpy
-Parameters for the trajectory-dependent numbers; it is DPP) and re-solved for each trajectory.
+Parameters for the trajectory-dependent numbers; it is DPP) and re-solved for each trajectory,
+by default through its conic form compiled once (planner.solver.ConicForm; ``fast=False``: cvxpy's
+compile per solve, the reference path).
 """
 
 from __future__ import annotations

@@ -21,8 +21,8 @@ from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL, dims
 from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 from cvxpy.reductions.solvers.solver import Solver
 
-__all__ = ["CLARABEL_ATTEMPTS", "DEFAULT_FAST", "DPP_REUSE_MAX_SLOTS", "ConicForm", "NO_REFINEMENT", "SolveOutcome", "clarabel_seconds",
-           "fast_attempts", "solve_clarabel"]
+__all__ = ["CLARABEL_ATTEMPTS", "DEFAULT_FAST", "DPP_REUSE_MAX_SLOTS", "ConicForm", "NO_REFINEMENT", "SolveOutcome", "clarabel_iterations",
+           "clarabel_seconds", "fast_attempts", "solve_clarabel"]
 
 #: Clarabel's defaults for the settings the attempts change. Every attempt sets all of them, and
 #: every solve builds a fresh Clarabel solver (cvxpy ``warm_start=False``): with cvxpy's default
@@ -144,15 +144,24 @@ def _solve_once(problem: cp.Problem, opts: dict[str, float], reuse: bool,
         status = f"solver_error: {str(exc).splitlines()[0][:80]}"
     stats = problem.solver_stats
     seconds = float(stats.solve_time) if stats is not None and stats.solve_time is not None else 0.0
+    if stats is not None and stats.num_iters is not None:
+        _CLARABEL_ITERATIONS[0] += int(stats.num_iters)
     return status, seconds
 
 
 _CLARABEL_SECONDS = [0.0]
+_CLARABEL_ITERATIONS = [0]
 
 
 def clarabel_seconds() -> float:
     """Running total of the time spent inside Clarabel by :func:`solve_clarabel` in this process [s]."""
     return _CLARABEL_SECONDS[0]
+
+
+def clarabel_iterations() -> int:
+    """Running total of Clarabel's interior-point iterations in :func:`solve_clarabel` in this
+    process (a measure of solver work that the load of a shared machine does not disturb)."""
+    return _CLARABEL_ITERATIONS[0]
 
 
 class ConicForm:

@@ -54,11 +54,14 @@ Modes: ``mode="secrecy"`` (Algorithms 1 and 2; ``lambda = 0`` is Algorithm 2) or
 Numerics (MODEL.md "Numerics"): lengths in units of ``LENGTH_UNIT_M = 100 m`` inside the
 problem, everything vectorised over slots (the only Python loop is over adversaries), and the
 problem is built ONCE per (scenario, mode, form) with cvxpy Parameters for every
-iterate-dependent number (it is DPP). Decision, from bench/plan.py's measurements: DPP re-use
-(compile once, then a sparse product per solve) only for N <= planner.solver.DPP_REUSE_MAX_SLOTS;
-its first compile grows like N^2.3 in time and memory (P2 at N = 400: 51 s and 9.5 GB), while a
-fresh compile of the same built problem (cvxpy ``ignore_dpp``) costs about 0.1-0.2 s per solve at
-N = 200-400 and grows linearly. Slots in which the UAV does not transmit (``p_u = 0``) are masked out of
+iterate-dependent number (it is DPP). The fast path (the default, planner.solver.DEFAULT_FAST)
+compiles the problem's conic form once (planner.solver.ConicForm: 0.1 s and about 1 MB at
+N = 200, 1 s at N = 800) and per solve only computes its numbers. The reference path
+(``fast=False``), from bench/plan.py's measurements: cvxpy's DPP re-use (compile once, then a
+sparse product per solve) only for N <= planner.solver.DPP_REUSE_MAX_SLOTS; its first compile
+grows like N^2.3 in time and memory (P2 at N = 400: 51 s and 9.5 GB), while a fresh compile of
+the same built problem (cvxpy ``ignore_dpp``) costs about 0.1-0.2 s per solve at N = 200-400 and
+grows linearly. Slots in which the UAV does not transmit (``p_u = 0``) are masked out of
 the rate and leakage terms rather than pinned to ``zeta = 0``: a box ``[0, 0]`` has no interior,
 and Clarabel then ends "almost solved".
 """

@@ -112,3 +112,17 @@ def test_conic_form_refuses_a_problem_that_is_not_dpp():
     x, p = cp.Variable(), cp.Parameter()
     with pytest.raises(ValueError, match="not DPP"):
         ConicForm(cp.Problem(cp.Minimize(p * p * x), [x >= 0]))
+
+
+def test_plan_cache_keys_say_which_path_planned():
+    # planner.plan_cache keys by the function with its options and by the planner's code (every
+    # planner/*.py, solver.py's DEFAULT_FAST included): a plan of either path is never served for the other.
+    from functools import partial
+
+    from planner.algorithms import algorithm1
+    from planner.plan_cache import plan_key
+
+    s = _scenario()
+    reference, fast = plan_key("algorithm1", partial(algorithm1, fast=False), s), plan_key("algorithm1", partial(algorithm1, fast=True), s)
+    assert reference != fast
+    assert plan_key("algorithm1", algorithm1, s) != reference  # the default (fast) is not the reference's entry
