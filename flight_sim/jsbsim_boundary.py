@@ -45,17 +45,19 @@ import faulthandler
 import importlib.resources
 import math
 import multiprocessing as mp
+import multiprocessing.connection
 import os
 import tempfile
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, NamedTuple, Sequence
+from typing import IO, Any, Callable, NamedTuple, Sequence
 
 import jsbsim
 import numpy as np
 from planner.energy import PowerCoefficients
 from planner.errors import InputError, RunFailure
+from planner.parallel import die_with_parent
 
 __all__ = [
     "FT_TO_M",
@@ -450,12 +452,13 @@ class JSBSimModel:
 
 
 # -- worker processes -------------------------------------------------------------------------
-def _worker_main(conn: Any, fn: Callable[..., Any], args: tuple, kwargs: dict, log_path: str) -> None:
-    # JSBSim writes to the C++ streams: send them to a file the parent can quote on failure.
+def _worker_main(conn: Any, fn: Callable[..., Any], args: tuple, kwargs: dict, log: Any, parent_pid: int | None) -> None:
+    die_with_parent(parent_pid)  # no worker outlives its caller, however the caller ends (SIGKILL too)
+    # JSBSim writes to the C++ streams: send them to the parent's unnamed log file, quoted on failure.
     faulthandler.disable()  # an abort in JSBSim is reported by the parent, not as a traceback dump
-    fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    os.dup2(fd, 1)
-    os.dup2(fd, 2)
+    os.dup2(log.fileno(), 1)
+    os.dup2(log.fileno(), 2)
+    log.close()
     try:
         result = fn(*args, **kwargs)
         message: tuple = ("ok", result)
@@ -470,10 +473,11 @@ def _worker_main(conn: Any, fn: Callable[..., Any], args: tuple, kwargs: dict, l
     os._exit(0)
 
 
-def _tail(path: str, n_chars: int = 600) -> str:
+def _tail(log: IO[bytes], n_chars: int = 600) -> str:
     try:
-        text = Path(path).read_text(errors="replace")
-    except OSError:
+        log.seek(0)
+        text = log.read().decode(errors="replace")
+    except (OSError, ValueError):
         return ""
     text = " | ".join(line.strip() for line in text.strip().splitlines() if line.strip())
     return text[-n_chars:]
@@ -498,12 +502,17 @@ def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, 
     if method == "forkserver":
         ctx.set_forkserver_preload(["numpy", "jsbsim", "pymap3d", "flight_sim.fly"])
     parent, child = ctx.Pipe(duplex=False)
-    fd, log_path = tempfile.mkstemp(prefix="uavrelay-jsbsim-", suffix=".log")
-    os.close(fd)
-    proc = ctx.Process(target=_worker_main, args=(child, fn, args, kwargs, log_path), daemon=True)
+    # The worker's console log has no name on disk (O_TMPFILE on Linux, else unlinked at once),
+    # so nothing is left in the temporary directory even when caller and worker are both killed.
+    # A Connection carries its descriptor to the worker (inherited by fork, passed by spawn).
+    log_file = tempfile.TemporaryFile(prefix="uavrelay-jsbsim-", suffix=".log")
+    log_end = mp.connection.Connection(os.dup(log_file.fileno()), readable=False)
+    starter = None if method == "forkserver" else os.getpid()  # the worker's parent (a fork server's is not known here)
+    proc = ctx.Process(target=_worker_main, args=(child, fn, args, kwargs, log_end, starter), daemon=True)
     try:
         proc.start()
         child.close()
+        log_end.close()
         message = None
         answered = parent.poll(timeout_s)
         if answered:
@@ -521,12 +530,12 @@ def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, 
                 how = f"was killed by signal {-code}"
             else:
                 how = f"exited with status {code}"
-            raise FlightModelError(f"JSBSim worker {how} without a result; last output: {_tail(log_path) or '(none)'}")
+            raise FlightModelError(f"JSBSim worker {how} without a result; last output: {_tail(log_file) or '(none)'}")
         if message[0] == "ok":
             return message[1]
         _, name, text, tb, is_model_error = message
         if is_model_error or name in ("RuntimeError", "BaseError", "TrimFailureError"):
-            raise FlightModelError(f"{name}: {text} (JSBSim output: {_tail(log_path, 300) or 'none'})")
+            raise FlightModelError(f"{name}: {text} (JSBSim output: {_tail(log_file, 300) or 'none'})")
         exc_type = {"ValueError": ValueError, "TypeError": TypeError, "KeyError": KeyError,
                     "IndexError": IndexError, "AttributeError": AttributeError, "ZeroDivisionError": ZeroDivisionError,
                     "AssertionError": AssertionError, "NotImplementedError": NotImplementedError,
@@ -536,7 +545,8 @@ def run_in_worker(fn: Callable[..., Any], *args: Any, timeout_s: float = 600.0, 
         _reap(proc)  # also when receiving raised (an unpicklable result, KeyboardInterrupt, ...)
         child.close()
         parent.close()
-        Path(log_path).unlink(missing_ok=True)
+        log_end.close()
+        log_file.close()
 
 
 def _reap(proc: Any) -> None:

@@ -3,7 +3,12 @@ an SCA loop of sequential convex solves can get)."""
 
 from __future__ import annotations
 
+import os
 import pickle
+import signal
+import sys
+import threading
+import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
@@ -13,9 +18,48 @@ from .scenario import Scenario
 from .trajectory import Trajectory
 from .errors import InputError, RunFailure
 
-__all__ = ["PlanFn", "plan_in_parallel"]
+__all__ = ["PlanFn", "die_with_parent", "plan_in_parallel"]
 
 PlanFn = Callable[[Scenario], Trajectory]
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+_ORPHAN_POLL_S = 0.5
+
+
+def die_with_parent(parent_pid: int | None = None, *, ignore_sigint: bool = True) -> None:
+    """Call first thing in a worker process: it then dies when the process that started it dies,
+    however that one ends (SIGKILL included), so no worker outlives the command.
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` (the kernel kills this process when the thread
+    that started it ends; every starter here keeps that thread until the worker is reaped).
+    The parent may have died before that call: ``parent_pid``, the pid that started this
+    process, is then compared with :func:`os.getppid` and the worker exits at once if they
+    differ (None: not checked, for a worker whose parent is a fork server). Elsewhere a daemon
+    thread polls :func:`os.getppid` every 0.5 s. ``ignore_sigint``: a terminal's Ctrl-C reaches
+    the whole process group; the parent decides what it means and stops its workers, so a
+    worker does not report a KeyboardInterrupt of its own.
+    """
+    if ignore_sigint:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    armed = False
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            armed = ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+    if parent_pid is None:
+        parent_pid = os.getppid()
+    elif os.getppid() != parent_pid:  # the parent is already gone (this process was re-parented)
+        os._exit(1)
+    if not armed:
+        def watch() -> None:
+            while os.getppid() == parent_pid:
+                time.sleep(_ORPHAN_POLL_S)
+            os._exit(1)
+
+        threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
 
 
 def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1, *,
@@ -30,7 +74,8 @@ def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1
     processes are started with the ``spawn`` method (no forked solver, viewer or progress
     threads), so every ``fn`` must be picklable: a module-level function. A worker that dies
     (spawned workers re-import the main module: run from a file or the ``uavrelay`` command, not
-    from stdin) is a RuntimeError; one plan's exception cancels the others and propagates.
+    from stdin) is a RuntimeError; one plan's exception cancels the others and propagates. The
+    workers die with this process, whatever ends it (:func:`die_with_parent`).
     """
     if executor is not None:
         futures = {executor.submit(fn, scenario): key for key, (fn, scenario) in tasks.items()}
@@ -54,7 +99,8 @@ def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1
         except (pickle.PicklingError, AttributeError, TypeError) as exc:
             raise InputError(f"plan_in_parallel: the function for '{key}' ({fn!r}) cannot be sent to worker "
                              f"processes ({exc}); pass a module-level function or use jobs=1") from None
-    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=get_context("spawn"),
+                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(fn, scenario): key for key, (fn, scenario) in tasks.items()}
         try:
             for fut in as_completed(futures):

@@ -10,7 +10,9 @@ import argparse
 import contextlib
 import os
 import re
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import NoReturn, Sequence
 
@@ -628,22 +630,60 @@ def one_line(text: str) -> str:
 _BAD_PATH = (FileNotFoundError, IsADirectoryError, NotADirectoryError)
 
 
+class Interrupted(KeyboardInterrupt):
+    """Raised in the main thread when SIGINT, SIGTERM or SIGHUP arrives (:func:`_on_stop_signal`),
+    so every signal runs the clean-up of Ctrl-C: ``with`` blocks close, worker processes are
+    stopped, temporary files removed."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+#: The signals that stop a command: the line it prints names the signal, the exit status is 128 + its number.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+_stopping: dict[str, object] = {"command": "uavrelay", "signum": None}  # the command, and the signal whose clean-up runs
+
+
+def _interrupted_line(signum: int) -> str:
+    return f"{_stopping['command']}: interrupted ({signal.Signals(signum).name})"
+
+
+def _on_stop_signal(signum: int, frame: object) -> None:
+    first = _stopping["signum"]
+    if isinstance(first, int):  # a second signal during the clean-up: stop at once (the workers die with this process)
+        os.write(2, (_interrupted_line(first) + "\n").encode())
+        os._exit(128 + first)
+    _stopping["signum"] = signum
+    raise Interrupted(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command. Errors are decided by class (planner.errors): an :class:`InputError` is
     one line and exit 2, a :class:`RunFailure` one line and exit 1; anything else is a bug and
-    keeps its traceback."""
+    keeps its traceback. SIGINT, SIGTERM and SIGHUP stop the command through the same clean-up
+    (:class:`Interrupted`) with one line, ``uavrelay CMD: interrupted (SIGTERM)``, and exit
+    128 + the signal's number (130, 143, 129); a second signal during that clean-up exits at once."""
     args = _parser().parse_args(argv)
+    previous = {}
+    _stopping.update(command=f"uavrelay {args.command}", signum=None)
+    if threading.current_thread() is threading.main_thread():
+        previous = {sig: signal.signal(sig, _on_stop_signal) for sig in STOP_SIGNALS}
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print("uavrelay: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        print(_interrupted_line(signum), file=sys.stderr)
+        return 128 + signum
     except (InputError, RunFailure) as exc:
         print(one_line(f"uavrelay {args.command}: error: {exc}"), file=sys.stderr)
         return EXIT_BAD_INPUT if isinstance(exc, InputError) else EXIT_FAILED
     except OSError as exc:
         print(one_line(f"uavrelay {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": ")), file=sys.stderr)
         return EXIT_BAD_INPUT if isinstance(exc, _BAD_PATH) else EXIT_FAILED
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,9 @@ on this machine's cores and on a cluster.
   it was running one more try on a fresh worker before it fails it with ``KilledWorker``
   (``distributed.scheduler.allowed-failures = 1``), and a worker is sent only the one task it
   runs (``distributed.scheduler.worker-saturation = 1.0``), so a killed worker loses only its
-  task, and a task that kills every worker it runs on is given up after two.
+  task, and a task that kills every worker it runs on is given up after two. The workers die
+  with the process that started the cluster, however it ends (SIGKILL too: this module is their
+  preload, :func:`dask_setup` calls :func:`planner.parallel.die_with_parent`).
 - An address (``tcp://HOST:8786``, or ``$DASK_SCHEDULER_ADDRESS``): a client of that scheduler;
   its workers are whatever the cluster started (README "Sweeps": ``dask scheduler`` /
   ``dask worker``, or dask-jobqueue on Slurm and PBS). They must have uavrelay installed and run
@@ -34,7 +36,7 @@ from typing import Any, Iterator
 
 from planner.errors import RunFailure
 
-__all__ = ["SCHEDULER_ENV", "DaskExecutor", "Engine", "EngineError", "dask_executor"]
+__all__ = ["SCHEDULER_ENV", "DaskExecutor", "Engine", "EngineError", "dask_executor", "dask_setup"]
 
 #: The environment variable naming an existing scheduler (Dask's own name for it).
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
@@ -56,6 +58,18 @@ class Engine:
     description: str
     dashboard_link: str | None
     workers: int
+
+
+def dask_setup(worker: Any) -> None:
+    """Dask's preload hook, run in each LocalCluster worker process as it starts: the worker dies
+    when this machine's uavrelay process (its nanny's, which started it) dies, however that ends,
+    and leaves a terminal's Ctrl-C to that process (:func:`planner.parallel.die_with_parent`)."""
+    import multiprocessing
+
+    from planner.parallel import die_with_parent
+
+    parent = multiprocessing.parent_process()
+    die_with_parent(parent.pid if parent is not None else None)
 
 
 def _dashboard_available() -> bool:
@@ -80,6 +94,7 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
 
     address = scheduler or os.environ.get(SCHEDULER_ENV) or None
     cluster = None
+    scratch: set[str] = set()  # the scratch directories of workers killed by _stop_workers_now
     # worker-saturation 1: a worker holds only the task it runs (with the default 1.1 a one-thread
     # worker is sent a second task to queue, and when the first kills the worker the queued one is
     # counted as having died with it, so it could fail too)
@@ -92,6 +107,7 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
                 raise EngineError(f"workers = {n}: expected at least 1 worker process")
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address="127.0.0.1:0",  # its HTTP server: loopback, a free port
+                                   preload=[__name__],  # dask_setup below, in every worker process
                                    memory_limit=memory_limit, silence_logs=logging.ERROR)
             client = Client(cluster)
             description = f"a LocalCluster of {n} worker process{'es' if n > 1 else ''}"
@@ -108,11 +124,54 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
         engine = Engine(client.get_executor(pure=False), client, description, link, n)
         try:
             yield engine
+        except BaseException:  # a failure or a signal (uavrelay.cli.Interrupted): do not wait for running tasks
+            if cluster is not None:
+                scratch = _stop_workers_now(cluster)
+            raise
         finally:
             client.close()
     finally:
         if cluster is not None:
             cluster.close()
+            _purge_scratch(scratch)
+
+
+#: How long a LocalCluster worker is given to stop when the engine's block failed or was
+#: interrupted [s] before its nanny kills it (Dask's default, 5 s, waits for the running task).
+STOP_NOW_TIMEOUT_S = 0.5
+
+
+def _stop_workers_now(cluster: Any) -> set[str]:
+    """Close every nanny of ``cluster`` with :data:`STOP_NOW_TIMEOUT_S`: a worker busy in a solve
+    or a flight is killed instead of finishing it, so an interrupted command stops within a
+    second or two; ``cluster.close()`` then finds them closed. Returns the nannies' scratch
+    directories, where a killed worker leaves its own (:func:`_purge_scratch`)."""
+    import asyncio
+
+    nannies = list(cluster.workers.values())
+
+    async def close_all() -> None:
+        await asyncio.gather(*(nanny.close(timeout=STOP_NOW_TIMEOUT_S) for nanny in nannies), return_exceptions=True)
+
+    try:
+        cluster.sync(close_all)
+    except Exception:  # the cluster is already going down: cluster.close() still runs
+        pass
+    return {str(nanny.local_directory) for nanny in nannies if getattr(nanny, "local_directory", None)}
+
+
+def _purge_scratch(directories: set[str]) -> None:
+    """Remove the work directories that killed workers left in ``directories`` (Dask's own purge
+    of stale worker directories, which the next worker started there would otherwise run)."""
+    if not directories:
+        return
+    try:
+        from distributed.diskutils import WorkSpace
+
+        for directory in directories:
+            WorkSpace(directory)._purge_leftovers()
+    except Exception:  # best effort: a later cluster purges them anyway
+        pass
 
 
 class DaskExecutor(Executor):
@@ -135,6 +194,19 @@ class DaskExecutor(Executor):
             self.engine = stack.enter_context(dask_executor(opts.pop("scheduler"), **opts))
             self._stack = stack
         return self.engine.executor.submit(fn, *args, **kwargs)
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> bool:
+        """Close the engine; when the block raised (a failure, Ctrl-C, a signal), its workers are
+        stopped at once instead of finishing their tasks (:func:`_stop_workers_now`)."""
+        if exc_type is None or self._stack is None:
+            self.shutdown(wait=True)
+            return False
+        stack, engine = self._stack, self.engine
+        self._stack, self.engine = None, None
+        if engine is not None:
+            engine.executor.shutdown(wait=False)
+        stack.__exit__(exc_type, exc, tb)
+        return False
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         if self._stack is not None:
