@@ -140,10 +140,12 @@ def _stage(run_dir: Path) -> dict[str, float]:
     """The recording + figures + report stage of ``validate`` (uavrelay.report.write_run_outputs),
     imports included; seconds per part."""
     t0 = time.perf_counter()
+    from mavlink_bridge.run_directory import RunDirectory
     from uavrelay.report import write_run_outputs
 
     imported = time.perf_counter() - t0
-    out = write_run_outputs(run_dir)
+    run = RunDirectory(run_dir)
+    out = write_run_outputs(run, run.load())
     return {"recording_s": out.recording_s + imported, "figures_s": out.figures_s, "report_s": out.report_s,
             "figures": len(out.figures)}
 

@@ -61,6 +61,8 @@ from planner.files import atomic_path
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
+from .run_directory import FILE_NAMES
+
 if TYPE_CHECKING:  # the summary types import flight_sim; a recording of plans alone does not need it
     from flight_sim.validation import FlightEntry
 
@@ -75,7 +77,6 @@ __all__ = [
     "RecordingContents",
     "write_recording",
     "write_run_recording",
-    "load_run",
     "read_recording",
     "body_attitude_enu",
     "quaternions_xyzw",
@@ -83,7 +84,7 @@ __all__ = [
     "resolve_recording",
 ]
 
-RECORDING_FILE = "recording.rrd"
+RECORDING_FILE = FILE_NAMES["recording"]
 SIM_TIME = "sim_time"
 ITERATION = "iteration"
 APPLICATION_ID = "uavrelay"
@@ -443,44 +444,14 @@ def write_recording(
     return target
 
 
-def load_run(run_dir: str | Path) -> tuple[Scenario, dict[str, Trajectory], dict[str, Path], RunSummary | None]:
-    """Everything a recording shows, from a run directory (CONTRACT.md "A run directory").
-
-    Returns (scenario, plans, flights, summary): ``scenario.toml`` (else the primary plan's
-    embedded scenario), every ``plans/NAME.json`` (else ``trajectory.json`` as ``algorithm1``),
-    ``flight.parquet`` as ``flight`` and each ``flights/NAME.parquet`` as ``NAME``, and
-    ``summary.json`` when present.
-    """
-    from planner.scenario import load_scenario
-
-    d = Path(run_dir)
-    if not d.is_dir():
-        raise RecordingError(f"run directory '{d}': not found")
-    plans = {p.stem: Trajectory.load(p) for p in sorted((d / "plans").glob("*.json"))}
-    if not plans and (d / "trajectory.json").is_file():
-        plans["algorithm1"] = Trajectory.load(d / "trajectory.json")
-    if not plans:
-        raise RecordingError(f"run directory '{d}': holds no plans (plans/*.json or trajectory.json); run 'uavrelay plan' first")
-    if (d / "plans" / "algorithm1.json").is_file():
-        plans = {"algorithm1": plans.pop("algorithm1"), **plans}
-    scenario = load_scenario(d / "scenario.toml") if (d / "scenario.toml").is_file() else next(iter(plans.values())).scenario
-    flights: dict[str, Path] = {}
-    if (d / "flight.parquet").is_file():
-        flights["flight"] = d / "flight.parquet"
-    for p in sorted((d / "flights").glob("*.parquet")):
-        flights[p.stem] = p
-    summary = None
-    if (d / "summary.json").is_file():
-        from .run_summary import RunSummary
-
-        summary = RunSummary.from_json_text((d / "summary.json").read_text(encoding="utf-8"), where=f"summary '{d / 'summary.json'}'")
-    return scenario, plans, flights, summary
-
-
 def write_run_recording(run_dir: str | Path) -> Path:
-    """Write ``run_dir/recording.rrd`` from the run directory's files (:func:`load_run`)."""
-    scenario, plans, flights, summary = load_run(run_dir)
-    return write_recording(Path(run_dir) / RECORDING_FILE, scenario, plans, flights=flights, summary=summary)
+    """Write ``run_dir/recording.rrd`` from a finished run directory's files
+    (:meth:`mavlink_bridge.run_directory.RunDirectory.load`)."""
+    from .run_directory import RunDirectory
+
+    run = RunDirectory(Path(run_dir))
+    c = run.load()
+    return write_recording(run.recording_path, c.scenario, c.plans, flights=c.flights, summary=c.summary)
 
 
 # -- reading back ------------------------------------------------------------------------------

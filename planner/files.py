@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 import tomllib
 from contextlib import contextmanager
@@ -52,14 +53,45 @@ INT64_MAX = 2**63 - 1
 """Largest integer a loaded file may hold (TOML 1.0's range; JSON follows it)."""
 
 
+#: An atomic write's temporary file: ``.NAME.PID.XXXXXXXX.tmp``, PID the writing process.
+_TEMPORARY = re.compile(r"^\..+\.(\d+)\.[A-Za-z0-9_]{8}\.tmp$")
+
+
+def _remove_stale_temporaries(directory: Path) -> None:
+    """Remove the atomic-write temporaries in ``directory`` whose writing process is gone (one
+    killed mid-write, SIGKILL or power loss, cannot remove its own); a live writer's are kept."""
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return
+    for name in names:
+        m = _TEMPORARY.match(name)
+        if m is None or int(m.group(1)) == os.getpid():
+            continue
+        try:
+            os.kill(int(m.group(1)), 0)
+            continue  # that process runs (or another with its pid): keep its file
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OverflowError):
+            continue
+        try:
+            (directory / name).unlink()
+        except OSError:
+            pass
+
+
 @contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """A temporary file beside ``path`` for a writer that needs a file name (e.g. a library's
     ``save(filename)``). When the block ends normally the file is fsynced and renamed onto
-    ``path``; when it raises, the temporary file is removed and ``path`` is left as it was."""
+    ``path``; when it raises, the temporary file is removed and ``path`` is left as it was.
+    The temporary file is named ``.NAME.PID.XXXXXXXX.tmp``; the next write into the same
+    directory removes those of writers that were killed (:func:`_remove_stale_temporaries`)."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    _remove_stale_temporaries(target.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=target.parent)
     os.close(fd)
     try:
         yield Path(tmp)

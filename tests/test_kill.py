@@ -23,8 +23,6 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.slow
-
 #: The smallest scenario validate plans and flies end to end here (the out-and-back baseline
 #: needs a horizon of at least 83 s at these legs): one airframe, 7 plans, 14 flights.
 SCENARIO = 'preset = "paper"\nname = "kill"\n[mission]\nslots = 24\nhorizon_s = 90.0\n'
@@ -214,12 +212,14 @@ def _outcomes(runs: dict[str, object]) -> list[Outcome]:
     return [o for o in runs.values() if isinstance(o, Outcome)]
 
 
+@pytest.mark.slow
 def test_no_process_outlives_a_signalled_run(runs) -> None:
     for o in _outcomes(runs):
         assert o.processes >= 1, f"{o.what}: no worker process was seen, so nothing was tested"
         assert not o.left, f"{o.what}: still running {GONE_S:.0f} s after the command exited: {o.left}"
 
 
+@pytest.mark.slow
 def test_no_temporary_file_is_left(runs, lab: Lab) -> None:
     for o in _outcomes(runs):
         if o.returncode == -signal.SIGKILL:
@@ -231,6 +231,7 @@ def test_no_temporary_file_is_left(runs, lab: Lab) -> None:
     assert not list(lab.out.rglob("*.tmp")), list(lab.out.rglob("*.tmp"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("what", ["SIGINT planning", "SIGTERM flying", "SIGINT flying"])
 def test_interrupt_is_one_line_and_exit_128_plus_signal(runs, what: str) -> None:
     o = runs[what]
@@ -244,11 +245,13 @@ def test_interrupt_is_one_line_and_exit_128_plus_signal(runs, what: str) -> None
     assert "Traceback" not in o.stderr
 
 
+@pytest.mark.slow
 def test_sigkill_ends_the_command_and_its_workers(runs) -> None:
     for what in ("SIGKILL planning", "SIGKILL flying"):
         assert runs[what].returncode == -signal.SIGKILL, runs[what]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("what", ["rerun", "last rerun"])
 def test_a_rerun_into_the_same_directory_works(runs, lab: Lab, what: str) -> None:
     proc = runs[what]
@@ -256,3 +259,21 @@ def test_a_rerun_into_the_same_directory_works(runs, lab: Lab, what: str) -> Non
     assert "Traceback" not in proc.stderr
     summary = json.loads((lab.out / "summary.json").read_text())
     assert len(summary["plans"]) == 7 and len(summary["flights"]) == 14
+
+
+def test_a_killed_writers_temporary_file_goes_with_the_next_write(tmp_path: Path) -> None:
+    """A writer SIGKILLed inside an atomic write leaves its temporary file; the next atomic write
+    into that directory removes it, and keeps a live writer's."""
+    from planner.files import atomic_write_text
+
+    target = tmp_path / "summary.json"
+    code = ("import os, signal, sys\nfrom planner.files import atomic_path\n"
+            "with atomic_path(sys.argv[1]) as tmp:\n    tmp.write_text('half')\n    os.kill(os.getpid(), signal.SIGKILL)\n")
+    proc = subprocess.run([sys.executable, "-c", code, str(target)], timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    stale = [p.name for p in tmp_path.iterdir()]
+    assert len(stale) == 1 and stale[0].startswith(".summary.json.") and stale[0].endswith(".tmp"), stale
+    live = tmp_path / f".flight.parquet.{os.getppid()}.abcd1234.tmp"  # a running process is writing it
+    live.write_text("")
+    atomic_write_text(tmp_path / "report.md", "x")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live.name, "report.md"])

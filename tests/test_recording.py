@@ -27,7 +27,6 @@ from mavlink_bridge.recording import (
     RecordingError,
     body_attitude_enu,
     quaternions_xyzw,
-    load_run,
     read_column,
     read_recording,
     resolve_recording,
@@ -36,6 +35,7 @@ from mavlink_bridge.recording import (
 )
 from mavlink_bridge.viewer import ViewerPorts, start_viewer, viewer_command, viewer_ports, web_viewer_url
 from planner.evaluate import slot_rates
+from mavlink_bridge.run_directory import RunDirectory
 from mavlink_bridge.run_summary import SummaryError
 from synthetic_run import circle_plan, flight_log, paper_scenario, summary_dict, typed_summary
 
@@ -191,7 +191,8 @@ def test_run_directory_and_parquet(run, tmp_path):
     (tmp_path / "flights").mkdir()
     pq.write_table(log.slice(0, 100), tmp_path / "flights" / "circular-paper_uav-tracking.parquet")
     (tmp_path / "summary.json").write_text(summary.to_json_text())
-    scenario, loaded, flights, summ = load_run(tmp_path)
+    contents = RunDirectory(tmp_path).load()
+    loaded, flights = contents.plans, contents.flights
     assert list(loaded) == ["algorithm1", "circular"] and set(flights) == {"flight", "circular-paper_uav-tracking"}
     path = write_run_recording(tmp_path)
     assert path == tmp_path / "recording.rrd" and resolve_recording(tmp_path) == path
@@ -202,7 +203,7 @@ def test_run_directory_and_parquet(run, tmp_path):
     assert not list(tmp_path.glob(".recording.rrd.*"))  # the temporary file was renamed away
     (tmp_path / "summary.json").write_text("{")
     with pytest.raises(SummaryError, match=r"summary.json': line 1 column 2: not valid JSON"):
-        load_run(tmp_path)
+        RunDirectory(tmp_path).load()
 
 
 def test_errors_name_what_is_wrong(run, tmp_path):

@@ -133,7 +133,10 @@ def test_run_outputs_from_a_run_directory(tmp_path):
     pq.write_table(flight_log(sc, duration_s=10.0), tmp_path / "flight.parquet")
     summary = summary_dict(plans)
     (tmp_path / "summary.json").write_text(json.dumps(complete_summary(summary)))
-    out = write_run_outputs(tmp_path)
+    from mavlink_bridge.run_directory import RunDirectory
+
+    run = RunDirectory(tmp_path)
+    out = write_run_outputs(run, run.load())
     names = [p.name for p in out.figures]
     assert names == ["trajectories.png", "convergence_ee.png", "convergence_energy.png", "transmit_power.png",
                      "flight_power.png", "flight_energy.png"]

@@ -300,6 +300,7 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
     failed: list[str] = []
     rankings: dict[str, Ranking] = {}
     primary_entry: FlightEntry | None = None
+    logs: dict[str, Any] = {}  # name -> flight log, as the recording names them ("flight": the primary)
     total = sum(len(p) for p in plans_for.values()) * len(MODES)
     done = 0
     wind_ned = flight_wind_ned_mps(scenario, options)
@@ -316,6 +317,7 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
                 entry = flight_summary(res, traj, plan_name, ident)
                 primary = (plan_name, name, mode) == (PRIMARY_PLAN, PRIMARY_AIRCRAFT, PRIMARY_MODE)
                 res.log.save(out.flight_path(entry.name, primary=primary))
+                logs["flight" if primary else entry.name] = res.log
                 if primary:
                     primary_entry = entry
                 entries.append(entry)
@@ -333,11 +335,18 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
     from mavlink_bridge import write_run_outputs as write_mavlink_outputs
 
     # mission_energy.csv from the first airframe's identified electrical power (the mission is the primary plan's)
-    exported = write_mavlink_outputs(out.root, energy_model=idents[aircraft[0]].electrical if aircraft else None)
+    exported = write_mavlink_outputs(out, plan_run.plans[PRIMARY_PLAN], flight=logs.get("flight"),
+                                     energy_model=idents[aircraft[0]].electrical if aircraft else None)
     rep.note(f"mission: {len(exported.mission.items)} items; wrote " + ", ".join(p.name for p in exported.paths))
     from .report import write_run_outputs as write_looking_outputs
 
-    looked = write_looking_outputs(out.root, primary=PRIMARY_PLAN)
+    from mavlink_bridge.run_directory import RunContents
+
+    # In the order RunDirectory.load() gives a finished run: Algorithm 1 (the primary flight) first, then by name.
+    first = {PRIMARY_PLAN: 0, "flight": 0}
+    shown = dict(sorted(plan_run.plans.items(), key=lambda kv: (kv[0] not in first, kv[0])))
+    flown = dict(sorted(logs.items(), key=lambda kv: (kv[0] not in first, kv[0])))
+    looked = write_looking_outputs(out, RunContents(scenario, shown, flown, summary), primary=PRIMARY_PLAN)
     rep.note(f"recording, {len(looked.figures)} figures and report.md written "
              f"({looked.recording_s + looked.figures_s + looked.report_s:.1f} s)")
     summary = replace(summary, wall_seconds=time.perf_counter() - t_run)  # the whole run, outputs included

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from mavlink_bridge.run_directory import RunContents, RunDirectory
 from planner.files import atomic_write_text
 
 __all__ = ["NA", "PaperRow", "PAPER_TABLE_I", "PLAN_COLUMNS", "BREAKDOWN_COLUMNS", "FIGURE_CAPTIONS", "plans_table",
@@ -946,7 +947,7 @@ def mission_energy_section(summary: Mapping[str, Any], run_dir: str | Path) -> s
     battery share [%]; None without the file."""
     import csv
 
-    path = Path(run_dir) / "mission_energy.csv"
+    path = RunDirectory(Path(run_dir)).mission_energy_path
     if not path.is_file():
         return None
     with open(path, newline="") as f:
@@ -1044,7 +1045,7 @@ def write_report(run_dir: str | Path, summary: Mapping[str, Any], figures: Seque
     ``figures``: PNG paths (absolute, or relative to ``run_dir``), embedded in the given order.
     """
     d = Path(run_dir)
-    path = d / "report.md"
+    path = RunDirectory(d).report_path
     atomic_write_text(path, render_report(summary, figures, run_dir=d, title=title))
     return path
 
@@ -1061,31 +1062,30 @@ class RunOutputs:
     report_s: float
 
 
-def write_run_outputs(run_dir: str | Path, *, primary: str = "algorithm1") -> RunOutputs:
-    """The looking-at stage of ``uavrelay validate``, from the run directory's files alone.
+def write_run_outputs(run: RunDirectory, contents: RunContents, *, primary: str = "algorithm1") -> RunOutputs:
+    """The looking-at stage of ``uavrelay validate``, from what the run computed (``contents``:
+    ``uavrelay validate`` passes its in-memory results; ``RunDirectory.load()`` reads a finished run).
 
-    Reads ``scenario.toml``, ``plans/*.json``, ``flight.parquet``, ``flights/*.parquet`` and
-    ``summary.json`` (mavlink_bridge.recording.load_run), then writes ``recording.rrd``,
-    ``figures/*.png`` and ``.svg`` (uavrelay.figures.run_figures; with flights also ``flight_power.png`` for the
-    primary flight against its plan and ``flight_energy.png`` for every flight) and ``report.md``.
+    Writes ``recording.rrd``, ``figures/*.png`` and ``.svg`` (uavrelay.figures.run_figures; with
+    flights also ``flight_power.png`` for the primary flight against its plan and
+    ``flight_energy.png`` for every flight) and ``report.md`` into ``run``.
     """
-    from mavlink_bridge.recording import RECORDING_FILE, load_run, write_recording
+    from mavlink_bridge.recording import write_recording
 
     from .figures import plot_energy_predicted_vs_measured, plot_power_along_flight, run_figures
 
-    d = Path(run_dir)
-    scenario, plans, flights, summary = load_run(d)
+    scenario, plans, flights, summary = contents.scenario, contents.plans, contents.flights, contents.summary
     t0 = time.perf_counter()
-    rrd = write_recording(d / RECORDING_FILE, scenario, plans, flights=flights, summary=summary, primary=primary)
+    rrd = write_recording(run.recording_path, scenario, plans, flights=flights, summary=summary, primary=primary)
     t1 = time.perf_counter()
-    figs = run_figures(d / "figures", scenario, plans, primary=primary)
+    figs = run_figures(run.figures_dir, scenario, plans, primary=primary)
     primary_flight = summary.flight if summary is not None else None
     if "flight" in flights:
         plan = plans.get(primary_flight.plan if primary_flight is not None else primary)
-        figs.append(plot_power_along_flight(flights["flight"], scenario, d / "figures" / "flight_power.png", plan=plan,
+        figs.append(plot_power_along_flight(flights["flight"], scenario, run.figures_dir / "flight_power.png", plan=plan,
                                             identified=primary_flight.identified.coefficients if primary_flight else None))
     if summary is not None and summary.all_flights:
-        figs.append(plot_energy_predicted_vs_measured(summary.all_flights, d / "figures" / "flight_energy.png"))
+        figs.append(plot_energy_predicted_vs_measured(summary.all_flights, run.figures_dir / "flight_energy.png"))
     t2 = time.perf_counter()
-    report = write_report(d, summary.to_json() if summary is not None else {}, figs)
+    report = write_report(run.root, summary.to_json() if summary is not None else {}, figs)
     return RunOutputs(rrd, tuple(figs), report, t1 - t0, t2 - t1, time.perf_counter() - t2)
