@@ -12,7 +12,7 @@ import re
 import pytest
 
 from uavrelay.report import PAPER_TABLE_I, PLAN_COLUMNS, render_report, write_report
-from synthetic_run import circle_plan, complete_summary, paper_scenario, summary_dict
+from synthetic_run import circle_plan, complete_summary, paper_scenario, summary_dict, typed_summary
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def close(cell: str, value: float, fmt: str) -> bool:
 
 
 def test_plans_table_holds_the_summary(summary, tmp_path):
-    md = write_report(tmp_path, summary).read_text()
+    md = write_report(tmp_path, typed_summary(summary)).read_text()
     rows = tables(md)["Plans (the paper's Table I, computed)"]
     assert [r["plan"] for r in rows] == list(summary["plans"])
     for r in rows:
@@ -59,7 +59,7 @@ def test_plans_table_holds_the_summary(summary, tmp_path):
 
 
 def test_paper_rows_are_labelled_claims_beside_ours(summary):
-    rows = tables(render_report(summary))["The paper's Table I beside ours"]
+    rows = tables(render_report(typed_summary(summary)))["The paper's Table I beside ours"]
     by_label = {r["row"]: r for r in rows}
     claim = by_label["Algorithm 1: paper's claim"]
     assert claim["EE [kbit/J]"] == "74.550" and claim["avg power [W]"] == "116.98"
@@ -74,14 +74,14 @@ def test_numbers_follow_the_summary(summary):
     other = copy.deepcopy(summary)
     other["plans"]["algorithm1"]["avg_power_W"] = 123.456
     other["bound"]["ee_max_bit_per_J"] = 12345.0
-    md = render_report(other)
+    md = render_report(typed_summary(other))
     row = tables(md)["Plans (the paper's Table I, computed)"][0]
     assert row["avg power [W]"] == "123.46"
     assert "**12.345 kbit/J**" in md
 
 
 def test_flight_table(summary):
-    rows = tables(render_report(summary))["Flight validation"]
+    rows = tables(render_report(typed_summary(summary)))["Flight validation"]
     assert len(rows) == len(summary["flights"])
     for r, e in zip(rows, summary["flights"]):
         assert r["status"] == e["status"] and r["plan"] == e["plan"]
@@ -91,7 +91,7 @@ def test_flight_table(summary):
         assert close(r["electrical [kJ]"], e["measured_energy_J"]["electrical"] / 1e3, ".3f")
         assert close(r["model error [%]"], e["energy_error_pct"], ".2f")
     no_flights = {k: v for k, v in summary.items() if k not in ("flight", "flights")}
-    assert "This run has no flights" in render_report(no_flights)
+    assert "This run has no flights" in render_report(typed_summary(no_flights))
 
 
 def test_figures_embedded_with_links_that_resolve(summary, tmp_path):
@@ -100,7 +100,7 @@ def test_figures_embedded_with_links_that_resolve(summary, tmp_path):
     paths = [figs / "trajectories.png", figs / "flight_energy.png"]
     for p in paths:
         p.write_bytes(b"\x89PNG\r\n\x1a\n")
-    md = write_report(tmp_path, summary, paths).read_text()
+    md = write_report(tmp_path, typed_summary(summary), paths).read_text()
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
     assert links == ["figures/trajectories.png", "figures/flight_energy.png"]
     assert all((tmp_path / link).is_file() for link in links)
@@ -110,7 +110,7 @@ def test_figures_embedded_with_links_that_resolve(summary, tmp_path):
 def test_missing_numbers_are_na_not_zeros(summary):
     other = copy.deepcopy(summary)
     other["plans"]["algorithm1"]["user_rate_bps"] = None  # summary.json writes null for NaN
-    row = tables(render_report(other))["Plans (the paper's Table I, computed)"][0]
+    row = tables(render_report(typed_summary(other)))["Plans (the paper's Table I, computed)"][0]
     assert row["user rate [Mbit/s]"] == "n/a"
 
 
@@ -150,7 +150,7 @@ def test_run_outputs_from_a_run_directory(tmp_path):
 # The validation sections, on a summary shaped like `uavrelay validate`'s (synthetic_run.validation_summary)
 
 from uavrelay.report import BREAKDOWN_COLUMNS, findings  # noqa: E402
-from synthetic_run import failed_flight, validation_summary  # noqa: E402
+from synthetic_run import IDENTIFIED, failed_flight, validation_summary  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +173,7 @@ def sig_close(cell: str, value: float, digits: int = 3) -> bool:
 
 
 def test_opening_sentences_carry_the_computed_percentages(vsummary):
-    md = render_report(vsummary)
+    md = render_report(typed_summary(vsummary))
     said = md.split("## What the flights say\n\n", 1)[1].split("\n\n", 1)[0]
     prim = vsummary["flight"]
     b = prim["breakdown"]
@@ -205,12 +205,12 @@ def test_opening_sentences_carry_the_computed_percentages(vsummary):
 def test_opening_sentences_follow_the_numbers(vsummary):
     """Change the credited energy and the brake share and the sentence changes with them (nothing pasted)."""
     other = copy.deepcopy(vsummary)
-    b = other["flight"]["breakdown"]
-    b["credited_J"], b["credited_share"] = 0.25 * b["gap_J"], None  # the share falls back on credited / gap
-    said = " ".join(findings(other))
+    total = other["flight"]["breakdown"]["total"]
+    total["credited_J"] = 0.25 * total["gap_J"]  # the breakdown's credited energy and share derive from its total
+    said = " ".join(findings(typed_summary(other)))
     assert "(25.0 %) is energy it books as recovered" in said
     other["flights"][4]["stall_check"]["fraction_below"] = 0.0
-    said = " ".join(findings(other))
+    said = " ".join(findings(typed_summary(other)))
     assert "the aerosonde can fly it as planned" in said and "cannot fly" not in said
 
 
@@ -228,7 +228,7 @@ BREAKDOWN_EXPECTED = {
 
 def test_breakdown_tables_hold_the_summary(vsummary):
     assert [c.header for c in BREAKDOWN_COLUMNS] == list(BREAKDOWN_EXPECTED)
-    t = tables(render_report(vsummary))
+    t = tables(render_report(typed_summary(vsummary)))
     for name in ("algorithm1-paper_uav-tracking", "algorithm1-aerosonde-tracking", "algorithm1_aerosonde-aerosonde-tracking"):
         b = flight(vsummary, name)["breakdown"]
         rows = {r["segment"]: r for r in t[name]}
@@ -247,7 +247,7 @@ def test_breakdown_tables_hold_the_summary(vsummary):
 
 
 def test_flight_table_has_timing_beside_track_error(vsummary):
-    rows = tables(render_report(vsummary))["Flight validation"]
+    rows = tables(render_report(typed_summary(vsummary)))["Flight validation"]
     assert len(rows) == len(vsummary["flights"])
     for r, e in zip(rows, vsummary["flights"]):
         rms, mx = (c.strip() for c in r["timing lag rms / max [s]"].split(" / "))
@@ -258,7 +258,7 @@ def test_flight_table_has_timing_beside_track_error(vsummary):
 
 
 def test_airframes_table_shows_both_fits_with_significant_digits(vsummary):
-    rows = {r["airframe"]: r for r in tables(render_report(vsummary))["Airframes: identified c1, c2"]}
+    rows = {r["airframe"]: r for r in tables(render_report(typed_summary(vsummary)))["Airframes: identified c1, c2"]}
     assert list(rows) == list(vsummary["airframes"])
     for name, a in vsummary["airframes"].items():
         r = rows[name]
@@ -271,7 +271,7 @@ def test_airframes_table_shows_both_fits_with_significant_digits(vsummary):
 
 
 def test_stall_table_and_replan_hold_the_summary(vsummary):
-    t = tables(md := render_report(vsummary))
+    t = tables(md := render_report(typed_summary(vsummary)))
     rows = {(r["airframe"], r["plan"]): r for r in t["Stall check"]}
     for e in vsummary["flights"]:
         sc, r = e["stall_check"], rows[(e["aircraft"], e["plan"])]
@@ -299,7 +299,7 @@ def test_stall_table_and_replan_hold_the_summary(vsummary):
 
 
 def test_ranking_tables_hold_the_summary(vsummary):
-    md = render_report(vsummary)
+    md = render_report(typed_summary(vsummary))
     t = tables(md)
     for key, r in vsummary["rankings"].items():
         rows = {row["plan"]: row for row in t[key]}
@@ -325,9 +325,11 @@ def test_failed_flight_without_breakdown_renders(vsummary):
     i = next(k for k, e in enumerate(other["flights"]) if e["name"] == "algorithm1-aerosonde-tracking")
     other["flights"][i] = failed_flight("algorithm1", "aerosonde", status="failed: trim failed at 12.5 m/s")
     other["flights"][i]["stall_check"] = None
-    other["rankings"]["aerosonde-tracking"]["plans"]["algorithm1"] = None
+    ranked = other["rankings"]["aerosonde-tracking"]["plans"]["algorithm1"]
+    ranked.update(status="failed: trim failed at 12.5 m/s", track_error_rms_m=None, flown_secrecy_bits=None,
+                  measured_energy_J=None, flown_ee_bit_per_J=None, planned_secrecy_flown_ee_bit_per_J=None)
     other["replanned"]["extra_uav"] = {"status": "failed: airframe_scenario: v_min above v_max"}
-    md = render_report(other)
+    md = render_report(typed_summary(other))
     t = tables(md)
     failed = {r["flight"]: r["status"] for r in t["Failed flights"]}
     assert failed["algorithm1-aerosonde-tracking"] == "failed: trim failed at 12.5 m/s"
@@ -337,7 +339,7 @@ def test_failed_flight_without_breakdown_renders(vsummary):
     assert "No energy breakdown for this flight (status: failed: trim failed at 12.5 m/s): n/a." in section
     row = next(r for r in t["Flight validation"] if r["plan"] == "algorithm1" and r["aircraft"] == "aerosonde" and r["mode"] == "tracking")
     assert row["model [kJ]"] == "n/a" and row["measured thrust [kJ]"] == "n/a" and row["track error rms / max [m]"] == "n/a / n/a"
-    assert "algorithm1 | n/a | n/a" in md  # the ranking row of a plan whose entry is null
+    assert f"| algorithm1 | failed: trim failed at 12.5 m/s | {ranked['model_ee_bit_per_J']:.1f} | n/a | n/a |" in md  # not ranked
     assert "Re-planning for the extra_uav did not happen" not in md  # extra_uav never flew: no sentence about it
 
 
@@ -347,7 +349,7 @@ def test_a_not_tracked_flight_is_shown_measured_and_not_counted_as_failed(vsumma
     other = copy.deepcopy(vsummary)
     e = flight(other, "algorithm1-aerosonde-tracking")
     e["status"] = f"not tracked: track error {e['track_error_rms_m']:.1f} m RMS > 15 m"
-    md = render_report(other)
+    md = render_report(typed_summary(other))
     said = md.split("## What the flights say\n\n", 1)[1].split("\n\n", 1)[0]
     assert f"its track error was {e['track_error_rms_m']:.1f} m RMS" in said
     assert "reported as not tracked and left out of the EE ranking" in said
@@ -360,21 +362,19 @@ def test_a_not_tracked_flight_is_shown_measured_and_not_counted_as_failed(vsumma
     assert row["status"] == e["status"] and row["measured thrust [kJ]"] != "n/a"
 
 
-def test_older_and_partial_summaries_render(summary, vsummary):
-    """A summary from before the validation keys (no breakdown, rankings, airframes, replanned), and one with
-    odd partial entries, render without crashing; the missing parts are absent or n/a."""
-    md = render_report(summary)
+def test_a_summary_without_the_validation_parts_renders_and_a_partial_entry_is_refused(summary, vsummary):
+    """A summary with plans and flights but no breakdowns, rankings, airframes or re-plans renders
+    without those sections; an entry with keys missing is not this version's summary: reading it is
+    one line naming the path, not a report of n/a."""
+    from mavlink_bridge.run_summary import SummaryError
+
+    md = render_report(typed_summary(summary))
     assert "## What the flights say" in md and "## Failed flights" in md
-    assert "## EE ranking" not in md and "## Stall check" not in md
-    assert "fit rms 3.20 W" not in md and "3.2" == tables(md)["Airframes: identified c1, c2"][0]["drag fit rms [W]"]
+    assert "## EE ranking" not in md and "## Stall check" not in md and "## Airframes" not in md
     partial = copy.deepcopy(vsummary)
-    partial["flight"] = {"plan": "algorithm1", "status": "failed: model did not load"}
-    partial["flights"] = [partial["flight"], {"aircraft": "aerosonde"}]
-    partial["airframes"] = {"aerosonde": None}
-    partial["rankings"] = {"aerosonde-tracking": {"plans": {"algorithm1": {}}}}
-    partial["replanned"] = {"aerosonde": {"plan": "algorithm1_aerosonde"}}
-    md = render_report(partial)
-    assert "## Failed flights" in md and "n/a" in md
+    partial["flights"][1] = {"aircraft": "aerosonde", "plan": "algorithm1", "mode": "tracking", "status": "ok"}
+    with pytest.raises(SummaryError, match=r"^synthetic summary: flights\[1\]\.flight_seconds: missing"):
+        typed_summary(partial)
 
 
 def test_mission_energy_table_holds_the_csv(tmp_path, monkeypatch):
@@ -392,12 +392,14 @@ def test_mission_energy_table_holds_the_csv(tmp_path, monkeypatch):
 
     sc = paper_scenario(40)
     circle_plan(sc, radius_m=150.0).save(tmp_path / "trajectory.json")
-    assert "Mission energy budget" not in render_report(summary_dict({"algorithm1": circle_plan(sc)}), run_dir=tmp_path)
+    assert "Mission energy budget" not in render_report(typed_summary(summary_dict({"algorithm1": circle_plan(sc)})), run_dir=tmp_path)
     write_mavlink_outputs(tmp_path, energy_model=ElectricalPowerModel(40.0, 2e-3, 3000.0, 7.5))
     rows = list(csv.DictReader(open(tmp_path / "mission_energy.csv")))
     summary = summary_dict({"algorithm1": circle_plan(sc)})
-    summary["airframes"] = {"paper_uav": {"identified_electrical": {"p0_W": 40.0, "c1": 2e-3, "c2": 3000.0, "fit_rms_W": 7.5}}}
-    md = render_report(summary, run_dir=tmp_path)
+    ident, ident_thrust, mass_kg = IDENTIFIED["paper_uav"]
+    summary["airframes"] = {"paper_uav": {"identified": ident, "identified_thrust": ident_thrust, "mass_kg": mass_kg,
+                                          "identified_electrical": {"p0_W": 40.0, "c1": 2e-3, "c2": 3000.0, "fit_rms_W": 7.5}}}
+    md = render_report(typed_summary(summary), run_dir=tmp_path)
     section = md.split("## Mission energy budget", 1)[1].split("\n## ", 1)[0]
     assert "paper_uav" in section and "RMS 7.5 W" in section
     lines = [ln for ln in section.splitlines() if ln.startswith("| ")][2:]

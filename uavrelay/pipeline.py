@@ -576,5 +576,5 @@ def _calibrate_into(out: RunDirectory, scenario: Scenario, *, aircraft: str, ite
     out.write_summary(summary)
     from .report import calibration_report
 
-    out.write_text(out.report_path, calibration_report(summary.to_json()))
+    out.write_text(out.report_path, calibration_report(summary))
     return CalibrateRun(tuple(records), converged, summary, out.root)

@@ -33,15 +33,16 @@ import re
 import sys
 import textwrap
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from planner.errors import InputError
 from planner.files import atomic_write_text
 
-from .report import (NA, PAPER_TABLE_I, _error_pct, _find_flight, _finished, _flight_name, _flights, _fmt, _get, _num, _ok,
-                     _other_airframes, _primary, _ratio, _replan, _table, calibration_table, flight_aware_comparisons,
-                     flight_aware_table)
+from mavlink_bridge.run_summary import RunSummary
+
+from .report import NA, PAPER_TABLE_I, _fmt, _num, _table, calibration_table, flight_aware_comparisons, flight_aware_table
 from .summary import read_summary
 
 __all__ = ["BLOCKS", "ReadmeResultsError", "Results", "load_results", "render_blocks", "rewrite", "rewrite_readme",
@@ -62,13 +63,22 @@ class ReadmeResultsError(InputError):
 
 @dataclass(frozen=True)
 class Results:
-    """A validate run as the generator reads it: its directory and ``summary.json``; optionally a
-    ``uavrelay calibrate`` run's directory and ``summary.json`` (None: not given)."""
+    """A validate run as the generator reads it: its directory and summary (``record``, typed, and
+    ``summary``, its JSON values, which the prose below still reads by key); optionally a
+    ``uavrelay calibrate`` run's directory and summary (None: not given)."""
 
     run_dir: Path
-    summary: Mapping[str, Any]
+    record: RunSummary
     calibration_dir: Path | None = None
-    calibration: Mapping[str, Any] | None = None
+    calibration_record: RunSummary | None = None
+
+    @cached_property
+    def summary(self) -> Mapping[str, Any]:
+        return self.record.to_json()
+
+    @cached_property
+    def calibration(self) -> Mapping[str, Any] | None:
+        return None if self.calibration_record is None else self.calibration_record.to_json()
 
     def need(self, *keys: str) -> float:
         """The number at ``summary[k1][k2]...``; a :class:`ReadmeResultsError` naming the path if absent."""
@@ -91,12 +101,12 @@ def _need(value: Any, what: str) -> float:
     return v
 
 
-def _read(d: Path, command: str) -> Mapping[str, Any]:
-    """The run's summary, checked by its type (format, keys, types), as its JSON values."""
+def _read(d: Path, command: str) -> RunSummary:
+    """The run's summary, checked by its type (format, keys, types)."""
     path = d / "summary.json"
     if not path.is_file():
         raise ReadmeResultsError(f"run directory '{d}': no summary.json (run `uavrelay {command} --out {d}` first)")
-    return read_summary(path).to_json()
+    return read_summary(path)
 
 
 def load_results(run_dir: str | Path, calibration_dir: str | Path | None = None) -> Results:
@@ -108,10 +118,102 @@ def load_results(run_dir: str | Path, calibration_dir: str | Path | None = None)
         return Results(d, summary)
     c = Path(calibration_dir)
     cal = _read(c, "calibrate")
-    if not isinstance(cal.get("calibration"), list):
+    if cal.calibration is None:
         raise ReadmeResultsError(f"calibration directory '{c}': its summary.json has no 'calibration' list "
                                  "(is it a `uavrelay calibrate` run?)")
     return Results(d, summary, c, cal)
+
+
+# --------------------------------------------------------------------------------------------
+# The prose below still reads the summary's JSON values by key (Results.summary); these readers
+# of it are the generator's own (the report reads the typed summary).
+
+
+def _ratio(entry: Mapping[str, Any], summary: Mapping[str, Any]) -> float | None:
+    r = _num(entry.get("ratio_to_bound"))
+    if r is not None:
+        return r
+    ee, cap = _num(entry.get("ee_bit_per_J")), _num((summary.get("bound") or {}).get("ee_max_bit_per_J"))
+    return ee / cap if ee is not None and cap else None
+
+
+def _flights(summary: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    flights = summary.get("flights")
+    if isinstance(flights, Sequence) and not isinstance(flights, (str, bytes)) and flights:
+        return [e for e in flights if isinstance(e, Mapping)]
+    return [summary["flight"]] if isinstance(summary.get("flight"), Mapping) else []
+
+
+def _get(d: Any, *keys: str) -> Any:
+    """``d[k1][k2]...``, or None when a level is missing or not a mapping (older or partial summaries)."""
+    for k in keys:
+        if not isinstance(d, Mapping):
+            return None
+        d = d.get(k)
+    return d
+
+
+def _flight_name(e: Mapping[str, Any]) -> str:
+    """The flight's ``name`` (the ``flights/NAME.parquet`` stem), or ``plan-aircraft-mode`` for older summaries."""
+    name = e.get("name")
+    return str(name) if name else f"{e.get('plan', NA)}-{e.get('aircraft', NA)}-{e.get('mode', NA)}"
+
+
+def _find_flight(summary: Mapping[str, Any], name: str) -> Mapping[str, Any] | None:
+    for e in _flights(summary):
+        if _flight_name(e) == name:
+            return e
+    return None
+
+
+def _primary(summary: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    prim = summary.get("flight")
+    if isinstance(prim, Mapping):
+        return prim
+    flights = _flights(summary)
+    return flights[0] if flights else None
+
+
+def _ok(e: Mapping[str, Any]) -> bool:
+    """The flight flew its plan (status "ok"): ranked, and its numbers describe the plan."""
+    return e.get("status") == "ok"
+
+
+def _finished(e: Mapping[str, Any]) -> bool:
+    """The flight ran to its end, tracked or not ("not tracked: ..."): its energies are measured."""
+    return _ok(e) or str(e.get("status", "")).startswith("not tracked")
+
+
+def _error_pct(e: Mapping[str, Any], pct_key: str, model_key: str) -> float | None:
+    """The summary's error percentage, or (older summaries) ``100 (model - measured) / measured`` from its energies."""
+    pct = _num(e.get(pct_key))
+    if pct is not None:
+        return pct
+    model, measured = _num(e.get(model_key)), _num(_get(e, "measured_energy_J", "thrust_power"))
+    return 100.0 * (model - measured) / measured if model is not None and measured else None
+
+
+def _airframe_names(summary: Mapping[str, Any]) -> list[str]:
+    """Airframes in the order ``summary["airframes"]`` lists them, then any other that flew."""
+    frames = summary.get("airframes")
+    names = [str(n) for n in frames] if isinstance(frames, Mapping) else []
+    for e in _flights(summary):
+        ac = e.get("aircraft")
+        if ac is not None and str(ac) not in names:
+            names.append(str(ac))
+    return names
+
+
+def _other_airframes(summary: Mapping[str, Any]) -> list[str]:
+    """The airframes other than the primary flight's (the realistic ones, re-planned for)."""
+    prim = _primary(summary)
+    primary_ac = None if prim is None else prim.get("aircraft")
+    return [n for n in _airframe_names(summary) if n != primary_ac]
+
+
+def _replan(summary: Mapping[str, Any], aircraft: str) -> Mapping[str, Any] | None:
+    rp = _get(summary, "replanned", aircraft)
+    return rp if isinstance(rp, Mapping) else None
 
 
 def _wrap(text: str) -> str:
@@ -412,8 +514,8 @@ def flight_aware_block(r: Results) -> str:
     flown EE gain on the primary airframe, how close each plan's own model comes to its flight,
     and the primary airframe's deceleration profiles (hardest deceleration against drag alone,
     the braking energy per lap) and measured brake energy."""
-    comps = flight_aware_comparisons(r.summary)
-    table = flight_aware_table(r.summary)
+    comps = flight_aware_comparisons(r.record)
+    table = flight_aware_table(r.record)
     if not comps or table is None:
         raise ReadmeResultsError("summary: no flight-aware plan was flown (summary.replanned[AIRFRAME].plan "
                                  "= flight_aware_AIRFRAME); regenerate from a `uavrelay validate` run of this version")
@@ -435,22 +537,22 @@ def flight_aware_block(r: Results) -> str:
                 f"{head.aware_flown_ee_bit_per_J:.0f} bit/J (planned: {plan_ee:.0f}) against {head.paper_flown_ee_bit_per_J:.0f} "
                 f"bit/J for the paper-model plan ({gain:+.0f} %)" + (f", and {gains}." if gains else "."))
     else:
-        statuses = "; ".join(f"`{p}` {_get(e, 'status') or 'not flown'}" for p, e in
-                             ((paper_plan, head.paper_flight), (head.plan, head.aware_flight)) if e is None or not _ok(e))
+        statuses = "; ".join(f"`{p}` {e.status if e is not None else 'not flown'}" for p, e in
+                             ((paper_plan, head.paper_flight), (head.plan, head.aware_flight)) if e is None or not e.ok)
         text = (f"**On `{ac}` in {mode} mode this run cannot compare the flight-aware plan with the paper-model plan in "
                 f"flight:** {statuses}." + (f" Elsewhere the flight-aware plan gains {gains}." if gains else ""))
     rest = [c for c in comps if c is not head and c.gain_pct is None]
-    no_paper = [c for c in rest if c.paper_flight is not None and not _ok(c.paper_flight) and _ok(c.aware_flight)]
+    no_paper = [c for c in rest if c.paper_flight is not None and not c.paper_flight.ok and c.aware_flight.ok]
     for other in dict.fromkeys(c.aircraft for c in no_paper):
         cs = [c for c in no_paper if c.aircraft == other]
-        how = " or ".join(dict.fromkeys(str(c.paper_flight.get("status", NA)).split(":")[0] for c in cs))
+        how = " or ".join(dict.fromkeys(c.paper_flight.status.split(":")[0] for c in cs))
         modes = "either mode" if len(cs) > 1 else f"{cs[0].mode} mode"
         flown = " and ".join(f"{_fmt(c.aware_flown_ee_bit_per_J, 1.0, '.0f')} bit/J in {c.mode} mode" for c in cs)
         text += (f" On `{other}` the paper plan is {how} in {modes}, so there is no flown EE to compare with; its "
                  f"flight-aware plan flies at {flown}.")
     for c in rest:
-        if not _ok(c.aware_flight):
-            text += f" The flight-aware plan on `{c.aircraft}` in {c.mode} mode is {c.aware_flight.get('status', NA)}."
+        if not c.aware_flight.ok:
+            text += f" The flight-aware plan on `{c.aircraft}` in {c.mode} mode is {c.aware_flight.status}."
     errs = {m: [abs(c.aware_error_pct) for c in comps if c.mode == m and c.aware_error_pct is not None] for m in ("tracking", "mission")}
     if not errs["tracking"]:
         raise ReadmeResultsError("summary: no finished flight-aware flight in tracking mode has own_model_error_pct")
@@ -459,7 +561,7 @@ def flight_aware_block(r: Results) -> str:
     paper_err = _need(head.paper_error_pct, f"flight {paper_plan}-{ac}-{mode} own_model_error_pct (a finished flight)")
     # A summary whose flights carry own_model_measured_J compares an eta = 0 model with the positive
     # thrust work (flight_sim.validation.matched_thrust_work_J); say which work it is.
-    matched = any(_num(c.aware_flight.get("own_model_measured_J")) is not None for c in comps)
+    matched = any(_num(c.aware_flight.own_model_measured_J) is not None for c in comps)
     work = "the measured positive thrust work (what a model without recovery predicts)" if matched else "the measured thrust work"
     text += (f" The flight-aware plans' own model (no free braking, floored per quarter slot) meets {work} "
              f"within {_within(worst)} % on the tracking flights of {'every airframe' if len(errs['tracking']) > 1 else f'`{ac}`'} "
@@ -501,7 +603,7 @@ def calibration_block(r: Results) -> str | None:
         return None
     cal = r.calibration
     records = [c for c in cal.get("calibration") or [] if isinstance(c, Mapping)]
-    table = calibration_table(cal)
+    table = calibration_table(r.calibration_record)
     if not records or table is None:
         raise ReadmeResultsError(f"calibration directory '{r.calibration_dir}': no iteration finished")
     first, last = records[0], records[-1]

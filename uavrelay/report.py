@@ -1,9 +1,10 @@
 """``report.md``: what a run found, in words and tables (CONTRACT.md "A run directory").
 
-Every computed number in the report is read from the run's ``summary.json`` (the one evaluator's
-figures, uavrelay.summary, and flight_sim.validation's flight entries); the only constants here are
-the paper's own Table I values, printed as the paper's claims beside them. A number the summary does
-not hold (an older or partial summary, a failed flight) is shown as "n/a". Sections, in order:
+Every computed number in the report is read from the run's summary
+(:class:`mavlink_bridge.run_summary.RunSummary`: the one evaluator's figures, uavrelay.summary, and
+flight_sim.validation's flight entries); the only constants here are the paper's own Table I
+values, printed as the paper's claims beside them. A number the summary does not hold (a part the
+command did not produce, a failed flight) is shown as "n/a". Sections, in order:
 
 - "What the flights say": sentences generated from the numbers (:func:`findings`): the primary
   flight's measured thrust work against the model and the floored prediction, the share of the gap
@@ -28,7 +29,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from flight_sim.validation import EnergyBreakdown, FlightEntry, PlanEE, SegmentEnergy, StallCheck
 from mavlink_bridge.run_directory import RunContents, RunDirectory
+from mavlink_bridge.run_summary import PlanEntry, ReplanRecord, RunSummary
 from planner.files import atomic_write_text
 
 __all__ = ["NA", "PaperRow", "PAPER_TABLE_I", "PLAN_COLUMNS", "BREAKDOWN_COLUMNS", "FIGURE_CAPTIONS", "plans_table",
@@ -92,7 +95,7 @@ FIGURE_CAPTIONS = {
     "flight_energy": "Energy of each flight: the paper's model (plain, floored, identified) against the JSBSim measurement.",
 }
 
-#: What the report shows for a number the summary does not hold (older or partial summaries, failed flights).
+#: What the report shows for a number the summary does not hold (a part not produced, a failed flight).
 NA = "n/a"
 
 
@@ -115,77 +118,59 @@ def _table(headers: Sequence[str], rows: Sequence[Sequence[str]], text_columns: 
     return "\n".join(lines)
 
 
-def _ratio(entry: Mapping[str, Any], summary: Mapping[str, Any]) -> float | None:
-    r = _num(entry.get("ratio_to_bound"))
+def _ratio(entry: PlanEntry, summary: RunSummary) -> float | None:
+    """The plan's EE over the scenario's cap: ``ratio_to_bound`` when the summary has it, else (a plan of
+    another scenario, e.g. flight-aware) its EE over this scenario's bound."""
+    r = _num(entry.ratio_to_bound)
     if r is not None:
         return r
-    ee, cap = _num(entry.get("ee_bit_per_J")), _num((summary.get("bound") or {}).get("ee_max_bit_per_J"))
+    ee, cap = _num(entry.ee_bit_per_J), _num(summary.bound.ee_max_bit_per_J) if summary.bound is not None else None
     return ee / cap if ee is not None and cap else None
 
 
-def plans_table(summary: Mapping[str, Any]) -> str:
-    """The Table I analogue: one row per plan of ``summary["plans"]``, plus its ratio to the bound."""
-    plans = summary.get("plans") or {}
+def plans_table(summary: RunSummary) -> str:
+    """The Table I analogue: one row per plan of ``summary.plans``, plus its ratio to the bound."""
     headers = ["plan", *(c.header for c in PLAN_COLUMNS), "EE / bound", "converged (iterations)"]
     rows = []
-    for name, e in plans.items():
-        conv = {True: "yes", False: "no"}.get(e.get("converged"), NA)
-        rows.append([name, *(_fmt(e.get(c.key), c.scale, c.fmt) for c in PLAN_COLUMNS),
-                     _fmt(_ratio(e, summary), 1.0, ".3f"), f"{conv} ({e.get('iterations', NA)})"])
+    for name, e in (summary.plans or {}).items():
+        rows.append([name, *(_fmt(getattr(e, c.key), c.scale, c.fmt) for c in PLAN_COLUMNS),
+                     _fmt(_ratio(e, summary), 1.0, ".3f"), f"{'yes' if e.converged else 'no'} ({e.iterations})"])
     return _table(headers, rows)
 
 
-def paper_table(summary: Mapping[str, Any]) -> str:
+def paper_table(summary: RunSummary) -> str:
     """The paper's Table I rows (its claims) each beside the uavrelay plan that corresponds to it."""
-    plans = summary.get("plans") or {}
     headers = ["row", *(c.header for c in PLAN_COLUMNS)]
     rows = []
     for name, paper in PAPER_TABLE_I.items():
         rows.append([f"{paper.label}: paper's claim", *(format(getattr(paper, c.paper_field), c.fmt) for c in PLAN_COLUMNS)])
-        e = plans.get(name)
+        e = summary.plan(name)
         if e is None:
             rows.append([f"{name}: not computed in this run", *([NA] * len(PLAN_COLUMNS))])
         else:
-            rows.append([f"{name}: uavrelay", *(_fmt(e.get(c.key), c.scale, c.fmt) for c in PLAN_COLUMNS)])
+            rows.append([f"{name}: uavrelay", *(_fmt(getattr(e, c.key), c.scale, c.fmt) for c in PLAN_COLUMNS)])
     return _table(headers, rows)
 
 
-def bound_section(summary: Mapping[str, Any]) -> str:
+def bound_section(summary: RunSummary) -> str:
     """The EE bound of MODEL.md item 11 and how far each plan is from it."""
-    b = summary.get("bound") or {}
-    cap = _num(b.get("ee_max_bit_per_J"))
+    b = summary.bound
+    cap = None if b is None else _num(b.ee_max_bit_per_J)
     if cap is None:
         return "The summary holds no bound."
-    point = b.get("point_m")
-    where = f" at ({point[0]:.1f}, {point[1]:.1f}) m" if isinstance(point, (list, tuple)) and len(point) == 2 else ""
+    x, y = b.point_m
     paper = PAPER_TABLE_I["algorithm1"].ee_kbit_per_J
     lines = [
         f"No plan in this geometry can beat **{cap / 1e3:.3f} kbit/J**: the best per-slot worst-case secrecy is "
-        f"{_fmt(b.get('secrecy_se_max'), 1.0, '.4f')} bit/s/Hz{where}, and the propulsion power never falls below its "
+        f"{_fmt(b.secrecy_se_max, 1.0, '.4f')} bit/s/Hz at ({x:.1f}, {y:.1f}) m, and the propulsion power never falls below its "
         f"straight-and-level minimum (MODEL.md item 11; `planner/bound.py`). The paper's claimed {paper:.2f} kbit/J is "
         f"{paper / (cap / 1e3):.1f} times this bound.",
         "",
     ]
-    rows = [[name, _fmt(e.get("ee_bit_per_J"), 1e-3, ".3f"), _fmt(_ratio(e, summary), 1.0, ".3f")]
-            for name, e in (summary.get("plans") or {}).items()]
+    rows = [[name, _fmt(e.ee_bit_per_J, 1e-3, ".3f"), _fmt(_ratio(e, summary), 1.0, ".3f")]
+            for name, e in (summary.plans or {}).items()]
     lines.append(_table(["plan", "EE [kbit/J]", "EE / bound"], rows))
     return "\n".join(lines)
-
-
-def _flights(summary: Mapping[str, Any]) -> list[Mapping[str, Any]]:
-    flights = summary.get("flights")
-    if isinstance(flights, Sequence) and not isinstance(flights, (str, bytes)) and flights:
-        return [e for e in flights if isinstance(e, Mapping)]
-    return [summary["flight"]] if isinstance(summary.get("flight"), Mapping) else []
-
-
-def _get(d: Any, *keys: str) -> Any:
-    """``d[k1][k2]...``, or None when a level is missing or not a mapping (older or partial summaries)."""
-    for k in keys:
-        if not isinstance(d, Mapping):
-            return None
-        d = d.get(k)
-    return d
 
 
 def _sig(x: Any, digits: int = 3) -> str:
@@ -198,83 +183,39 @@ def _pct(fraction: Any, fmt: str = ".1f") -> str:
     return _fmt(fraction, 100.0, fmt)
 
 
-def _flight_name(e: Mapping[str, Any]) -> str:
-    """The flight's ``name`` (the ``flights/NAME.parquet`` stem), or ``plan-aircraft-mode`` for older summaries."""
-    name = e.get("name")
-    return str(name) if name else f"{e.get('plan', NA)}-{e.get('aircraft', NA)}-{e.get('mode', NA)}"
-
-
-def _find_flight(summary: Mapping[str, Any], name: str) -> Mapping[str, Any] | None:
-    for e in _flights(summary):
-        if _flight_name(e) == name:
-            return e
-    return None
-
-
-def _primary(summary: Mapping[str, Any]) -> Mapping[str, Any] | None:
-    prim = summary.get("flight")
-    if isinstance(prim, Mapping):
-        return prim
-    flights = _flights(summary)
-    return flights[0] if flights else None
-
-
-def _ok(e: Mapping[str, Any]) -> bool:
-    """The flight flew its plan (status "ok"): ranked, and its numbers describe the plan."""
-    return e.get("status") == "ok"
-
-
-def _finished(e: Mapping[str, Any]) -> bool:
-    """The flight ran to its end, tracked or not ("not tracked: ..."): its energies are measured."""
-    return _ok(e) or str(e.get("status", "")).startswith("not tracked")
-
-
-def _error_pct(e: Mapping[str, Any], pct_key: str, model_key: str) -> float | None:
-    """The summary's error percentage, or (older summaries) ``100 (model - measured) / measured`` from its energies."""
-    pct = _num(e.get(pct_key))
-    if pct is not None:
-        return pct
-    model, measured = _num(e.get(model_key)), _num(_get(e, "measured_energy_J", "thrust_power"))
-    return 100.0 * (model - measured) / measured if model is not None and measured else None
-
-
-def _airframe_names(summary: Mapping[str, Any]) -> list[str]:
-    """Airframes in the order ``summary["airframes"]`` lists them, then any other that flew."""
-    frames = summary.get("airframes")
-    names = [str(n) for n in frames] if isinstance(frames, Mapping) else []
-    for e in _flights(summary):
-        ac = e.get("aircraft")
-        if ac is not None and str(ac) not in names:
-            names.append(str(ac))
+def _airframe_names(summary: RunSummary) -> list[str]:
+    """Airframes in the order ``summary.airframes`` lists them, then any other that flew."""
+    names = list(summary.airframes or {})
+    for e in summary.all_flights:
+        if e.aircraft not in names:
+            names.append(e.aircraft)
     return names
 
 
-def _other_airframes(summary: Mapping[str, Any]) -> list[str]:
+def _other_airframes(summary: RunSummary) -> list[str]:
     """The airframes other than the primary flight's (the realistic ones, re-planned for)."""
-    prim = _primary(summary)
-    primary_ac = None if prim is None else prim.get("aircraft")
-    return [n for n in _airframe_names(summary) if n != primary_ac]
+    prim = summary.primary_flight
+    return [n for n in _airframe_names(summary) if prim is None or n != prim.aircraft]
 
 
-def _replan(summary: Mapping[str, Any], aircraft: str) -> Mapping[str, Any] | None:
-    rp = _get(summary, "replanned", aircraft)
-    return rp if isinstance(rp, Mapping) else None
+def _replan(summary: RunSummary, aircraft: str) -> ReplanRecord | None:
+    return (summary.replanned or {}).get(aircraft)
 
 
-def _stall_speed(summary: Mapping[str, Any], aircraft: str) -> float | None:
-    v = _num(_get(summary, "airframes", aircraft, "identified", "stall_speed_mps"))
-    if v is not None:
-        return v
-    for e in _flights(summary):
-        if e.get("aircraft") == aircraft:
-            v = _num(_get(e, "identified", "stall_speed_mps")) or _num(_get(e, "stall_check", "stall_speed_mps"))
-            if v is not None:
-                return v
-    return None
+def _stall_speed(summary: RunSummary, aircraft: str) -> float | None:
+    a = (summary.airframes or {}).get(aircraft)
+    return None if a is None else _num(a.identified.stall_speed_mps)
 
 
-def _ranking_plan(summary: Mapping[str, Any], aircraft: str, mode: str, plan: str, key: str) -> float | None:
-    return _num(_get(summary, "rankings", f"{aircraft}-{mode}", "plans", plan, key))
+def _ranking_plan(summary: RunSummary, aircraft: str, mode: str, plan: str) -> PlanEE | None:
+    r = (summary.rankings or {}).get(f"{aircraft}-{mode}")
+    return None if r is None else r.plan(plan)
+
+
+def _flown_ee(summary: RunSummary, aircraft: str, mode: str, plan: str) -> float | None:
+    """The ranking's flown EE [bit/J] of ``plan`` on ``aircraft`` in ``mode`` (None: not ranked)."""
+    p = _ranking_plan(summary, aircraft, mode, plan)
+    return None if p is None else _num(p.flown_ee_bit_per_J)
 
 
 # --------------------------------------------------------------------------------------------
@@ -285,92 +226,88 @@ def _ranking_plan(summary: Mapping[str, Any], aircraft: str, mode: str, plan: st
 _BRAKING = {"speed_brake": "speed brake", "propeller": "windmilling propeller"}
 
 
-def _primary_sentence(e: Mapping[str, Any]) -> str | None:
-    thrust = _num(_get(e, "measured_energy_J", "thrust_power"))
-    model, floored = _num(e.get("model_energy_J")), _num(e.get("model_energy_floored_J"))
-    err = _error_pct(e, "energy_error_pct", "model_energy_J")
-    ferr = _error_pct(e, "energy_error_floored_pct", "model_energy_floored_J")
+def _primary_sentence(e: FlightEntry) -> str | None:
+    thrust = _num(e.measured_energy_J.get("thrust_power"))
+    model, floored = _num(e.model_energy_J), _num(e.model_energy_floored_J)
+    err, ferr = _num(e.energy_error_pct), _num(e.energy_error_floored_pct)
     if None in (thrust, model, floored, err, ferr):
         return None
-    return (f"On the primary flight ({e.get('plan', NA)} on {e.get('aircraft', NA)}, {e.get('mode', NA)} mode) JSBSim "
+    return (f"On the primary flight ({e.plan} on {e.aircraft}, {e.mode} mode) JSBSim "
             f"measured {thrust / 1e3:.1f} kJ of thrust work; the paper's model predicts {model / 1e3:.1f} kJ "
             f"({err:+.1f} %), and the floored prediction, which recovers no energy, {floored / 1e3:.1f} kJ ({ferr:+.1f} %).")
 
 
-def _gap_sentence(e: Mapping[str, Any]) -> str | None:
-    b = e.get("breakdown")
-    if not isinstance(b, Mapping):
+def _gap_sentence(e: FlightEntry) -> str | None:
+    b = e.breakdown
+    if b is None:
         return None
-    gap, credited, brake = _num(b.get("gap_J")), _num(b.get("credited_J")), _num(b.get("brake_J"))
-    residual = _num(b.get("residual_J"))
+    gap, credited, brake = _num(b.gap_J), _num(b.credited_J), _num(b.brake_J)
+    residual = _num(b.residual_J)
     if None in (gap, credited, brake):
         return None
     if gap <= 0:
         return (f"The model does not under-predict this flight (measured thrust work minus model {gap / 1e3:.1f} kJ); "
                 f"it still credits {credited / 1e3:.1f} kJ as recovered while the required thrust power is negative.")
-    credited_share = _num(b.get("credited_share"))
-    brake_share = _num(b.get("brake_share"))
-    credited_share = credited / gap if credited_share is None else credited_share
-    brake_share = brake / gap if brake_share is None else brake_share
-    text = (f"Of the {gap / 1e3:.1f} kJ the model misses, {credited / 1e3:.1f} kJ ({100 * credited_share:.1f} %) is energy it "
+    text = (f"Of the {gap / 1e3:.1f} kJ the model misses, {credited / 1e3:.1f} kJ ({100 * b.credited_share:.1f} %) is energy it "
             f"books as recovered while the required thrust power is negative, i.e. braking it assumed free; the airframe's "
-            f"{_BRAKING.get(str(e.get('braking')), 'brake')} dissipated {brake / 1e3:.1f} kJ ({100 * brake_share:.1f} % of the gap)")
+            f"{_BRAKING.get(e.braking, 'brake')} dissipated {brake / 1e3:.1f} kJ ({100 * b.brake_share:.1f} % of the gap)")
     if residual is not None:
         text += f", and {residual / 1e3:.1f} kJ remain above the floored prediction"
     return text + "."
 
 
-def _stall_sentence(summary: Mapping[str, Any], aircraft: str, prim: Mapping[str, Any]) -> str | None:
-    plan, mode = prim.get("plan"), prim.get("mode")
-    e = _find_flight(summary, f"{plan}-{aircraft}-{mode}")
-    sc = _get(e, "stall_check")
-    stall, limit = _num(_get(sc, "stall_speed_mps")), _num(_get(sc, "limit_mps"))
-    frac, vmin = _num(_get(sc, "fraction_below")), _num(_get(sc, "min_speed_mps"))
+def _stall_sentence(summary: RunSummary, aircraft: str, prim: FlightEntry) -> str | None:
+    plan, mode = prim.plan, prim.mode
+    e = summary.find_flight(f"{plan}-{aircraft}-{mode}")
+    sc = None if e is None else e.stall_check
+    if sc is None:
+        return None
+    stall, limit, frac, vmin = _num(sc.stall_speed_mps), _num(sc.limit_mps), _num(sc.fraction_below), _num(sc.min_speed_mps)
     if None in (stall, limit, frac, vmin):
         return None
-    margin = _num(_get(sc, "margin"))
+    margin = _num(sc.margin)
     margin_text = f"{margin:.2g} x stall" if margin is not None else "stall plus margin"
     head = (f"The {aircraft} airframe stalls at {stall:.1f} m/s; the {plan} plan's slowest speed is {vmin:.1f} m/s, and it asks "
             f"for less than {limit:.1f} m/s ({margin_text}) in {100 * frac:.1f} % of its slots")
     if frac <= 0:
         return head + f": the {aircraft} can fly it as planned."
-    track, track_prim = _num(e.get("track_error_rms_m")), _num(prim.get("track_error_rms_m"))
+    track, track_prim = _num(e.track_error_rms_m), _num(prim.track_error_rms_m)
     text = head + f", so the {aircraft} cannot fly the paper's slow loops"
-    if not _finished(e):
-        return text + f": the flight {e.get('status', NA)}."
+    if not e.finished:
+        return text + f": the flight {e.status}."
     if track is not None:
         text += f": flown anyway in {mode} mode, its track error was {track:.1f} m RMS"
         if track_prim is not None:
-            text += f" ({prim.get('aircraft', NA)}: {track_prim:.1f} m)"
-        if not _ok(e):
+            text += f" ({prim.aircraft}: {track_prim:.1f} m)"
+        if not e.ok:
             text += ", so it is reported as not tracked and left out of the EE ranking"
     return text + "."
 
 
-def _replan_sentence(summary: Mapping[str, Any], aircraft: str, prim: Mapping[str, Any]) -> str | None:
+def _replan_sentence(summary: RunSummary, aircraft: str, prim: FlightEntry) -> str | None:
     rp = _replan(summary, aircraft)
     if rp is None:
         return None
-    if "plan" not in rp:
-        return f"Re-planning for the {aircraft} did not happen: {rp.get('status', NA)}."
-    c1, c2, vmin = _num(rp.get("c1_kg_per_m")), _num(rp.get("c2_kg_m3_per_s4")), _num(rp.get("v_min_mps"))
+    if rp.plan is None:
+        return f"Re-planning for the {aircraft} did not happen: {rp.status if rp.status is not None else NA}."
+    c1, c2, vmin = _num(rp.c1_kg_per_m), _num(rp.c2_kg_m3_per_s4), _num(rp.v_min_mps)
     if None in (c1, c2, vmin):
         return None
-    plan, mode, paper_plan = str(rp["plan"]), prim.get("mode"), prim.get("plan")
+    plan, mode, paper_plan = rp.plan, prim.mode, prim.plan
+    own = summary.plan(plan)
     text = (f"Re-planned with its identified c1 = {c1:.4g} kg/m, c2 = {c2:.4g} kg m^3/s^4 and v_min = {vmin:.1f} m/s, "
-            f"Algorithm 1 ({plan}) promises {_fmt(_get(summary, 'plans', plan, 'ee_bit_per_J'), 1.0, '.0f')} bit/J")
-    e = _find_flight(summary, f"{plan}-{aircraft}-{mode}")
+            f"Algorithm 1 ({plan}) promises {_fmt(own.ee_bit_per_J if own is not None else None, 1.0, '.0f')} bit/J")
+    e = summary.find_flight(f"{plan}-{aircraft}-{mode}")
     if e is None:
         return text + f"; it was not flown in {mode} mode."
-    if not _ok(e):
-        return text + f"; its flight {e.get('status', NA)}."
-    thrust, model = _num(_get(e, "measured_energy_J", "thrust_power")), _num(e.get("model_energy_J"))
-    err = _error_pct(e, "energy_error_pct", "model_energy_J")
+    if not e.ok:
+        return text + f"; its flight {e.status}."
+    thrust, model, err = _num(e.measured_energy_J.get("thrust_power")), _num(e.model_energy_J), _num(e.energy_error_pct)
     if None not in (thrust, model, err):
         text += (f"; flown in {mode} mode it measured {thrust / 1e3:.1f} kJ of thrust work against the model's "
                  f"{model / 1e3:.1f} kJ ({err:+.1f} %)")
-    flown = _ranking_plan(summary, aircraft, str(mode), plan, "flown_ee_bit_per_J")
-    flown_paper = _ranking_plan(summary, aircraft, str(mode), str(paper_plan), "flown_ee_bit_per_J")
+    flown = _flown_ee(summary, aircraft, mode, plan)
+    flown_paper = _flown_ee(summary, aircraft, mode, paper_plan)
     if flown is not None:
         text += f" and reached {flown:.0f} bit/J in flight"
         if flown_paper is not None:
@@ -378,43 +315,38 @@ def _replan_sentence(summary: Mapping[str, Any], aircraft: str, prim: Mapping[st
     return text + "."
 
 
-def _ranking_sentence(summary: Mapping[str, Any]) -> str | None:
-    rankings = summary.get("rankings")
-    if not isinstance(rankings, Mapping) or not rankings:
+def _ranking_sentence(summary: RunSummary) -> str | None:
+    if not summary.rankings:
         return None
-    parts = []
-    for key, r in rankings.items():
-        tau = _num(_get(r, "kendall_tau"))
-        agree = _get(r, "agree")
-        verdict = {True: "same order", False: "orders differ"}.get(agree, NA)
-        parts.append(f"{_fmt(tau, 1.0, '.2f')} on {key} ({verdict})")
+    parts = [f"{_fmt(r.kendall_tau, 1.0, '.2f')} on {key} ({'same order' if r.agree else 'orders differ'})"
+             for key, r in summary.rankings.items()]
     return ("Ranked by EE, the model's order and the order measured in flight have Kendall tau "
             + ", ".join(parts) + " (1: the same order, -1: reversed).")
 
 
-def _failure_sentence(summary: Mapping[str, Any]) -> str | None:
-    flights = _flights(summary)
+def _failure_sentence(summary: RunSummary) -> str | None:
+    flights = summary.all_flights
     if not flights:
         return None
-    failed = [e for e in flights if not _finished(e)]
-    untracked = [e for e in flights if _finished(e) and not _ok(e)]
-    said = (f"{len(failed)} of {len(flights)} flights failed: " + ", ".join(f"{_flight_name(e)} ({e.get('status', NA)})" for e in failed) + "."
+    failed = [e for e in flights if not e.finished]
+    untracked = [e for e in flights if e.finished and not e.ok]
+    said = (f"{len(failed)} of {len(flights)} flights failed: " + ", ".join(f"{e.name} ({e.status})" for e in failed) + "."
             if failed else f"All {len(flights)} flights completed.")
     if untracked:
         said += (f" {len(untracked)} finished far from their plan (measured, not ranked): "
-                 + ", ".join(f"{_flight_name(e)} ({e.get('status', NA)})" for e in untracked) + ".")
+                 + ", ".join(f"{e.name} ({e.status})" for e in untracked) + ".")
     return said
 
 
-def findings(summary: Mapping[str, Any]) -> list[str]:
-    """The report's opening sentences, each generated from ``summary.json``'s numbers (none when they are missing).
+def findings(summary: RunSummary) -> list[str]:
+    """The report's opening sentences, each generated from the summary's numbers (none when they are missing).
 
     In order: the primary flight's measured thrust work against the model and the floored
     prediction; the gap and the shares of it the model credits as recovered and the brake
     dissipated (``breakdown``); for every other airframe its stall check on the primary plan and
     how its re-plan (``replanned``) fares in flight; the Kendall tau of each ranking; the failures.
     """
-    prim = _primary(summary)
+    prim = summary.primary_flight
     if prim is None:
         return []
     out = [_primary_sentence(prim), _gap_sentence(prim)]
@@ -424,7 +356,7 @@ def findings(summary: Mapping[str, Any]) -> list[str]:
     return [s for s in out if s]
 
 
-def findings_section(summary: Mapping[str, Any]) -> str | None:
+def findings_section(summary: RunSummary) -> str | None:
     """"What the flights say": :func:`findings` as one paragraph; None without flights."""
     sentences = findings(summary)
     return " ".join(sentences) if sentences else None
@@ -434,32 +366,33 @@ def findings_section(summary: Mapping[str, Any]) -> str | None:
 # Tables of the flights
 
 
-def flight_section(summary: Mapping[str, Any]) -> str | None:
+def flight_section(summary: RunSummary) -> str | None:
     """Measured against modelled energy per flight (kJ), the errors, track and timing error and the status; None without flights."""
-    flights = _flights(summary)
+    flights = summary.all_flights
     if not flights:
         return None
 
-    def meas(e: Mapping[str, Any], k: str) -> Any:
-        return _get(e, "measured_energy_J", k)
+    def meas(e: FlightEntry, k: str) -> Any:
+        return e.measured_energy_J.get(k)
 
-    cols: list[tuple[str, Callable[[Mapping[str, Any]], str]]] = [
-        ("plan", lambda e: str(e.get("plan", NA))),
-        ("aircraft", lambda e: str(e.get("aircraft", NA))),
-        ("mode", lambda e: str(e.get("mode", NA))),
-        ("status", lambda e: str(e.get("status", NA))),
-        ("model [kJ]", lambda e: _fmt(e.get("model_energy_J"), 1e-3)),
-        ("model floored [kJ]", lambda e: _fmt(e.get("model_energy_floored_J"), 1e-3)),
-        ("model identified [kJ]", lambda e: _fmt(e.get("model_energy_identified_J"), 1e-3)),
+    cols: list[tuple[str, Callable[[FlightEntry], str]]] = [
+        ("plan", lambda e: e.plan),
+        ("aircraft", lambda e: e.aircraft),
+        ("mode", lambda e: e.mode),
+        ("status", lambda e: e.status),
+        ("model [kJ]", lambda e: _fmt(e.model_energy_J, 1e-3)),
+        ("model floored [kJ]", lambda e: _fmt(e.model_energy_floored_J, 1e-3)),
+        ("model identified [kJ]", lambda e: _fmt(e.model_energy_identified_J, 1e-3)),
         ("measured thrust [kJ]", lambda e: _fmt(meas(e, "thrust_power"), 1e-3)),
         ("measured drag [kJ]", lambda e: _fmt(meas(e, "drag_power"), 1e-3)),
         ("shaft [kJ]", lambda e: _fmt(meas(e, "shaft"), 1e-3)),
         ("electrical [kJ]", lambda e: _fmt(meas(e, "electrical"), 1e-3)),
         ("brake [kJ]", lambda e: _fmt(meas(e, "brake"), 1e-3)),
-        ("model error [%]", lambda e: _fmt(e.get("energy_error_pct"), 1.0, ".2f")),
-        ("floored error [%]", lambda e: _fmt(e.get("energy_error_floored_pct"), 1.0, ".2f")),
-        ("track error rms / max [m]", lambda e: f"{_fmt(e.get('track_error_rms_m'), 1.0, '.2f')} / {_fmt(e.get('track_error_max_m'), 1.0, '.2f')}"),
-        ("timing lag rms / max [s]", lambda e: f"{_fmt(e.get('timing_error_s'), 1.0, '.3f')} / {_fmt(_get(e, 'timing_error', 'lag_max_abs_s'), 1.0, '.3f')}"),
+        ("model error [%]", lambda e: _fmt(e.energy_error_pct, 1.0, ".2f")),
+        ("floored error [%]", lambda e: _fmt(e.energy_error_floored_pct, 1.0, ".2f")),
+        ("track error rms / max [m]", lambda e: f"{_fmt(e.track_error_rms_m, 1.0, '.2f')} / {_fmt(e.track_error_max_m, 1.0, '.2f')}"),
+        ("timing lag rms / max [s]", lambda e: f"{_fmt(e.timing_error_s, 1.0, '.3f')} / "
+                                              f"{_fmt(e.timing_error.lag_max_abs_s if e.timing_error else None, 1.0, '.3f')}"),
     ]
     return "\n".join([
         "Energies over each flight: the paper's model on the flown air-relative velocities (with the paper's c1, c2; floored at zero "
@@ -472,30 +405,20 @@ def flight_section(summary: Mapping[str, Any]) -> str | None:
     ])
 
 
-def airframes_section(summary: Mapping[str, Any]) -> str | None:
-    """Identified c1, c2 of each airframe: the drag-power fit (``identified``) and the thrust-power fit
-    (``identified_thrust``), their RMS residuals to three significant digits, stall speed and mass.
-
-    From ``summary["airframes"]``; older summaries without it fall back on each flight's entries.
-    None when neither exists.
-    """
-    frames: dict[str, Mapping[str, Any]] = {}
-    if isinstance(summary.get("airframes"), Mapping):
-        frames = {str(k): v for k, v in summary["airframes"].items() if isinstance(v, Mapping)}
-    for e in _flights(summary):
-        ac = e.get("aircraft")
-        if ac is not None and str(ac) not in frames and isinstance(e.get("identified"), Mapping):
-            frames[str(ac)] = {"identified": e.get("identified"), "identified_thrust": e.get("identified_thrust")}
-    if not frames:
+def airframes_section(summary: RunSummary) -> str | None:
+    """Identified c1, c2 of each airframe (``summary.airframes``): the drag-power fit (``identified``) and the
+    thrust-power fit (``identified_thrust``), their RMS residuals to three significant digits, stall speed and
+    mass. None without airframes."""
+    if not summary.airframes:
         return None
     headers = ["airframe", "mass [kg]", "stall speed [m/s]", "drag fit c1 [kg/m]", "drag fit c2 [kg m^3/s^4]",
                "drag fit rms [W]", "thrust fit c1 [kg/m]", "thrust fit c2 [kg m^3/s^4]", "thrust fit rms [W]"]
     rows = []
-    for name, a in frames.items():
-        d, t = a.get("identified"), a.get("identified_thrust")
-        rows.append([name, _fmt(a.get("mass_kg"), 1.0, ".2f"), _fmt(_get(d, "stall_speed_mps"), 1.0, ".2f"),
-                     _fmt(_get(d, "c1"), 1.0, ".4e"), _fmt(_get(d, "c2"), 1.0, ".1f"), _sig(_get(d, "fit_rms_W")),
-                     _fmt(_get(t, "c1"), 1.0, ".4e"), _fmt(_get(t, "c2"), 1.0, ".1f"), _sig(_get(t, "fit_rms_W"))])
+    for name, a in summary.airframes.items():
+        d, t = a.identified, a.identified_thrust
+        rows.append([name, _fmt(a.mass_kg, 1.0, ".2f"), _fmt(d.stall_speed_mps, 1.0, ".2f"),
+                     _fmt(d.c1, 1.0, ".4e"), _fmt(d.c2, 1.0, ".1f"), _sig(d.fit_rms_W),
+                     _fmt(t.c1, 1.0, ".4e"), _fmt(t.c2, 1.0, ".1f"), _sig(t.fit_rms_W)])
     return "\n".join([
         "Least-squares fits of P = c1 v^3 + c2 n^2 / v to trimmed level flights and coordinated turns in JSBSim: to the "
         "aerodynamic drag power (the airframe's c1, c2, used for the identified prediction and the re-plan) and to the "
@@ -508,15 +431,19 @@ def airframes_section(summary: Mapping[str, Any]) -> str | None:
 
 @dataclass(frozen=True)
 class Cell:
-    """A breakdown column: header, key path into a segment entry, scale to the shown unit, format."""
+    """A breakdown column: header, the segment's field (and, for ``measured_J``, its channel), scale to the shown unit, format."""
 
     header: str
     path: tuple[str, ...]
     scale: float
     fmt: str
 
+    def value(self, seg: SegmentEnergy) -> Any:
+        v = getattr(seg, self.path[0])
+        return v.get(self.path[1]) if len(self.path) > 1 else v
 
-#: The energy-breakdown columns, read from ``breakdown["segments"][NAME]`` (flight_sim.validation.SegmentEnergy).
+
+#: The energy-breakdown columns, read from each segment (flight_sim.validation.SegmentEnergy).
 BREAKDOWN_COLUMNS: tuple[Cell, ...] = (
     Cell("time [s]", ("time_s",), 1.0, ".2f"),
     Cell("time share [%]", ("time_share",), 100.0, ".1f"),
@@ -532,18 +459,10 @@ BREAKDOWN_COLUMNS: tuple[Cell, ...] = (
 )
 
 
-def _breakdown_rows(b: Mapping[str, Any]) -> list[tuple[str, Mapping[str, Any]]]:
-    """(label, segment entry): the segments, the total, then the turn split by along-track acceleration."""
-    rows: list[tuple[str, Mapping[str, Any]]] = []
-    segs = b.get("segments")
-    if isinstance(segs, Mapping):
-        rows += [(str(k), v) for k, v in segs.items() if isinstance(v, Mapping)]
-    if isinstance(b.get("total"), Mapping):
-        rows.append(("total", b["total"]))
-    detail = b.get("turn_detail")
-    if isinstance(detail, Mapping):
-        rows += [(str(k).replace("turn_", "turn: ", 1), v) for k, v in detail.items() if isinstance(v, Mapping)]
-    return rows
+def _breakdown_rows(b: EnergyBreakdown) -> list[tuple[str, SegmentEnergy]]:
+    """(label, segment): the segments, the total, then the turn split by along-track acceleration."""
+    return ([(s.segment, s) for s in b.segments] + [("total", b.total)]
+            + [(s.segment.replace("turn_", "turn: ", 1), s) for s in b.turn_detail])
 
 
 def _share(fraction: Any) -> str:
@@ -551,50 +470,51 @@ def _share(fraction: Any) -> str:
     return "share n/a: the model does not under-predict" if v is None else f"{100 * v:.1f} % of the gap"
 
 
-def breakdown_table(entry: Mapping[str, Any]) -> str:
+def breakdown_table(entry: FlightEntry) -> str:
     """One flight's energy by segment (straight, turn, accelerating, decelerating, total, and the turn split
     into accelerating / decelerating / steady) and the attribution of its gap; "n/a" text without a breakdown."""
-    b = entry.get("breakdown")
-    if not isinstance(b, Mapping):
-        return f"No energy breakdown for this flight (status: {entry.get('status', NA)}): n/a."
-    rows = [[label, *(_fmt(_get(seg, *c.path), c.scale, c.fmt) for c in BREAKDOWN_COLUMNS)] for label, seg in _breakdown_rows(b)]
+    b = entry.breakdown
+    if b is None:
+        return f"No energy breakdown for this flight (status: {entry.status}): n/a."
+    rows = [[label, *(_fmt(c.value(seg), c.scale, c.fmt) for c in BREAKDOWN_COLUMNS)] for label, seg in _breakdown_rows(b)]
     table = _table(["segment", *(c.header for c in BREAKDOWN_COLUMNS)], rows)
     attribution = (
-        f"Gap (measured thrust work - model): {_fmt(b.get('gap_J'), 1e-3)} kJ; credited by the model as recovered "
-        f"(floored - model): {_fmt(b.get('credited_J'), 1e-3)} kJ ({_share(b.get('credited_share'))}); "
-        f"brake dissipation: {_fmt(b.get('brake_J'), 1e-3)} kJ ({_share(b.get('brake_share'))}); "
-        f"regenerated: {_fmt(b.get('regenerated_J'), 1e-3)} kJ; residual (measured thrust - floored): "
-        f"{_fmt(b.get('residual_J'), 1e-3)} kJ. Log-integrated thrust work against the meter's: "
-        f"{_fmt(b.get('log_vs_meter_pct'), 1.0, '.3f')} %."
+        f"Gap (measured thrust work - model): {_fmt(b.gap_J, 1e-3)} kJ; credited by the model as recovered "
+        f"(floored - model): {_fmt(b.credited_J, 1e-3)} kJ ({_share(b.credited_share)}); "
+        f"brake dissipation: {_fmt(b.brake_J, 1e-3)} kJ ({_share(b.brake_share)}); "
+        f"regenerated: {_fmt(b.regenerated_J, 1e-3)} kJ; residual (measured thrust - floored): "
+        f"{_fmt(b.residual_J, 1e-3)} kJ. Log-integrated thrust work against the meter's: "
+        f"{_fmt(b.log_vs_meter_pct, 1.0, '.3f')} %."
     )
     return "\n".join([table, "", attribution])
 
 
-def _breakdown_flights(summary: Mapping[str, Any]) -> list[tuple[str, str, Mapping[str, Any] | None]]:
+def _breakdown_flights(summary: RunSummary) -> list[tuple[str, str, FlightEntry | None]]:
     """(name, caption, entry or None): the primary flight, and for every other airframe the primary plan
     and its re-plan, in the primary flight's mode."""
-    prim = _primary(summary)
+    prim = summary.primary_flight
     if prim is None:
         return []
-    plan, mode = prim.get("plan"), prim.get("mode")
-    out: list[tuple[str, str, Mapping[str, Any] | None]] = [(_flight_name(prim), "the primary flight", prim)]
+    plan, mode = prim.plan, prim.mode
+    out: list[tuple[str, str, FlightEntry | None]] = [(prim.name, "the primary flight", prim)]
     for ac in _other_airframes(summary):
         name = f"{plan}-{ac}-{mode}"
-        out.append((name, f"the {plan} plan on the {ac}", _find_flight(summary, name)))
+        out.append((name, f"the {plan} plan on the {ac}", summary.find_flight(name)))
         rp = _replan(summary, ac)
-        if rp is not None and rp.get("plan"):
-            name = f"{rp['plan']}-{ac}-{mode}"
-            out.append((name, f"Algorithm 1 re-planned for the {ac}", _find_flight(summary, name)))
+        if rp is not None and rp.plan:
+            name = f"{rp.plan}-{ac}-{mode}"
+            out.append((name, f"Algorithm 1 re-planned for the {ac}", summary.find_flight(name)))
     return out
 
 
-def breakdown_section(summary: Mapping[str, Any]) -> str | None:
+def breakdown_section(summary: RunSummary) -> str | None:
     """The energy breakdown of the primary flight and of the other airframes' flights (:func:`breakdown_table`)."""
     chosen = _breakdown_flights(summary)
     if not chosen:
         return None
-    b = _get(summary, "flight", "breakdown", "thresholds")
-    turn, accel = _fmt(_get(b, "turn_mps2"), 1.0, ".2g"), _fmt(_get(b, "accel_mps2"), 1.0, ".2g")
+    b = summary.flight.breakdown if summary.flight is not None else None
+    turn = _fmt(b.thresholds.get("turn_mps2") if b else None, 1.0, ".2g")
+    accel = _fmt(b.thresholds.get("accel_mps2") if b else None, 1.0, ".2g")
     lines = [
         f"Each step of the flight log is a turn when its normal acceleration exceeds {turn} m/s^2, else accelerating or "
         f"decelerating when its along-track acceleration exceeds +/-{accel} m/s^2, else straight. *Credited* is the "
@@ -607,39 +527,37 @@ def breakdown_section(summary: Mapping[str, Any]) -> str | None:
     return "\n".join(lines)
 
 
-def stall_section(summary: Mapping[str, Any]) -> str | None:
+def stall_section(summary: RunSummary) -> str | None:
     """Per airframe and plan, where the plan asks for less than margin x the airframe's stall speed (``stall_check``);
     a generated verdict per airframe. None when no flight carries a stall check."""
-    seen: dict[tuple[str, str], Mapping[str, Any]] = {}
-    for e in _flights(summary):
-        key = (str(e.get("aircraft", NA)), str(e.get("plan", NA)))
-        if key not in seen and isinstance(e.get("stall_check"), Mapping):
-            seen[key] = e["stall_check"]
+    seen: dict[tuple[str, str], StallCheck] = {}
+    for e in summary.all_flights:
+        if (e.aircraft, e.plan) not in seen and e.stall_check is not None:
+            seen[(e.aircraft, e.plan)] = e.stall_check
     if not seen:
         return None
     headers = ["airframe", "plan", "stall speed [m/s]", "margin", "limit [m/s]", "min planned speed [m/s]",
                "slots below [%]", "below, with load factor [%]", "time below [s]", "verdict"]
     rows = []
     for (ac, plan), sc in seen.items():
-        verdict = _stall_verdict(sc)
-        rows.append([ac, plan, _fmt(sc.get("stall_speed_mps"), 1.0, ".2f"), _fmt(sc.get("margin"), 1.0, ".2f"),
-                     _fmt(sc.get("limit_mps"), 1.0, ".2f"), _fmt(sc.get("min_speed_mps"), 1.0, ".2f"),
-                     _pct(sc.get("fraction_below")), _pct(sc.get("fraction_below_turning")),
-                     _fmt(sc.get("time_below_s"), 1.0, ".1f"), verdict])
-    prim = _primary(summary)
-    primary_plan = None if prim is None else prim.get("plan")
+        rows.append([ac, plan, _fmt(sc.stall_speed_mps, 1.0, ".2f"), _fmt(sc.margin, 1.0, ".2f"),
+                     _fmt(sc.limit_mps, 1.0, ".2f"), _fmt(sc.min_speed_mps, 1.0, ".2f"),
+                     _pct(sc.fraction_below), _pct(sc.fraction_below_turning),
+                     _fmt(sc.time_below_s, 1.0, ".1f"), _stall_verdict(sc)])
+    prim = summary.primary_flight
+    primary_plan = None if prim is None else prim.plan
     verdicts = []
     for ac in dict.fromkeys(k[0] for k in seen):
-        below = [(plan, sc) for (a, plan), sc in seen.items() if a == ac and (_num(sc.get("fraction_below")) or 0) > 0]
+        below = [(plan, sc) for (a, plan), sc in seen.items() if a == ac and (_num(sc.fraction_below) or 0) > 0]
         total = sum(1 for a, _ in seen if a == ac)
         sc_primary = seen.get((ac, str(primary_plan)))
-        frac = _num(_get(sc_primary, "fraction_below"))
+        frac = None if sc_primary is None else _num(sc_primary.fraction_below)
         text = f"- {ac}: {len(below)} of {total} plans ask for speeds below the limit"
         if below:
-            text += " (" + ", ".join(f"{p} {_pct(sc.get('fraction_below'))} %" for p, sc in below) + " of the slots)"
+            text += " (" + ", ".join(f"{p} {_pct(sc.fraction_below)} %" for p, sc in below) + " of the slots)"
         if frac is not None and frac > 0:
-            text += (f"; the {primary_plan} plan's slowest speed is {_fmt(sc_primary.get('min_speed_mps'), 1.0, '.1f')} m/s "
-                     f"against a limit of {_fmt(sc_primary.get('limit_mps'), 1.0, '.1f')} m/s: the {ac} cannot fly the "
+            text += (f"; the {primary_plan} plan's slowest speed is {_fmt(sc_primary.min_speed_mps, 1.0, '.1f')} m/s "
+                     f"against a limit of {_fmt(sc_primary.limit_mps, 1.0, '.1f')} m/s: the {ac} cannot fly the "
                      "paper's slow loops as planned (flown anyway; see the track error above)")
         verdicts.append(text + ".")
     return "\n".join([
@@ -652,51 +570,49 @@ def stall_section(summary: Mapping[str, Any]) -> str | None:
     ])
 
 
-def _stall_verdict(sc: Mapping[str, Any]) -> str:
-    """"below the limit" (1 g), "below in turns" (only with the load factor), "above the high limit", "ok" or n/a."""
-    below, turning = _num(sc.get("fraction_below")), _num(sc.get("fraction_below_turning"))
-    if below is not None and below > 0:
+def _stall_verdict(sc: StallCheck) -> str:
+    """"below the limit" (1 g), "below in turns" (only with the load factor), "above the high limit" or "ok"."""
+    if sc.fraction_below > 0:
         return "below the limit"
-    if turning is not None and turning > 0:
+    if sc.fraction_below_turning > 0:
         return "below in turns"
-    if sc.get("slots_above"):
+    if sc.slots_above:
         return "above the high limit"
-    ok = sc.get("ok")
-    return "ok" if ok is True or (ok is None and below == 0) else NA
+    return "ok"
 
 
-def replanned_section(summary: Mapping[str, Any]) -> str | None:
-    """``summary["replanned"]``: the scenario re-planned for each airframe (its identified c1, c2, v_min from its
+def replanned_section(summary: RunSummary) -> str | None:
+    """``summary.replanned``: the scenario re-planned for each airframe (its identified c1, c2, v_min from its
     stall speed, v_max from its envelope) and how the plan fares, modelled and flown. None without it."""
-    rp_all = summary.get("replanned")
-    if not isinstance(rp_all, Mapping) or not rp_all:
+    if not summary.replanned:
         return None
-    prim = _primary(summary)
-    mode = str(prim.get("mode")) if prim is not None else "tracking"
+    prim = summary.primary_flight
+    mode = prim.mode if prim is not None else "tracking"
     headers = ["airframe", "plan", "scenario", "c1 [kg/m]", "c2 [kg m^3/s^4]", "v_min [m/s]", "v_min / stall speed",
                "v_max [m/s]", "model EE [bit/J]", f"flown EE, {mode} [bit/J]", "status"]
     rows = []
-    for ac, rp in rp_all.items():
-        if not isinstance(rp, Mapping):
-            continue
-        plan = rp.get("plan")
-        vmin, stall = _num(rp.get("v_min_mps")), _stall_speed(summary, str(ac))
-        flight = _find_flight(summary, f"{plan}-{ac}-{mode}") if plan else None
-        status = rp.get("status") or (flight.get("status", NA) if flight is not None else "not flown")
-        rows.append([str(ac), str(plan) if plan else NA, str(rp.get("scenario", NA)), _fmt(rp.get("c1_kg_per_m"), 1.0, ".4e"),
-                     _fmt(rp.get("c2_kg_m3_per_s4"), 1.0, ".1f"), _fmt(vmin, 1.0, ".2f"),
-                     _fmt(vmin / stall if vmin is not None and stall else None, 1.0, ".2f"), _fmt(rp.get("v_max_mps"), 1.0, ".2f"),
-                     _fmt(_get(summary, "plans", str(plan), "ee_bit_per_J"), 1.0, ".1f") if plan else NA,
-                     _fmt(_ranking_plan(summary, str(ac), mode, str(plan), "flown_ee_bit_per_J"), 1.0, ".1f") if plan else NA,
-                     str(status)])
+    for ac, rp in summary.replanned.items():
+        plan = rp.plan
+        vmin, stall = _num(rp.v_min_mps), _stall_speed(summary, ac)
+        flight = summary.find_flight(f"{plan}-{ac}-{mode}") if plan else None
+        status = rp.status or (flight.status if flight is not None else "not flown")
+        own = summary.plan(plan) if plan else None
+        rows.append([ac, plan if plan else NA, rp.scenario if rp.scenario is not None else NA, _fmt(rp.c1_kg_per_m, 1.0, ".4e"),
+                     _fmt(rp.c2_kg_m3_per_s4, 1.0, ".1f"), _fmt(vmin, 1.0, ".2f"),
+                     _fmt(vmin / stall if vmin is not None and stall else None, 1.0, ".2f"), _fmt(rp.v_max_mps, 1.0, ".2f"),
+                     _fmt(own.ee_bit_per_J if own is not None else None, 1.0, ".1f") if plan else NA,
+                     _fmt(_flown_ee(summary, ac, mode, plan), 1.0, ".1f") if plan else NA,
+                     status])
     notes = []
-    for ac, rp in rp_all.items():
-        plan = _get(rp, "plan")
-        sc = _get(_find_flight(summary, f"{plan}-{ac}-{mode}"), "stall_check") if plan else None
-        vmin, below, turning = _num(_get(sc, "min_speed_mps")), _num(_get(sc, "fraction_below")), _num(_get(sc, "fraction_below_turning"))
+    for ac, rp in summary.replanned.items():
+        e = summary.find_flight(f"{rp.plan}-{ac}-{mode}") if rp.plan else None
+        sc = None if e is None else e.stall_check
+        if sc is None:
+            continue
+        vmin, below, turning = _num(sc.min_speed_mps), _num(sc.fraction_below), _num(sc.fraction_below_turning)
         if None not in (vmin, below, turning):
-            notes.append(f"- {plan} on the {ac}: slowest planned speed {vmin:.2f} m/s against a 1 g limit of "
-                         f"{_fmt(_get(sc, 'limit_mps'), 1.0, '.2f')} m/s; {100 * below:.1f} % of its slots below it, "
+            notes.append(f"- {rp.plan} on the {ac}: slowest planned speed {vmin:.2f} m/s against a 1 g limit of "
+                         f"{_fmt(sc.limit_mps, 1.0, '.2f')} m/s; {100 * below:.1f} % of its slots below it, "
                          f"{100 * turning:.1f} % below it with the load factor of the planned turns.")
     return "\n".join([
         "Algorithm 1 planned for each airframe, flight-aware (no free braking), with its identified c1, c2 (drag-power fit), "
@@ -723,8 +639,8 @@ class FlightAwareComparison:
     mode: str
     paper_plan: str
     plan: str
-    paper_flight: Mapping[str, Any] | None
-    aware_flight: Mapping[str, Any]
+    paper_flight: FlightEntry | None
+    aware_flight: FlightEntry
     paper_flown_ee_bit_per_J: float | None
     aware_flown_ee_bit_per_J: float | None
     paper_error_pct: float | None
@@ -735,7 +651,7 @@ class FlightAwareComparison:
     @property
     def ranked(self) -> bool:
         """Both flights flew their plans (status ok), so their flown EE compare."""
-        return self.paper_flight is not None and _ok(self.paper_flight) and _ok(self.aware_flight)
+        return self.paper_flight is not None and self.paper_flight.ok and self.aware_flight.ok
 
     @property
     def gain_pct(self) -> float | None:
@@ -744,38 +660,35 @@ class FlightAwareComparison:
         return 100.0 * (a / p - 1.0) if a and p and self.ranked else None
 
 
-def flight_aware_comparisons(summary: Mapping[str, Any], paper_plan: str = "algorithm1") -> list[FlightAwareComparison]:
-    """Every airframe with a flight-aware plan (``summary["replanned"][AIRFRAME]["plan"]`` =
+def flight_aware_comparisons(summary: RunSummary, paper_plan: str = "algorithm1") -> list[FlightAwareComparison]:
+    """Every airframe with a flight-aware plan (``summary.replanned[AIRFRAME].plan`` =
     ``flight_aware_AIRFRAME``), in each mode it was flown, against ``paper_plan`` on the same airframe."""
-    rp_all = summary.get("replanned")
-    if not isinstance(rp_all, Mapping):
-        return []
     out = []
-    for ac, rp in rp_all.items():
-        plan = _get(rp, "plan")
-        if not isinstance(plan, str) or not plan.startswith("flight_aware_"):
+    for ac, rp in (summary.replanned or {}).items():
+        plan = rp.plan
+        if plan is None or not plan.startswith("flight_aware_"):
             continue
         for mode in ("tracking", "mission"):
-            paper_e, aware_e = _find_flight(summary, f"{paper_plan}-{ac}-{mode}"), _find_flight(summary, f"{plan}-{ac}-{mode}")
+            paper_e, aware_e = summary.find_flight(f"{paper_plan}-{ac}-{mode}"), summary.find_flight(f"{plan}-{ac}-{mode}")
             if aware_e is None:
                 continue
-            paper_err = _num(paper_e.get("own_model_error_pct")) if paper_e is not None and _finished(paper_e) else None
+            paper_err = _num(paper_e.own_model_error_pct) if paper_e is not None and paper_e.finished else None
             out.append(FlightAwareComparison(
-                str(ac), mode, paper_plan, plan, paper_e, aware_e,
-                _ranking_plan(summary, str(ac), mode, paper_plan, "flown_ee_bit_per_J"),
-                _ranking_plan(summary, str(ac), mode, plan, "flown_ee_bit_per_J"),
-                paper_err, _num(aware_e.get("own_model_error_pct")) if _finished(aware_e) else None,
-                _num(_get(paper_e, "measured_energy_J", "brake")), _num(_get(aware_e, "measured_energy_J", "brake"))))
+                ac, mode, paper_plan, plan, paper_e, aware_e,
+                _flown_ee(summary, ac, mode, paper_plan), _flown_ee(summary, ac, mode, plan),
+                paper_err, _num(aware_e.own_model_error_pct) if aware_e.finished else None,
+                _num(paper_e.measured_energy_J.get("brake")) if paper_e is not None else None,
+                _num(aware_e.measured_energy_J.get("brake"))))
     return out
 
 
-def flight_aware_table(summary: Mapping[str, Any]) -> str | None:
+def flight_aware_table(summary: RunSummary) -> str | None:
     """:func:`flight_aware_comparisons` as a table (a flight that is not ranked shows its status, the
     gain "not ranked"); None without flight-aware flights."""
     rows = []
     for c in flight_aware_comparisons(summary):
-        def flown(ee: float | None, e: Mapping[str, Any] | None) -> str:
-            return _fmt(ee, 1.0, ".0f") if ee and (e is None or _ok(e)) else str(_get(e, "status") or NA)
+        def flown(ee: float | None, e: FlightEntry | None) -> str:
+            return _fmt(ee, 1.0, ".0f") if ee and (e is None or e.ok) else (e.status if e is not None else NA)
 
         gain = c.gain_pct
         rows.append([c.aircraft, c.mode, flown(c.paper_flown_ee_bit_per_J, c.paper_flight),
@@ -793,7 +706,7 @@ def flight_aware_table(summary: Mapping[str, Any]) -> str | None:
     return _table(headers, rows, text_columns=2)
 
 
-def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
+def flight_aware_section(summary: RunSummary) -> str | None:
     """Each airframe's flight-aware plan (eta = 0, its own coefficients and limits) against the
     paper-model plan on the same airframe (:func:`flight_aware_table`: flown EE, each plan's own
     model against the measured thrust work, brake energy), and the decelerations each plan asks
@@ -802,18 +715,14 @@ def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
     if table is None:
         return None
     decel = []
-    for ac, rp in (summary.get("replanned") or {}).items():
-        d = _get(rp, "deceleration")
-        if isinstance(d, Mapping):
-            for p, prof in d.items():
-                if not isinstance(prof, Mapping):
-                    continue
-                decel.append(
-                    f"- {p} on the {ac}: hardest deceleration {_fmt(prof.get('max_decel_mps2'), 1.0, '.2f')} m/s^2 against "
-                    f"{_fmt(prof.get('drag_decel_at_mean_speed_mps2'), 1.0, '.2f')} m/s^2 that drag alone sheds at its mean "
-                    f"airspeed; {_pct(prof.get('fraction_beyond_drag'))} % of its slots brake harder than drag, "
-                    f"{_pct(prof.get('coasting_fraction'))} % coast at the drag limit; the brakes must take "
-                    f"{_fmt(prof.get('braking_J'), 1e-3, '.2f')} kJ per lap.")
+    for ac, rp in (summary.replanned or {}).items():
+        for p, prof in (rp.deceleration or {}).items():
+            decel.append(
+                f"- {p} on the {ac}: hardest deceleration {_fmt(prof.max_decel_mps2, 1.0, '.2f')} m/s^2 against "
+                f"{_fmt(prof.drag_decel_at_mean_speed_mps2, 1.0, '.2f')} m/s^2 that drag alone sheds at its mean "
+                f"airspeed; {_pct(prof.fraction_beyond_drag)} % of its slots brake harder than drag, "
+                f"{_pct(prof.coasting_fraction)} % coast at the drag limit; the brakes must take "
+                f"{_fmt(prof.braking_J, 1e-3, '.2f')} kJ per lap.")
     return "\n".join([
         "Algorithm 1 planned for each airframe with the energy it will really spend: no free braking (eta = 0, the "
         "required energy floored per quarter slot), the airframe's identified c1, c2 (drag-power fit) and mass, "
@@ -827,36 +736,34 @@ def flight_aware_section(summary: Mapping[str, Any]) -> str | None:
     ])
 
 
-def calibration_table(summary: Mapping[str, Any]) -> str | None:
-    """``summary["calibration"]`` (``uavrelay calibrate``) as a table: each iteration's coefficients,
+def calibration_table(summary: RunSummary) -> str | None:
+    """``summary.calibration`` (``uavrelay calibrate``) as a table: each iteration's coefficients,
     plan EE, flown EE, own-model error, track error, the coefficients fitted to its flight log with
     their 95 % intervals, and its status. None without it."""
-    cal = summary.get("calibration")
-    if not isinstance(cal, list) or not cal:
+    if not summary.calibration:
         return None
     headers = ["iteration", "c1 planned [kg/m]", "c2 planned [kg m^3/s^4]", "plan EE [bit/J]", "flown EE [bit/J]",
                "own model vs thrust work", "track RMS [m]", "c1 fitted (95 %)", "c2 fitted (95 %)", "status"]
     rows = []
-    for r in cal:
-        fit = r.get("fitted") or {}
-        ci1, ci2 = fit.get("c1_ci95") or [None, None], fit.get("c2_ci95") or [None, None]
-        err = _num(r.get("own_model_error_pct"))
-        rows.append([str(r.get("iteration")), _fmt(r.get("c1_kg_per_m"), 1.0, ".4e"), _fmt(r.get("c2_kg_m3_per_s4"), 1.0, ".1f"),
-                     _fmt(r.get("plan_ee_bit_per_J"), 1.0, ".1f"), _fmt(r.get("flown_ee_bit_per_J"), 1.0, ".1f"),
-                     f"{err:+.1f} %" if err is not None else NA, _fmt(r.get("track_error_rms_m"), 1.0, ".1f"),
-                     f"{_fmt(fit.get('c1_kg_per_m'), 1.0, '.4e')} [{_fmt(ci1[0], 1.0, '.4e')}, {_fmt(ci1[1], 1.0, '.4e')}]" if fit else NA,
-                     f"{_fmt(fit.get('c2_kg_m3_per_s4'), 1.0, '.1f')} [{_fmt(ci2[0], 1.0, '.1f')}, {_fmt(ci2[1], 1.0, '.1f')}]" if fit else NA,
-                     str(r.get("status", NA))])
+    for r in summary.calibration:
+        fit = r.fitted
+        err = _num(r.own_model_error_pct)
+        rows.append([str(r.iteration), _fmt(r.c1_kg_per_m, 1.0, ".4e"), _fmt(r.c2_kg_m3_per_s4, 1.0, ".1f"),
+                     _fmt(r.plan_ee_bit_per_J, 1.0, ".1f"), _fmt(r.flown_ee_bit_per_J, 1.0, ".1f"),
+                     f"{err:+.1f} %" if err is not None else NA, _fmt(r.track_error_rms_m, 1.0, ".1f"),
+                     f"{_fmt(fit.c1_kg_per_m, 1.0, '.4e')} [{_fmt(fit.c1_ci95[0], 1.0, '.4e')}, {_fmt(fit.c1_ci95[1], 1.0, '.4e')}]" if fit else NA,
+                     f"{_fmt(fit.c2_kg_m3_per_s4, 1.0, '.1f')} [{_fmt(fit.c2_ci95[0], 1.0, '.1f')}, {_fmt(fit.c2_ci95[1], 1.0, '.1f')}]" if fit else NA,
+                     r.status])
     return _table(headers, rows, text_columns=1)
 
 
-def calibration_section(summary: Mapping[str, Any]) -> str | None:
+def calibration_section(summary: RunSummary) -> str | None:
     """The calibration loop (:func:`calibration_table`) with what it does and whether it settled.
-    None without ``summary["calibration"]``."""
+    None without ``summary.calibration``."""
     table = calibration_table(summary)
     if table is None:
         return None
-    verdict = ("The flown EE settled (changed by less than 1 %)." if summary.get("calibration_converged")
+    verdict = ("The flown EE settled (changed by less than 1 %)." if summary.calibration_converged
                else "The flown EE did not settle within the iterations allowed.")
     return "\n".join([
         "Plan (flight-aware, eta = 0) -> fly -> fit c1, c2 to the flight's own log (thrust power, the kinetic and "
@@ -864,18 +771,17 @@ def calibration_section(summary: Mapping[str, Any]) -> str | None:
         "", table, "", verdict])
 
 
-def calibration_report(summary: Mapping[str, Any]) -> str:
+def calibration_report(summary: RunSummary) -> str:
     """``report.md`` of a ``uavrelay calibrate`` run."""
     section = calibration_section(summary) or "No iteration finished."
-    return (f"# uavrelay calibration: {summary.get('aircraft', NA)} on {summary.get('scenario', NA)}\n\n"
+    return (f"# uavrelay calibration: {summary.aircraft or NA} on {summary.scenario or NA}\n\n"
             f"## The calibration loop\n\n{section}\n")
 
 
-def ranking_section(summary: Mapping[str, Any]) -> str | None:
-    """Per airframe and mode (``summary["rankings"]``): the plans ranked by EE as the model predicts and as flown,
+def ranking_section(summary: RunSummary) -> str | None:
+    """Per airframe and mode (``summary.rankings``): the plans ranked by EE as the model predicts and as flown,
     Kendall tau, and each plan's EE both ways. None without rankings."""
-    rankings = summary.get("rankings")
-    if not isinstance(rankings, Mapping) or not rankings:
+    if not summary.rankings:
         return None
     lines = ["Model EE: the plan's worst-case secrecy over the model energy of its own scenario (the paper's c1, c2; "
              "the airframe's identified ones for a re-plan). Flown EE: the worst-case secrecy "
@@ -883,42 +789,35 @@ def ranking_section(summary: Mapping[str, Any]) -> str | None:
              "secrecy and changes only the energy. Failed flights are listed, not ranked."]
     headers = ["plan", "status", "model EE [bit/J]", "flown EE [bit/J]", "planned secrecy / measured [bit/J]",
                "model rank", "flown rank", "track error rms [m]"]
-    for key, r in rankings.items():
-        if not isinstance(r, Mapping):
-            continue
-        model_order = [str(p) for p in (r.get("model_order") or [])]
-        flown_order = [str(p) for p in (r.get("flown_order") or [])]
-        agree = {True: "the orders agree", False: "the orders differ"}.get(r.get("agree"), "agreement n/a")
+    for key, r in summary.rankings.items():
+        model_order, flown_order = list(r.model_order), list(r.flown_order)
+        agree = "the orders agree" if r.agree else "the orders differ"
         lines += ["", f"### {key}", "",
                   f"Model order: {', '.join(model_order) or NA}. Flown order: {', '.join(flown_order) or NA}. "
-                  f"Kendall tau = {_fmt(r.get('kendall_tau'), 1.0, '.3f')} (1: the same order, -1: reversed; {agree}); "
-                  f"against the planned-secrecy order {_fmt(r.get('kendall_tau_planned_secrecy'), 1.0, '.3f')}.", ""]
-        plans = r.get("plans") if isinstance(r.get("plans"), Mapping) else {}
+                  f"Kendall tau = {_fmt(r.kendall_tau, 1.0, '.3f')} (1: the same order, -1: reversed; {agree}); "
+                  f"against the planned-secrecy order {_fmt(r.kendall_tau_planned_secrecy, 1.0, '.3f')}.", ""]
         rows = []
-        for plan, p in plans.items():
-            p = p if isinstance(p, Mapping) else {}
-            rows.append([str(plan), str(p.get("status", NA)), _fmt(p.get("model_ee_bit_per_J"), 1.0, ".1f"),
-                         _fmt(p.get("flown_ee_bit_per_J"), 1.0, ".1f"), _fmt(p.get("planned_secrecy_flown_ee_bit_per_J"), 1.0, ".1f"),
-                         str(model_order.index(plan) + 1) if plan in model_order else NA,
-                         str(flown_order.index(plan) + 1) if plan in flown_order else NA,
-                         _fmt(p.get("track_error_rms_m"), 1.0, ".2f")])
+        for p in r.plans:
+            rows.append([p.plan, p.status, _fmt(p.model_ee_bit_per_J, 1.0, ".1f"),
+                         _fmt(p.flown_ee_bit_per_J, 1.0, ".1f"), _fmt(p.planned_secrecy_flown_ee_bit_per_J, 1.0, ".1f"),
+                         str(model_order.index(p.plan) + 1) if p.plan in model_order else NA,
+                         str(flown_order.index(p.plan) + 1) if p.plan in flown_order else NA,
+                         _fmt(p.track_error_rms_m, 1.0, ".2f")])
         lines.append(_table(headers, rows, text_columns=2) if rows else "No plans in this ranking: n/a.")
     return "\n".join(lines)
 
 
-def failures_section(summary: Mapping[str, Any]) -> str | None:
+def failures_section(summary: RunSummary) -> str | None:
     """Failed and not-tracked flights (and failed re-plans) with their status line; None without flights."""
-    flights = _flights(summary)
+    flights = summary.all_flights
     if not flights:
         return None
-    rows = [[_flight_name(e), str(e.get("status", NA))] for e in flights if not _ok(e)]
-    rp_all = summary.get("replanned")
-    if isinstance(rp_all, Mapping):
-        rows += [[f"re-plan for {ac}", str(rp.get("status"))] for ac, rp in rp_all.items()
-                 if isinstance(rp, Mapping) and str(rp.get("status", "ok")) != "ok"]
+    rows = [[e.name, e.status] for e in flights if not e.ok]
+    rows += [[f"re-plan for {ac}", rp.status] for ac, rp in (summary.replanned or {}).items()
+             if rp.status is not None and rp.status != "ok"]
     if not rows:
         return f"None: all {len(flights)} flights ended with status ok."
-    untracked = sum(_finished(e) and not _ok(e) for e in flights)
+    untracked = sum(e.finished and not e.ok for e in flights)
     lead = (f"{len(rows) - untracked} failure(s) and {untracked} flight(s) not tracked (finished far from their plan: "
             "measured, not ranked)" if untracked else f"{len(rows)} failure(s)")
     return "\n".join([f"{lead}; the other flights of the run completed.", "",
@@ -941,7 +840,7 @@ uavrelay builds the corrected model of docs/model.md, not the paper's algebra; R
 MISSION_ENERGY_ROWS = 12   # legs shown in the report; the rest are in mission_energy.csv
 
 
-def mission_energy_section(summary: Mapping[str, Any], run_dir: str | Path) -> str | None:
+def mission_energy_section(summary: RunSummary, run_dir: str | Path) -> str | None:
     """The mission's energy budget from ``run_dir/mission_energy.csv`` (mavlink_bridge.mission_energy):
     per leg (the first MISSION_ENERGY_ROWS) and the total, predicted electrical energy [Wh] and
     battery share [%]; None without the file."""
@@ -970,10 +869,10 @@ def mission_energy_section(summary: Mapping[str, Any], run_dir: str | Path) -> s
         table_rows.append([f"... {len(legs) - MISSION_ENERGY_ROWS} more", "", "", "", "", "", ""])
     table_rows.append(["**total**", "", _fmt(total["length_m"], fmt=".0f"), "", "", _fmt(total["energy_Wh"], fmt=".2f"),
                        _fmt(total["battery_pct"], fmt=".2f")])
-    names = list(summary.get("airframes") or {})
-    model = _get(summary, "airframes", names[0], "identified_electrical") if names else None
+    names = list(summary.airframes or {})
+    model = summary.airframes[names[0]].identified_electrical if names else None
     source = (f"{names[0]}'s identified electrical power (p0 + e1 v^3 + e2 n^2/v fitted to its trims, RMS "
-              f"{_sig(model.get('fit_rms_W'))} W)" if isinstance(model, Mapping) else "the airframe's identified electrical power")
+              f"{_sig(model.fit_rms_W)} W)" if model is not None else "the airframe's identified electrical power")
     intro = (f"Predicted for the exported mission (`mission_energy.csv`; one lap of a looped mission) from {source}: "
              "each leg straight at its commanded airspeed, then the turn onto the next leg at the bank limit, its speed "
              "change's kinetic energy paid by thrust (slowing down never below no thrust work); battery "
@@ -996,7 +895,7 @@ def _figure_lines(run_dir: Path, figures: Sequence[str | Path]) -> list[str]:
     return lines
 
 
-def render_report(summary: Mapping[str, Any], figures: Sequence[str | Path] = (), *, run_dir: str | Path = ".",
+def render_report(summary: RunSummary, figures: Sequence[str | Path] = (), *, run_dir: str | Path = ".",
                   title: str | None = None) -> str:
     """The report as markdown text (see the module docstring); figure links are relative to ``run_dir``."""
     d = Path(run_dir)
@@ -1038,9 +937,9 @@ def render_report(summary: Mapping[str, Any], figures: Sequence[str | Path] = ()
     return "\n".join(out).rstrip() + "\n"
 
 
-def write_report(run_dir: str | Path, summary: Mapping[str, Any], figures: Sequence[str | Path] = (), *,
+def write_report(run_dir: str | Path, summary: RunSummary, figures: Sequence[str | Path] = (), *,
                  title: str | None = None) -> Path:
-    """Write ``run_dir/report.md`` atomically from the summary dict and the figure paths; returns its path.
+    """Write ``run_dir/report.md`` atomically from the run's summary and the figure paths; returns its path.
 
     ``figures``: PNG paths (absolute, or relative to ``run_dir``), embedded in the given order.
     """
@@ -1087,5 +986,5 @@ def write_run_outputs(run: RunDirectory, contents: RunContents, *, primary: str 
     if summary is not None and summary.all_flights:
         figs.append(plot_energy_predicted_vs_measured(summary.all_flights, run.figures_dir / "flight_energy.png"))
     t2 = time.perf_counter()
-    report = write_report(run.root, summary.to_json() if summary is not None else {}, figs)
+    report = write_report(run.root, summary if summary is not None else RunSummary(), figs)
     return RunOutputs(rrd, tuple(figs), report, t1 - t0, t2 - t1, time.perf_counter() - t2)
