@@ -127,7 +127,7 @@ def test_without_a_calibration_run_the_calibration_block_is_kept(run, cal, tmp_p
 
 def test_the_numbers_come_from_the_summary(run):
     res = rr.load_results(run)
-    s = res.summary
+    s = res.summary.to_json()  # the file's values, by key
     b = rr.render_blocks(res)
     run_text = b["run"].replace("\n", " ")
     assert ("(83 s, 72 s of it planning; 12 of 13 flights completed; zeng_ee-aerosonde-tracking failed: stalled at "
@@ -150,7 +150,7 @@ def test_the_numbers_come_from_the_summary(run):
     assert its[0] > its[2] and its[1] > its[2]
     assert f"Pricing braking costs iterations: {its[0]} and {its[1]} against algorithm1's {its[2]}" in note
     flights = [line.split(" | ")[0].lstrip("| ") for line in b["flights"].splitlines()[2:]]
-    assert flights == rr.readme_flights(s) == [
+    assert flights == rr.readme_flights(res.summary) == [
         "algorithm1-paper_uav-tracking", "circular-paper_uav-tracking", "flight_aware_paper_uav-paper_uav-tracking",
         "algorithm1-paper_uav-mission", "algorithm1-aerosonde-tracking", "circular-aerosonde-tracking",
         "flight_aware_aerosonde-aerosonde-tracking"]
@@ -210,7 +210,7 @@ def test_the_flight_aware_paragraph_follows_the_numbers(run, tmp_path):
     """The headline numbers are the comparison's (report.flight_aware_comparisons): the gain on the
     primary airframe, the own-model errors against the 3 % goal, the deceleration profiles, the brake."""
     res = rr.load_results(run)
-    s = res.summary
+    s = res.summary.to_json()  # the file's values, by key
     table, text = rr.flight_aware_block(res).split("\n\n", 1)
     text = text.replace("\n", " ")
     flown = {k: s["rankings"]["paper_uav-tracking"]["plans"][k]["flown_ee_bit_per_J"] for k in ("algorithm1", "flight_aware_paper_uav")}
@@ -258,7 +258,7 @@ def test_the_flight_aware_paragraph_follows_the_numbers(run, tmp_path):
 def test_the_calibration_block_holds_every_iteration(run, cal, tmp_path):
     res = rr.load_results(run, cal)
     block = rr.calibration_block(res)
-    records = res.calibration["calibration"]
+    records = res.calibration.to_json()["calibration"]
     rows = [line for line in block.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert [r.split(" | ")[0].lstrip("| ") for r in rows] == [str(r["iteration"]) for r in records]
     for row, r in zip(rows, records):
@@ -270,7 +270,7 @@ def test_the_calibration_block_holds_every_iteration(run, cal, tmp_path):
     assert "gives c1 = 0.01395 kg/m and c2 = 1236 kg m^3/s^4" in text
     change = 100 * (records[2]["flown_ee_bit_per_J"] / records[1]["flown_ee_bit_per_J"] - 1)
     assert f"settled in 3 plan-fly-fit rounds: iteration 2 (planned with c1 = 0.01411 kg/m" in text and f"{change:+.2f} %" in text
-    flown = res.summary["rankings"]["aerosonde-tracking"]["plans"]["flight_aware_aerosonde"]["flown_ee_bit_per_J"]
+    flown = res.summary.to_json()["rankings"]["aerosonde-tracking"]["plans"]["flight_aware_aerosonde"]["flown_ee_bit_per_J"]
     assert f"`flight_aware_aerosonde`, planned with the trim identification's c1, c2, flies at {flown:.0f} bit/J" in text
     unsettled = make_calibration(tmp_path / "unsettled", calibration_converged=False)
     text = rr.calibration_block(rr.load_results(run, unsettled)).replace("\n", " ")

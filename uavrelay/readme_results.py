@@ -33,16 +33,17 @@ import re
 import sys
 import textwrap
 from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from planner.errors import InputError
 from planner.files import atomic_write_text
 
-from mavlink_bridge.run_summary import RunSummary
+from flight_sim.validation import DecelerationProfile, FlightEntry
+from mavlink_bridge.run_summary import AirframeRecord, CalibrationRecord, PlanEntry, RunSummary
 
-from .report import NA, PAPER_TABLE_I, _fmt, _num, _table, calibration_table, flight_aware_comparisons, flight_aware_table
+from .report import (NA, PAPER_TABLE_I, _flown_ee, _fmt, _num, _other_airframes, _ratio, _replan, _table, calibration_table,
+                     flight_aware_comparisons, flight_aware_table)
 from .summary import read_summary
 
 __all__ = ["BLOCKS", "ReadmeResultsError", "Results", "load_results", "render_blocks", "rewrite", "rewrite_readme",
@@ -63,33 +64,21 @@ class ReadmeResultsError(InputError):
 
 @dataclass(frozen=True)
 class Results:
-    """A validate run as the generator reads it: its directory and summary (``record``, typed, and
-    ``summary``, its JSON values, which the prose below still reads by key); optionally a
+    """A validate run as the generator reads it: its directory and summary; optionally a
     ``uavrelay calibrate`` run's directory and summary (None: not given)."""
 
     run_dir: Path
-    record: RunSummary
+    summary: RunSummary
     calibration_dir: Path | None = None
-    calibration_record: RunSummary | None = None
+    calibration: RunSummary | None = None
 
-    @cached_property
-    def summary(self) -> Mapping[str, Any]:
-        return self.record.to_json()
-
-    @cached_property
-    def calibration(self) -> Mapping[str, Any] | None:
-        return None if self.calibration_record is None else self.calibration_record.to_json()
-
-    def need(self, *keys: str) -> float:
-        """The number at ``summary[k1][k2]...``; a :class:`ReadmeResultsError` naming the path if absent."""
-        return _need(_get(self.summary, *keys), "summary." + ".".join(keys))
-
-    def flight(self, name: str) -> Mapping[str, Any]:
-        e = _find_flight(self.summary, name)
+    def flight(self, name: str) -> FlightEntry:
+        """The flight ``name`` (``PLAN-AIRCRAFT-MODE``), which must have flown its plan."""
+        e = self.summary.find_flight(name)
         if e is None:
-            raise ReadmeResultsError(f"summary: no flight '{name}' (flights: {', '.join(_flight_name(f) for f in _flights(self.summary))})")
-        if not _ok(e):
-            raise ReadmeResultsError(f"summary: flight '{name}' {e.get('status', NA)}; the README's prose needs it flown")
+            raise ReadmeResultsError(f"summary: no flight '{name}' (flights: {', '.join(f.name for f in self.summary.all_flights)})")
+        if not e.ok:
+            raise ReadmeResultsError(f"summary: flight '{name}' {e.status}; the README's prose needs it flown")
         return e
 
 
@@ -124,98 +113,6 @@ def load_results(run_dir: str | Path, calibration_dir: str | Path | None = None)
     return Results(d, summary, c, cal)
 
 
-# --------------------------------------------------------------------------------------------
-# The prose below still reads the summary's JSON values by key (Results.summary); these readers
-# of it are the generator's own (the report reads the typed summary).
-
-
-def _ratio(entry: Mapping[str, Any], summary: Mapping[str, Any]) -> float | None:
-    r = _num(entry.get("ratio_to_bound"))
-    if r is not None:
-        return r
-    ee, cap = _num(entry.get("ee_bit_per_J")), _num((summary.get("bound") or {}).get("ee_max_bit_per_J"))
-    return ee / cap if ee is not None and cap else None
-
-
-def _flights(summary: Mapping[str, Any]) -> list[Mapping[str, Any]]:
-    flights = summary.get("flights")
-    if isinstance(flights, Sequence) and not isinstance(flights, (str, bytes)) and flights:
-        return [e for e in flights if isinstance(e, Mapping)]
-    return [summary["flight"]] if isinstance(summary.get("flight"), Mapping) else []
-
-
-def _get(d: Any, *keys: str) -> Any:
-    """``d[k1][k2]...``, or None when a level is missing or not a mapping (older or partial summaries)."""
-    for k in keys:
-        if not isinstance(d, Mapping):
-            return None
-        d = d.get(k)
-    return d
-
-
-def _flight_name(e: Mapping[str, Any]) -> str:
-    """The flight's ``name`` (the ``flights/NAME.parquet`` stem), or ``plan-aircraft-mode`` for older summaries."""
-    name = e.get("name")
-    return str(name) if name else f"{e.get('plan', NA)}-{e.get('aircraft', NA)}-{e.get('mode', NA)}"
-
-
-def _find_flight(summary: Mapping[str, Any], name: str) -> Mapping[str, Any] | None:
-    for e in _flights(summary):
-        if _flight_name(e) == name:
-            return e
-    return None
-
-
-def _primary(summary: Mapping[str, Any]) -> Mapping[str, Any] | None:
-    prim = summary.get("flight")
-    if isinstance(prim, Mapping):
-        return prim
-    flights = _flights(summary)
-    return flights[0] if flights else None
-
-
-def _ok(e: Mapping[str, Any]) -> bool:
-    """The flight flew its plan (status "ok"): ranked, and its numbers describe the plan."""
-    return e.get("status") == "ok"
-
-
-def _finished(e: Mapping[str, Any]) -> bool:
-    """The flight ran to its end, tracked or not ("not tracked: ..."): its energies are measured."""
-    return _ok(e) or str(e.get("status", "")).startswith("not tracked")
-
-
-def _error_pct(e: Mapping[str, Any], pct_key: str, model_key: str) -> float | None:
-    """The summary's error percentage, or (older summaries) ``100 (model - measured) / measured`` from its energies."""
-    pct = _num(e.get(pct_key))
-    if pct is not None:
-        return pct
-    model, measured = _num(e.get(model_key)), _num(_get(e, "measured_energy_J", "thrust_power"))
-    return 100.0 * (model - measured) / measured if model is not None and measured else None
-
-
-def _airframe_names(summary: Mapping[str, Any]) -> list[str]:
-    """Airframes in the order ``summary["airframes"]`` lists them, then any other that flew."""
-    frames = summary.get("airframes")
-    names = [str(n) for n in frames] if isinstance(frames, Mapping) else []
-    for e in _flights(summary):
-        ac = e.get("aircraft")
-        if ac is not None and str(ac) not in names:
-            names.append(str(ac))
-    return names
-
-
-def _other_airframes(summary: Mapping[str, Any]) -> list[str]:
-    """The airframes other than the primary flight's (the realistic ones, re-planned for)."""
-    prim = _primary(summary)
-    primary_ac = None if prim is None else prim.get("aircraft")
-    return [n for n in _airframe_names(summary) if n != primary_ac]
-
-
-def _replan(summary: Mapping[str, Any], aircraft: str) -> Mapping[str, Any] | None:
-    rp = _get(summary, "replanned", aircraft)
-    return rp if isinstance(rp, Mapping) else None
-
-
 def _wrap(text: str) -> str:
     """A paragraph hard-wrapped at 100 characters like the rest of README.md (words never split)."""
     return textwrap.fill(text, width=100, break_long_words=False, break_on_hyphens=False)
@@ -226,11 +123,26 @@ def _within(pct: float) -> str:
     return f"{math.ceil(abs(pct) * 10 - 1e-9) / 10:.1f}"
 
 
-def _primary_flight(r: Results) -> Mapping[str, Any]:
-    prim = _primary(r.summary)
+def _primary_flight(r: Results) -> FlightEntry:
+    prim = r.summary.primary_flight
     if prim is None:
         raise ReadmeResultsError("summary: no primary flight ('flight')")
-    return r.flight(_flight_name(prim))
+    return r.flight(prim.name)
+
+
+def _airframe(r: Results, aircraft: str) -> AirframeRecord:
+    """``summary.airframes[aircraft]`` (a :class:`ReadmeResultsError` naming it when absent)."""
+    a = (r.summary.airframes or {}).get(aircraft)
+    if a is None:
+        raise ReadmeResultsError(f"summary.airframes.{aircraft}: missing; regenerate from a `uavrelay validate` run of this version")
+    return a
+
+
+def _plan_entry(r: Results, plan: str) -> PlanEntry:
+    e = r.summary.plan(plan)
+    if e is None:
+        raise ReadmeResultsError(f"summary.plans.{plan}: missing; regenerate from a `uavrelay validate` run of this version")
+    return e
 
 
 # --------------------------------------------------------------------------------------------
@@ -240,16 +152,17 @@ def _primary_flight(r: Results) -> Mapping[str, Any]:
 def run_paragraph(r: Results) -> str:
     """Where the numbers come from: the run's wall time, its planning share, whether the plans
     came from the cache, the flights that completed, and how many of those were not tracked."""
-    wall, planning = r.need("wall_seconds"), r.need("planning_wall_seconds")
-    plans = r.summary.get("plans") or {}
-    cached = sum(bool(e.get("cached")) for e in plans.values())
+    wall = _need(r.summary.wall_seconds, "summary.wall_seconds")
+    planning = _need(r.summary.planning_wall_seconds, "summary.planning_wall_seconds")
+    plans = r.summary.plans or {}
+    cached = sum(bool(e.cached) for e in plans.values())
     source = "" if not cached else (", every plan from the plan cache" if cached == len(plans) else f", {cached} of {len(plans)} plans from the plan cache")
-    flights = _flights(r.summary)
-    failed = [e for e in flights if not _finished(e)]
-    untracked = sum(_finished(e) and not _ok(e) for e in flights)
+    flights = r.summary.all_flights
+    failed = [e for e in flights if not e.finished]
+    untracked = sum(e.finished and not e.ok for e in flights)
     done = (f"all {len(flights)} flights completed" if not failed else
             f"{len(flights) - len(failed)} of {len(flights)} flights completed; "
-            + ", ".join(f"{_flight_name(e)} {e.get('status', NA)}" for e in failed))
+            + ", ".join(f"{e.name} {e.status}" for e in failed))
     text = (f"The numbers in this section come from one `uavrelay validate` run on this machine ({wall:.0f} s, "
             f"{planning:.0f} s of it planning{source}; {done}); every one of them is recomputed by each run into "
             "`summary.json` and `report.md`, which also holds the energy split by flight segment, the stall checks, the "
@@ -262,12 +175,13 @@ def run_paragraph(r: Results) -> str:
 
 def bound_paragraph(r: Results) -> str:
     """The EE bound (MODEL.md item 11) against the paper's claim."""
-    se, cap = r.need("bound", "secrecy_se_max"), r.need("bound", "ee_max_bit_per_J")
-    p_min, v_star = r.need("bound", "min_power_W"), r.need("bound", "min_power_speed_mps")
-    point = _get(r.summary, "bound", "point_m")
-    if not (isinstance(point, Sequence) and len(point) == 2):
-        raise ReadmeResultsError(f"summary.bound.point_m: {point!r}, expected [east_m, north_m]")
-    x, y = (_need(c, "summary.bound.point_m") for c in point)  # shown as round(x): an int, never "-0"
+    b = r.summary.bound
+    if b is None:
+        raise ReadmeResultsError("summary.bound: missing; regenerate from a `uavrelay validate` run of this version")
+    se, cap = _need(b.secrecy_se_max, "summary.bound.secrecy_se_max"), _need(b.ee_max_bit_per_J, "summary.bound.ee_max_bit_per_J")
+    p_min = _need(b.min_power_W, "summary.bound.min_power_W")
+    v_star = _need(b.min_power_speed_mps, "summary.bound.min_power_speed_mps")
+    x, y = (_need(c, "summary.bound.point_m") for c in b.point_m)  # shown as round(x): an int, never "-0"
     paper = PAPER_TABLE_I["algorithm1"].ee_kbit_per_J
     head = "**The paper's Table I cannot be reached.**" if cap / 1e3 < paper else "**The paper's Table I is within the bound.**"
     return _wrap(f"{head} The best per-slot worst-case secrecy anywhere in the plane is {se:.3f} bit/s/Hz (at ({round(x)}, {round(y)}) m, "
@@ -281,17 +195,17 @@ def plans_table(r: Results) -> str:
     italics, then a note on the plans priced with their own energy model (no ratio to the bound,
     which is the paper model's)."""
     s = r.summary
+    plans = s.plans or {}
     rows, own = [], []
-    for name, e in (s.get("plans") or {}).items():
-        model = e.get("energy_model")
-        if isinstance(model, Mapping):
+    for name, e in plans.items():
+        if e.energy_model is not None:
             own.append(name)
-        ratio = "-" if isinstance(model, Mapping) else _fmt(_ratio(e, s), 1.0, ".3f")
-        rows.append([name, _fmt(e.get("avg_speed_mps"), 1.0, ".2f"), _fmt(e.get("avg_accel_mps2"), 1.0, ".2f"),
-                     f"{_fmt(e.get('user_rate_bps'), 1e-6, '.2f')} / {_fmt(e.get('adversary_rate_bps'), 1e-6, '.2f')}",
-                     _fmt(e.get("avg_power_W"), 1.0, ".1f"), _fmt(e.get("ee_bit_per_J"), 1e-3, ".3f"),
-                     ratio, f"{e.get('iterations', NA)}, {_fmt(e.get('seconds'), 1.0, '.1f')}"])
-    cap = _num(_get(s, "bound", "ee_max_bit_per_J"))
+        ratio = "-" if e.energy_model is not None else _fmt(_ratio(e, s), 1.0, ".3f")
+        rows.append([name, _fmt(e.avg_speed_mps, 1.0, ".2f"), _fmt(e.avg_accel_mps2, 1.0, ".2f"),
+                     f"{_fmt(e.user_rate_bps, 1e-6, '.2f')} / {_fmt(e.adversary_rate_bps, 1e-6, '.2f')}",
+                     _fmt(e.avg_power_W, 1.0, ".1f"), _fmt(e.ee_bit_per_J, 1e-3, ".3f"),
+                     ratio, f"{e.iterations}, {_fmt(e.seconds, 1.0, '.1f')}"])
+    cap = _num(s.bound.ee_max_bit_per_J) if s.bound is not None else None
     for p in PAPER_TABLE_I.values():
         # Zeng's designs are not secure: the paper gives no adversary rate and no secrecy EE to bound.
         secure = p.adversary_rate_Mbps > 0
@@ -304,14 +218,14 @@ def plans_table(r: Results) -> str:
     table = _table(headers, rows)
     if not own:
         return table
-    etas = sorted({_fmt(_get(s, "plans", n, "energy_model", "eta"), 1.0, "g") for n in own})
+    etas = sorted({_fmt(plans[n].energy_model.eta, 1.0, "g") for n in own})
     their = "their" if len(own) > 1 else "its"
     note = (f"{', '.join(f'`{n}`' for n in own)}: priced with {their} own energy model "
             f"(eta = {' / '.join(etas)}: no free braking; the airframe's identified c1, c2 and mass), so "
             f"{their} power and EE are not the paper model's and the bound (the paper model's) gives no ratio.")
-    ref = (s.get("plans") or {}).get("algorithm1")
-    its = [_num(_get(s, "plans", n, "iterations")) for n in own]
-    ref_its = _num(ref.get("iterations")) if isinstance(ref, Mapping) else None
+    ref = plans.get("algorithm1")
+    its = [_num(plans[n].iterations) for n in own]
+    ref_its = _num(ref.iterations) if ref is not None else None
     if ref_its is not None and None not in its:
         # Iterations, not seconds: the seconds are wall times of plans solved side by side in
         # worker processes on a shared machine, so they do not compare one plan's cost with another's.
@@ -327,7 +241,7 @@ def baselines_paragraph(r: Results) -> str:
     from planner.scenario import load_scenario
 
     z = circular_optimum(load_scenario("zeng2017"))
-    robust, naive = r.need("plans", "algorithm1", "ee_bit_per_J"), r.need("plans", "non_robust", "ee_bit_per_J")
+    robust, naive = _plan_entry(r, "algorithm1").ee_bit_per_J, _plan_entry(r, "non_robust").ee_bit_per_J
     gain = 100.0 * (robust / naive - 1.0)
     verb = "buys" if gain >= 0 else "costs"
     return _wrap("The paper's \"circular\" row is Zeng & Zhang's *non-secure* single-user optimum: our "
@@ -344,11 +258,12 @@ def _plan(r: Results, plan: str):
     return Trajectory.load(r.run_dir / "plans" / f"{plan}.json")
 
 
-def _deceleration(r: Results, aircraft: str, plan: str) -> Mapping[str, Any]:
+def _deceleration(r: Results, aircraft: str, plan: str) -> DecelerationProfile:
     """``summary.replanned[aircraft].deceleration[plan]`` (flight_sim.validation.deceleration_profile
     of the plan on the airframe's identified c1, c2 and mass)."""
-    d = _get(r.summary, "replanned", aircraft, "deceleration", plan)
-    if not isinstance(d, Mapping):
+    rp = _replan(r.summary, aircraft)
+    d = None if rp is None else (rp.deceleration or {}).get(plan)
+    if d is None:
         raise ReadmeResultsError(f"summary.replanned.{aircraft}.deceleration.{plan}: missing; regenerate from a "
                                  "`uavrelay validate` run of this version")
     return d
@@ -357,24 +272,25 @@ def _deceleration(r: Results, aircraft: str, plan: str) -> Mapping[str, Any]:
 def paper_model_paragraph(r: Results) -> str:
     """The primary flight: the paper's model against measured thrust work, the brake, the floored prediction."""
     e = _primary_flight(r)
-    plan, ac = str(e["plan"]), str(e["aircraft"])
-    err = _need(_error_pct(e, "energy_error_pct", "model_energy_J"), "primary flight energy_error_pct")
-    ferr = _need(_error_pct(e, "energy_error_floored_pct", "model_energy_floored_J"), "primary flight energy_error_floored_pct")
-    thrust = _need(_get(e, "measured_energy_J", "thrust_power"), "primary flight measured_energy_J.thrust_power")
-    brake = _need(_get(e, "measured_energy_J", "brake"), "primary flight measured_energy_J.brake")
-    model, rms = _need(e.get("model_energy_J"), "primary flight model_energy_J"), _need(e.get("track_error_rms_m"), "primary flight track_error_rms_m")
-    c1, c2 = r.need("airframes", ac, "identified", "c1"), r.need("airframes", ac, "identified", "c2")
+    plan, ac = e.plan, e.aircraft
+    err = _need(e.energy_error_pct, "primary flight energy_error_pct")
+    ferr = _need(e.energy_error_floored_pct, "primary flight energy_error_floored_pct")
+    thrust = _need(e.measured_energy_J.get("thrust_power"), "primary flight measured_energy_J.thrust_power")
+    brake = _need(e.measured_energy_J.get("brake"), "primary flight measured_energy_J.brake")
+    model, rms = _need(e.model_energy_J, "primary flight model_energy_J"), _need(e.track_error_rms_m, "primary flight track_error_rms_m")
+    ident = _airframe(r, ac).identified
+    c1, c2 = _need(ident.c1, f"summary.airframes.{ac}.identified.c1"), _need(ident.c2, f"summary.airframes.{ac}.identified.c2")
     scenario = _plan(r, plan).scenario  # the paper's coefficients are the plan's
     c1_paper, c2_paper = scenario.c1_kg_per_m, scenario.c2_kg_m3_per_s4
     ident_pct = 100.0 * max(abs(c1 / c1_paper - 1.0), abs(c2 / c2_paper - 1.0))
-    smooth = [_error_pct(f, "energy_error_pct", "model_energy_J")
-              for p in ("circular", "out_and_back") if (f := _find_flight(r.summary, f"{p}-{ac}-{e['mode']}")) and _ok(f)]
+    smooth = [_num(f.energy_error_pct)
+              for p in ("circular", "out_and_back") if (f := r.summary.find_flight(f"{p}-{ac}-{e.mode}")) is not None and f.ok]
     smooth = [x for x in smooth if x is not None]
     if len(smooth) < 2:
-        raise ReadmeResultsError(f"summary: the circular and out_and_back flights on {ac} ({e['mode']} mode) are needed")
+        raise ReadmeResultsError(f"summary: the circular and out_and_back flights on {ac} ({e.mode} mode) are needed")
     decel = _deceleration(r, ac, plan)
-    hardest = _need(decel.get("max_decel_mps2"), f"summary.replanned.{ac}.deceleration.{plan}.max_decel_mps2")
-    drag = _need(decel.get("drag_decel_at_mean_speed_mps2"), f"summary.replanned.{ac}.deceleration.{plan}.drag_decel_at_mean_speed_mps2")
+    hardest = _need(decel.max_decel_mps2, f"summary.replanned.{ac}.deceleration.{plan}.max_decel_mps2")
+    drag = _need(decel.drag_decel_at_mean_speed_mps2, f"summary.replanned.{ac}.deceleration.{plan}.drag_decel_at_mean_speed_mps2")
     direction = "under-predicts" if err < 0 else "over-predicts"
     return _wrap(f"**The paper's model {direction} the energy of its own optimised plans by {abs(err):.0f} %.** Flown in "
                  f"JSBSim on `{ac}`, an airframe whose drag polar reproduces the paper's c1, c2 exactly "
@@ -387,54 +303,54 @@ def paper_model_paragraph(r: Results) -> str:
                  f"{_within(max(abs(x) for x in smooth))} % of the model.")
 
 
-def readme_flights(summary: Mapping[str, Any]) -> list[str]:
+def readme_flights(summary: RunSummary) -> list[str]:
     """The flights the README's table shows, by name: on the primary airframe the primary plan, the
     circle and the airframe's flight-aware plan in the primary mode and the primary plan in every
     other mode; on every other airframe the primary plan, the circle and that airframe's
     flight-aware plan (``summary.replanned``) in the primary mode."""
-    prim = _primary(summary)
+    prim = summary.primary_flight
     if prim is None:
         return []
-    plan, ac, mode = str(prim.get("plan")), str(prim.get("aircraft")), str(prim.get("mode"))
+    plan, ac, mode = prim.plan, prim.aircraft, prim.mode
 
     def own(aircraft: str) -> list[str]:
         rp = _replan(summary, aircraft)
-        return [f"{rp['plan']}-{aircraft}-{mode}"] if rp is not None and "plan" in rp else []
+        return [f"{rp.plan}-{aircraft}-{mode}"] if rp is not None and rp.plan is not None else []
 
     names = [f"{plan}-{ac}-{mode}", f"circular-{ac}-{mode}", *own(ac)]
-    names += sorted({f"{plan}-{ac}-{e.get('mode')}" for e in _flights(summary) if e.get("aircraft") == ac and e.get("mode") != mode})
+    names += sorted({f"{plan}-{ac}-{e.mode}" for e in summary.all_flights if e.aircraft == ac and e.mode != mode})
     for other in _other_airframes(summary):
         names += [f"{plan}-{other}-{mode}", f"circular-{other}-{mode}", *own(other)]
-    return [n for n in names if _find_flight(summary, n) is not None]
+    return [n for n in names if summary.find_flight(n) is not None]
 
 
 def flights_table(r: Results) -> str:
     """Measured against modelled energy of the flights :func:`readme_flights` picks [kJ]; a flight
     that finished far from its plan shows its numbers with "not tracked" beside its track error."""
-    def with_error(e: Mapping[str, Any], model_key: str, pct_key: str) -> str:
-        pct = _error_pct(e, pct_key, model_key)
-        return f"{_fmt(e.get(model_key), 1e-3, '.1f')}" + (f" ({pct:+.1f} %)" if pct is not None else "")
+    def with_error(energy_J: float | None, pct: float | None) -> str:
+        pct = _num(pct)
+        return f"{_fmt(energy_J, 1e-3, '.1f')}" + (f" ({pct:+.1f} %)" if pct is not None else "")
 
     rows = []
     for name in readme_flights(r.summary):
-        e = _find_flight(r.summary, name)
-        if not _finished(e):
-            rows.append([name, str(e.get("status", NA)), *([NA] * 7)])
+        e = r.summary.find_flight(name)
+        if not e.finished:
+            rows.append([name, e.status, *([NA] * 7)])
             continue
-        meas = e.get("measured_energy_J") or {}
-        track = f"{_fmt(e.get('track_error_rms_m'), 1.0, '.1f')} / {_fmt(e.get('track_error_max_m'), 1.0, '.1f')}"
-        eta = _num(e.get("own_model_eta"))
-        own = "= paper model" if eta == 1.0 else f"{with_error(e, 'own_model_energy_J', 'own_model_error_pct')}, eta {_fmt(eta, 1.0, 'g')}"
-        matched = _num(e.get("own_model_measured_J"))
+        meas = e.measured_energy_J
+        track = f"{_fmt(e.track_error_rms_m, 1.0, '.1f')} / {_fmt(e.track_error_max_m, 1.0, '.1f')}"
+        eta = _num(e.own_model_eta)
+        own = "= paper model" if eta == 1.0 else f"{with_error(e.own_model_energy_J, e.own_model_error_pct)}, eta {_fmt(eta, 1.0, 'g')}"
+        matched = _num(e.own_model_measured_J)
         if eta != 1.0 and matched is not None:  # compared with the thrust work that model predicts (positive at eta 0)
-            pct = _num(e.get("own_model_error_pct"))
-            own = (f"{_fmt(e.get('own_model_energy_J'), 1e-3, '.1f')} vs {matched / 1e3:.1f}"
+            pct = _num(e.own_model_error_pct)
+            own = (f"{_fmt(e.own_model_energy_J, 1e-3, '.1f')} vs {matched / 1e3:.1f}"
                    + (f" ({pct:+.1f} %)" if pct is not None else "") + f", eta {_fmt(eta, 1.0, 'g')}")
-        rows.append([name, track if _ok(e) else f"{track} (not tracked)",
+        rows.append([name, track if e.ok else f"{track} (not tracked)",
                      _fmt(meas.get("thrust_power"), 1e-3, ".1f"), _fmt(meas.get("brake"), 1e-3, ".1f"),
-                     _fmt(meas.get("electrical"), 1e-3, ".1f"), with_error(e, "model_energy_J", "energy_error_pct"),
-                     with_error(e, "model_energy_floored_J", "energy_error_floored_pct"),
-                     _fmt(e.get("model_energy_identified_J"), 1e-3, ".1f"), own])
+                     _fmt(meas.get("electrical"), 1e-3, ".1f"), with_error(e.model_energy_J, e.energy_error_pct),
+                     with_error(e.model_energy_floored_J, e.energy_error_floored_pct),
+                     _fmt(e.model_energy_identified_J, 1e-3, ".1f"), own])
     headers = ["flight (plan-airframe-mode)", "track RMS / max [m]", "thrust work [kJ]", "brake [kJ]", "electrical [kJ]",
                "paper model [kJ]", "floored [kJ]", "identified c1, c2 [kJ]", "plan's own model [kJ] (vs the thrust work it predicts)"]
     return _table(headers, rows)
@@ -444,20 +360,20 @@ def _flight_aware_sentence(r: Results, ac: str, mode: str, stall_mps: float) -> 
     """How the airframe's flight-aware plan (``summary.replanned[ac]``, eta 0) flies: its limits,
     its track error and its own model against the measured thrust work."""
     rp = _replan(r.summary, ac)
-    if rp is None or "plan" not in rp:
-        status = NA if rp is None else rp.get("status", NA)
+    if rp is None or rp.plan is None:
+        status = NA if rp is None or rp.status is None else rp.status
         return f" No flight-aware plan was made for it ({status})."
-    name = f"{rp['plan']}-{ac}-{mode}"
-    own = _find_flight(r.summary, name)
+    name = f"{rp.plan}-{ac}-{mode}"
+    own = r.summary.find_flight(name)
     what = f"summary.replanned.{ac}"
-    v_min, a_max = _need(rp.get("v_min_mps"), f"{what}.v_min_mps"), _need(rp.get("a_max_mps2"), f"{what}.a_max_mps2")
-    eta = _need(rp.get("eta"), f"{what}.eta")
+    v_min, a_max = _need(rp.v_min_mps, f"{what}.v_min_mps"), _need(rp.a_max_mps2, f"{what}.a_max_mps2")
+    eta = _need(rp.eta, f"{what}.eta")
     head = (f" Planned flight-aware instead (Algorithm 1 with its own c1, c2 and mass, v_min = {v_min / stall_mps:.1f} x stall "
             f"speed, a_max = {a_max:.1f} m/s^2, recovery efficiency eta = {eta:g})")
-    if own is None or not _ok(own):
-        return head + f", its flight {NA if own is None else own.get('status', NA)}."
-    err = _need(own.get("own_model_error_pct"), f"flight {name} own_model_error_pct")
-    return (head + f", it gets a plan it tracks to {_need(own.get('track_error_rms_m'), f'flight {name} track_error_rms_m'):.1f} m RMS "
+    if own is None or not own.ok:
+        return head + f", its flight {NA if own is None else own.status}."
+    err = _need(own.own_model_error_pct, f"flight {name} own_model_error_pct")
+    return (head + f", it gets a plan it tracks to {_need(own.track_error_rms_m, f'flight {name} track_error_rms_m'):.1f} m RMS "
             f"whose energy its own model gets within {_within(err)} %: the model's shape is right for smooth flight; the "
             "paper's coefficients and its free braking are what break.")
 
@@ -467,33 +383,35 @@ def airframe_paragraph(r: Results) -> str:
     margin, how it flies that plan (its status: tracked, not tracked, failed), and how its
     flight-aware plan flies."""
     prim = _primary_flight(r)
-    plan, mode = str(prim["plan"]), str(prim["mode"])
+    plan, mode = prim.plan, prim.mode
     paragraphs = []
     for ac in _other_airframes(r.summary):
-        c1, c2 = r.need("airframes", ac, "identified", "c1"), r.need("airframes", ac, "identified", "c2")
-        stall = r.need("airframes", ac, "identified", "stall_speed_mps")
+        ident, what = _airframe(r, ac).identified, f"summary.airframes.{ac}.identified"
+        c1, c2 = _need(ident.c1, f"{what}.c1"), _need(ident.c2, f"{what}.c2")
+        stall = _need(ident.stall_speed_mps, f"{what}.stall_speed_mps")
         name = f"{plan}-{ac}-{mode}"
-        e = _find_flight(r.summary, name)
+        e = r.summary.find_flight(name)
         if e is None:
             raise ReadmeResultsError(f"summary: no flight '{name}'; the README's prose needs the primary plan flown on {ac}")
-        frac = _need(_get(e, "stall_check", "fraction_below"), f"flight {name} stall_check.fraction_below")
-        margin = _need(_get(e, "stall_check", "margin"), f"flight {name} stall_check.margin")
+        sc = e.stall_check
+        frac = _need(sc.fraction_below if sc else None, f"flight {name} stall_check.fraction_below")
+        margin = _need(sc.margin if sc else None, f"flight {name} stall_check.margin")
         label = AIRFRAME_LABELS.get(ac, f"The `{ac}` airframe")
         text = (f"{label} identifies as c1 = {c1:.3g} kg/m, c2 = {c2:.0f} kg m^3/s^4 and stalls at {stall:.0f} m/s: "
                 f"{100 * frac:.0f} % of the paper plan's slots are below {margin:.1f} times its stall speed, so its autopilot "
                 "(which keeps the angle of attack and the bank within a stall margin) ")
-        if not _finished(e):
-            text += f"cannot fly the paper plan: the flight {e.get('status', NA)}."
+        if not e.finished:
+            text += f"cannot fly the paper plan: the flight {e.status}."
         else:
-            rms = _need(e.get("track_error_rms_m"), f"flight {name} track_error_rms_m")
-            times = _need(_get(e, "measured_energy_J", "thrust_power"), f"flight {name} thrust work") / \
-                _need(e.get("model_energy_J"), f"flight {name} model_energy_J")
-            if _ok(e):
+            rms = _need(e.track_error_rms_m, f"flight {name} track_error_rms_m")
+            times = _need(e.measured_energy_J.get("thrust_power"), f"flight {name} thrust work") / \
+                _need(e.model_energy_J, f"flight {name} model_energy_J")
+            if e.ok:
                 text += (f"flies the paper plan late and wide ({rms:.0f} m RMS from the schedule) and spends {times:.1f} "
                          "times what the paper's model says.")
             else:
                 text += (f"cannot follow the paper plan: in {mode} mode it flies {rms:.0f} m RMS from its schedule (at most "
-                         f"{_need(e.get('track_error_max_m'), f'flight {name} track_error_max_m'):.0f} m), so the flight is "
+                         f"{_need(e.track_error_max_m, f'flight {name} track_error_max_m'):.0f} m), so the flight is "
                          f"reported `not tracked` and kept out of the EE ranking; its thrust work is {times:.1f} times what "
                          "the paper's model gives for the path it flew.")
         text += _flight_aware_sentence(r, ac, mode, stall)
@@ -514,13 +432,13 @@ def flight_aware_block(r: Results) -> str:
     flown EE gain on the primary airframe, how close each plan's own model comes to its flight,
     and the primary airframe's deceleration profiles (hardest deceleration against drag alone,
     the braking energy per lap) and measured brake energy."""
-    comps = flight_aware_comparisons(r.record)
-    table = flight_aware_table(r.record)
+    comps = flight_aware_comparisons(r.summary)
+    table = flight_aware_table(r.summary)
     if not comps or table is None:
         raise ReadmeResultsError("summary: no flight-aware plan was flown (summary.replanned[AIRFRAME].plan "
                                  "= flight_aware_AIRFRAME); regenerate from a `uavrelay validate` run of this version")
     prim = _primary_flight(r)
-    ac, mode, paper_plan = str(prim["aircraft"]), str(prim["mode"]), str(prim["plan"])
+    ac, mode, paper_plan = prim.aircraft, prim.mode, prim.plan
     head = next((c for c in comps if (c.aircraft, c.mode) == (ac, mode)), None)
     if head is None:
         raise ReadmeResultsError(f"summary: no flight-aware plan was flown on {ac} in {mode} mode (the primary flight's "
@@ -532,7 +450,7 @@ def flight_aware_block(r: Results) -> str:
         gain = head.gain_pct
         verdict = ("**Planning with the energy the airframe will really spend pays in flight.**" if gain > 0 else
                    "**Planning with the energy the airframe will really spend does not pay in flight here.**")
-        plan_ee = r.need("plans", head.plan, "ee_bit_per_J")
+        plan_ee = _need(_plan_entry(r, head.plan).ee_bit_per_J, f"summary.plans.{head.plan}.ee_bit_per_J")
         text = (f"{verdict} On `{ac}` in {mode} mode the flight-aware plan `{head.plan}` flies at "
                 f"{head.aware_flown_ee_bit_per_J:.0f} bit/J (planned: {plan_ee:.0f}) against {head.paper_flown_ee_bit_per_J:.0f} "
                 f"bit/J for the paper-model plan ({gain:+.0f} %)" + (f", and {gains}." if gains else "."))
@@ -572,8 +490,8 @@ def flight_aware_block(r: Results) -> str:
     d_paper, d_aware = _deceleration(r, ac, paper_plan), _deceleration(r, ac, head.plan)
     where = f"summary.replanned.{ac}.deceleration"
 
-    def num(d: Mapping[str, Any], plan: str, key: str) -> float:
-        return _need(d.get(key), f"{where}.{plan}.{key}")
+    def num(d: DecelerationProfile, plan: str, key: str) -> float:
+        return _need(getattr(d, key), f"{where}.{plan}.{key}")
 
     # The profiles' slot fractions (beyond drag, coasting) are not quoted: they compare the along-track
     # deceleration with the drag alone and leave out the slot's own kinetic term m |a|^2 dt / 2, which
@@ -602,16 +520,19 @@ def calibration_block(r: Results) -> str | None:
     if r.calibration is None:
         return None
     cal = r.calibration
-    records = [c for c in cal.get("calibration") or [] if isinstance(c, Mapping)]
-    table = calibration_table(r.calibration_record)
+    records = list(cal.calibration or ())
+    table = calibration_table(cal)
     if not records or table is None:
         raise ReadmeResultsError(f"calibration directory '{r.calibration_dir}': no iteration finished")
     first, last = records[0], records[-1]
     where = "calibration summary.calibration"
-    ac, scenario, mode = cal.get("aircraft", NA), cal.get("scenario", NA), cal.get("mode", NA)
+    ac, scenario, mode = cal.aircraft or NA, cal.scenario or NA, cal.mode or NA
 
-    def num(rec: Mapping[str, Any], *keys: str) -> float:
-        return _need(_get(rec, *keys), f"{where}[{rec.get('iteration')}].{'.'.join(keys)}")
+    def num(rec: CalibrationRecord, *keys: str) -> float:
+        value: Any = rec
+        for k in keys:  # a record's field, or the field of its fit
+            value = getattr(value, k) if value is not None else None
+        return _need(value, f"{where}[{rec.iteration}].{'.'.join(keys)}")
 
     text = (f"**The calibration loop closes plan -> fly -> identify -> re-plan.** `uavrelay calibrate --aircraft {ac}` "
             f"on the `{scenario}` scenario ({mode} mode) starts from the scenario's coefficients, c1 = {_sci(num(first, 'c1_kg_per_m'))} kg/m "
@@ -625,23 +546,23 @@ def calibration_block(r: Results) -> str | None:
         text += (f"; re-planned with them, the plan flies at {num(second, 'flown_ee_bit_per_J'):.0f} bit/J and its model "
                  f"is within {_within(num(second, 'own_model_error_pct'))} % of the flight")
     text += "."
-    if cal.get("calibration_converged") and len(records) > 1:
+    if cal.calibration_converged and len(records) > 1:
         before = records[-2]
         change = 100.0 * (num(last, "flown_ee_bit_per_J") / num(before, "flown_ee_bit_per_J") - 1.0)
-        text += (f" The flown EE settled in {len(records)} plan-fly-fit rounds: iteration {last.get('iteration')} "
+        text += (f" The flown EE settled in {len(records)} plan-fly-fit rounds: iteration {last.iteration} "
                  f"(planned with c1 = {num(last, 'c1_kg_per_m'):.4g} kg/m, c2 = {num(last, 'c2_kg_m3_per_s4'):.0f} kg m^3/s^4) "
-                 f"changed it by {change:+.2f} % from iteration {before.get('iteration')}, below the 1 % rule.")
+                 f"changed it by {change:+.2f} % from iteration {before.iteration}, below the 1 % rule.")
     else:
-        text += f" The flown EE did not settle within the {len(records)} rounds run (the last: {last.get('status', NA)})."
+        text += f" The flown EE did not settle within the {len(records)} rounds run (the last: {last.status})."
     # The validate run's flight-aware plan for the same airframe (coefficients from trimmed flights, not a log).
-    rp = _replan(r.summary, str(ac))
-    same = rp is not None and rp.get("plan") and rp.get("scenario") == f"{scenario}-{ac}"  # airframe_scenario's name
-    flown = _num(_get(r.summary, "rankings", f"{ac}-{mode}", "plans", str(rp.get("plan")), "flown_ee_bit_per_J")) if same else None
-    if flown is not None and _num(last.get("flown_ee_bit_per_J")) is not None:
+    rp = _replan(r.summary, ac)
+    same = rp is not None and rp.plan and rp.scenario == f"{scenario}-{ac}"  # airframe_scenario's name
+    flown = _flown_ee(r.summary, ac, mode, rp.plan) if same else None
+    if flown is not None and _num(last.flown_ee_bit_per_J) is not None:
         d = 100 * (num(last, "flown_ee_bit_per_J") / flown - 1)
-        text += (f" The validate run's `{rp['plan']}`, planned with the trim identification's c1, c2, flies at {flown:.0f} bit/J; "
+        text += (f" The validate run's `{rp.plan}`, planned with the trim identification's c1, c2, flies at {flown:.0f} bit/J; "
                  f"the loop's last plan flies {abs(d):.1f} % {'below' if d < 0 else 'above'} it.")
-    wall = _num(cal.get("wall_seconds"))
+    wall = _num(cal.wall_seconds)
     if wall is not None:
         text += f" The loop took {wall:.0f} s."
     return table + "\n\n" + _wrap(text)
@@ -658,9 +579,9 @@ def _sci(x: float) -> str:
 def electrical_paragraph(r: Results) -> str:
     """Electrical energy against thrust work, over every completed flight (tracked or not: both are measured)."""
     ratios = []
-    for e in _flights(r.summary):
-        thrust, electrical = _num(_get(e, "measured_energy_J", "thrust_power")), _num(_get(e, "measured_energy_J", "electrical"))
-        if _finished(e) and thrust and electrical is not None:
+    for e in r.summary.all_flights:
+        thrust, electrical = _num(e.measured_energy_J.get("thrust_power")), _num(e.measured_energy_J.get("electrical"))
+        if e.finished and thrust and electrical is not None:
             ratios.append(electrical / thrust)
     if not ratios:
         raise ReadmeResultsError("summary: no completed flight with electrical and thrust energy")
