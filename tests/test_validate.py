@@ -59,6 +59,10 @@ def test_validate_summary_holds_the_contract_keys(small_run) -> None:
     out, proc = small_run
     summary = json.loads((out / "summary.json").read_text())
     assert summary["format"] == "uavrelay.summary/1"
+    # the typed summary reads the file and writes it back key for key (mavlink_bridge.run_summary)
+    from mavlink_bridge.run_summary import RunSummary
+
+    assert json.loads(RunSummary.from_json_text((out / "summary.json").read_text()).to_json_text()) == summary
     for name, entry in summary["plans"].items():
         assert CONTRACT_PLAN_KEYS <= set(entry), name
     assert {"secrecy_se_max", "ee_max_bit_per_J"} <= set(summary["bound"])
