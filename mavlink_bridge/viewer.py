@@ -22,6 +22,7 @@ itself dies (``PR_SET_PDEATHSIG``).
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import socket
@@ -35,6 +36,7 @@ from typing import Any, Callable, TextIO
 
 from .recording import RecordingError, resolve_recording
 from planner.errors import RunFailure
+from planner.parallel import die_with_parent
 
 __all__ = [
     "DEFAULT_WEB_PORT",
@@ -134,14 +136,6 @@ def _answers(port: int) -> bool:
         return False
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """Linux: the kernel sends the viewer SIGTERM when the process that started it dies."""
-    import ctypes
-
-    PR_SET_PDEATHSIG = 1
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
 def start_viewer(target: str | Path, *, web: bool = False, port: int | None = None, **popen_kw: Any) -> tuple[subprocess.Popen, ViewerPorts]:
     """Start the viewer on ``target`` (run directory, .rrd; :func:`recording.resolve_recording`)
     without waiting; returns the process and its ports (:func:`viewer_ports`).
@@ -160,8 +154,8 @@ def start_viewer(target: str | Path, *, web: bool = False, port: int | None = No
         if _port_in_use(p):
             raise RecordingError(f"--port: 127.0.0.1:{p} is in use by another program; choose another with --port N")
     kw: dict[str, Any] = {"start_new_session": True, **popen_kw}
-    if sys.platform.startswith("linux"):
-        kw.setdefault("preexec_fn", _die_with_parent)
+    if sys.platform.startswith("linux"):  # the kernel sends the viewer SIGTERM when uavrelay dies, however it ends
+        kw.setdefault("preexec_fn", functools.partial(die_with_parent, os.getpid(), sig=signal.SIGTERM, ignore_sigint=False))
     return subprocess.Popen(viewer_command(rrd, web=web, ports=ports), **kw), ports
 
 

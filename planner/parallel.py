@@ -26,12 +26,13 @@ _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 _ORPHAN_POLL_S = 0.5
 
 
-def die_with_parent(parent_pid: int | None = None, *, ignore_sigint: bool = True) -> None:
+def die_with_parent(parent_pid: int | None = None, *, sig: int = signal.SIGKILL, ignore_sigint: bool = True) -> None:
     """Call first thing in a worker process: it then dies when the process that started it dies,
     however that one ends (SIGKILL included), so no worker outlives the command.
 
-    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` (the kernel kills this process when the thread
-    that started it ends; every starter here keeps that thread until the worker is reaped).
+    Linux: ``prctl(PR_SET_PDEATHSIG, sig)`` (the kernel sends ``sig``, default SIGKILL, when the
+    thread that started this process ends; every starter here keeps that thread until the worker
+    is reaped; it survives ``exec``, so a ``preexec_fn`` can give it to a program).
     The parent may have died before that call: ``parent_pid``, the pid that started this
     process, is then compared with :func:`os.getppid` and the worker exits at once if they
     differ (None: not checked, for a worker whose parent is a fork server). Elsewhere a daemon
@@ -46,7 +47,7 @@ def die_with_parent(parent_pid: int | None = None, *, ignore_sigint: bool = True
         try:
             import ctypes
 
-            armed = ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+            armed = ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
         except (OSError, AttributeError):
             armed = False
     if parent_pid is None:

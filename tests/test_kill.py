@@ -261,6 +261,50 @@ def test_a_rerun_into_the_same_directory_works(runs, lab: Lab, what: str) -> Non
     assert len(summary["plans"]) == 7 and len(summary["flights"]) == 14
 
 
+def _free_port_pair() -> int:
+    import socket
+
+    for _ in range(50):
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        if port < 65535:
+            with socket.socket() as a, socket.socket() as b:
+                try:
+                    a.bind(("127.0.0.1", port))
+                    b.bind(("127.0.0.1", port + 1))
+                    return port
+                except OSError:
+                    continue
+    raise AssertionError("no two free neighbouring ports on 127.0.0.1")
+
+
+@pytest.mark.slow
+def test_sigkill_of_view_takes_its_viewer_along(runs, lab: Lab) -> None:
+    """``uavrelay view --web`` runs the Rerun viewer in its own session; SIGKILL of uavrelay stops it."""
+    import select
+
+    proc = subprocess.Popen([sys.executable, "-m", "uavrelay", "view", "--web", "--port", str(_free_port_pair()),
+                             str(lab.out / "recording.rrd")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            env=dict(lab.env, DISPLAY="", WAYLAND_DISPLAY=""), text=True, start_new_session=True)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 60.0)
+        line = proc.stdout.readline() if ready else ""
+        assert line.startswith("Rerun web viewer:"), line
+        viewer = _members(proc.pid, set())
+        assert viewer, "no viewer process found"
+    finally:
+        proc.kill()
+        proc.wait()
+    end = time.monotonic() + GONE_S
+    while _alive(viewer) and time.monotonic() < end:
+        time.sleep(0.1)
+    left = _alive(viewer)
+    for pid in (int(p.split()[1]) for p in left):
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"the viewer outlived uavrelay view by {GONE_S:.0f} s: {left}"
+
+
 def test_a_killed_writers_temporary_file_goes_with_the_next_write(tmp_path: Path) -> None:
     """A writer SIGKILLed inside an atomic write leaves its temporary file; the next atomic write
     into that directory removes it, and keeps a live writer's."""
@@ -277,3 +321,54 @@ def test_a_killed_writers_temporary_file_goes_with_the_next_write(tmp_path: Path
     live.write_text("")
     atomic_write_text(tmp_path / "report.md", "x")
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live.name, "report.md"])
+
+
+FINALIZER_RUN = """
+import sys, time
+from uavrelay import cli
+
+def busy(seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        pass
+
+class Finalized:
+    def __del__(self):
+        busy(0.3)   # a signal raised in here would be printed and dropped by Python
+
+def work(args):
+    print("ready", file=sys.stderr, flush=True)
+    for _ in range(100):
+        Finalized()
+        busy(0.1)
+    print("not stopped", file=sys.stderr)
+    return 0
+
+cli._cmd_validate = work
+sys.exit(cli.main(["validate"]))
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_during_a_finalizer_still_stops_the_command(tmp_path: Path, sig: int) -> None:
+    """Python drops an exception raised in a ``__del__``; the CLI raises the signal's just after
+    the finalizer instead, so the command stops with its one line, well before STOP_DEADLINE_S."""
+    import select
+
+    proc = subprocess.Popen([sys.executable, "-c", FINALIZER_RUN], stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        ready, _, _ = select.select([proc.stderr], [], [], 60.0)
+        assert ready and proc.stderr.readline().strip() == "ready"
+        time.sleep(1.0)
+        sent = time.monotonic()
+        proc.send_signal(sig)
+        proc.wait(timeout=30.0)
+        stop_s = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = proc.stderr.read()
+    assert proc.returncode == 128 + sig, err
+    assert err.strip().splitlines() == [f"uavrelay validate: interrupted ({signal.Signals(sig).name})"], err
+    assert stop_s < 2.0, stop_s

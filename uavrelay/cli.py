@@ -13,8 +13,9 @@ import re
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
-from typing import NoReturn, Sequence
+from typing import Any, NoReturn, Sequence
 
 from planner.errors import InputError, RunFailure
 
@@ -642,19 +643,63 @@ class Interrupted(KeyboardInterrupt):
 
 #: The signals that stop a command: the line it prints names the signal, the exit status is 128 + its number.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-_stopping: dict[str, object] = {"command": "uavrelay", "signum": None}  # the command, and the signal whose clean-up runs
+#: The clean-up after a stop signal has this long [s] (it takes 0.3-2.5 s measured, workers
+#: stopped and files removed); then the command exits at once with the same line and status.
+#: This also holds when the signal's exception was lost (Python drops one raised inside a
+#: ``__del__`` or a finalizer). The workers die with the command (planner.parallel.die_with_parent).
+STOP_DEADLINE_S = 5.0
+_RETRY_S = 0.05  # a signal that came during a finalizer is raised this soon after it [s]
+# the command, the signal whose clean-up runs, its deadline (time.monotonic() [s]), whether it is
+# still to be raised (it came during a finalizer) and whether its line was printed
+_stopping: dict[str, Any] = {"command": "uavrelay", "signum": None, "deadline": 0.0, "pending": False, "printed": False}
 
 
 def _interrupted_line(signum: int) -> str:
     return f"{_stopping['command']}: interrupted ({signal.Signals(signum).name})"
 
 
-def _on_stop_signal(signum: int, frame: object) -> None:
+def _exit_now(signum: int) -> None:
+    if not _stopping["printed"]:
+        os.write(2, (_interrupted_line(signum) + "\n").encode())
+    os._exit(128 + signum)
+
+
+def _in_finalizer(frame: Any) -> bool:
+    """Whether ``frame`` runs in a ``__del__`` or a weakref finalizer, where Python would print
+    an exception raised by a signal handler and drop it ("Exception ignored in ...")."""
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "__del__" or code.co_filename.endswith(f"{os.sep}weakref.py"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _on_alarm(_sig: int, frame: Any) -> None:
+    """SIGALRM after a stop signal: past the deadline exit; else raise a pending signal once no
+    finalizer runs (the interval timer keeps trying every _RETRY_S)."""
+    signum = int(_stopping["signum"])
+    remaining_s = float(_stopping["deadline"]) - time.monotonic()
+    if remaining_s <= 0.0:
+        _exit_now(signum)
+    if _stopping["pending"] and not _in_finalizer(frame):
+        _stopping["pending"] = False
+        signal.setitimer(signal.ITIMER_REAL, remaining_s)
+        raise Interrupted(signum)
+
+
+def _on_stop_signal(signum: int, frame: Any) -> None:
     first = _stopping["signum"]
-    if isinstance(first, int):  # a second signal during the clean-up: stop at once (the workers die with this process)
-        os.write(2, (_interrupted_line(first) + "\n").encode())
-        os._exit(128 + first)
-    _stopping["signum"] = signum
+    if isinstance(first, int):  # a second signal during the clean-up: stop at once
+        _exit_now(first)
+    _stopping.update(signum=signum, deadline=time.monotonic() + STOP_DEADLINE_S)
+    if hasattr(signal, "setitimer"):
+        signal.signal(signal.SIGALRM, _on_alarm)
+        if _in_finalizer(frame):
+            _stopping["pending"] = True
+            signal.setitimer(signal.ITIMER_REAL, _RETRY_S, _RETRY_S)
+            return
+        signal.setitimer(signal.ITIMER_REAL, STOP_DEADLINE_S)
     raise Interrupted(signum)
 
 
@@ -663,16 +708,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     one line and exit 2, a :class:`RunFailure` one line and exit 1; anything else is a bug and
     keeps its traceback. SIGINT, SIGTERM and SIGHUP stop the command through the same clean-up
     (:class:`Interrupted`) with one line, ``uavrelay CMD: interrupted (SIGTERM)``, and exit
-    128 + the signal's number (130, 143, 129); a second signal during that clean-up exits at once."""
+    128 + the signal's number (130, 143, 129); a second signal during that clean-up, or a clean-up
+    longer than :data:`STOP_DEADLINE_S`, exits at once."""
     args = _parser().parse_args(argv)
     previous = {}
-    _stopping.update(command=f"uavrelay {args.command}", signum=None)
+    _stopping.update(command=f"uavrelay {args.command}", signum=None, pending=False, printed=False)
     if threading.current_thread() is threading.main_thread():
         previous = {sig: signal.signal(sig, _on_stop_signal) for sig in STOP_SIGNALS}
+        if hasattr(signal, "setitimer"):
+            previous[signal.SIGALRM] = signal.getsignal(signal.SIGALRM) or signal.SIG_DFL
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt as exc:
         signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        if signal.SIGALRM in previous:
+            signal.setitimer(signal.ITIMER_REAL, 0)  # the clean-up is done: no deadline exit after this line
+        _stopping["printed"] = True
         print(_interrupted_line(signum), file=sys.stderr)
         return 128 + signum
     except (InputError, RunFailure) as exc:
@@ -682,6 +733,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(one_line(f"uavrelay {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": ")), file=sys.stderr)
         return EXIT_BAD_INPUT if isinstance(exc, _BAD_PATH) else EXIT_FAILED
     finally:
+        if signal.SIGALRM in previous:
+            signal.setitimer(signal.ITIMER_REAL, 0)  # the deadline of a clean-up that finished
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
+import threading
 from concurrent.futures import Executor, Future
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
@@ -70,6 +72,8 @@ def dask_setup(worker: Any) -> None:
 
     parent = multiprocessing.parent_process()
     die_with_parent(parent.pid if parent is not None else None)
+    if hasattr(signal, "pthread_sigmask"):  # started by a thread that held them (_stop_signals_held)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
 
 
 def _dashboard_available() -> bool:
@@ -93,7 +97,7 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
     from distributed import Client, LocalCluster
 
     address = scheduler or os.environ.get(SCHEDULER_ENV) or None
-    cluster = None
+    cluster = client = None
     scratch: set[str] = set()  # the scratch directories of workers killed by _stop_workers_now
     # worker-saturation 1: a worker holds only the task it runs (with the default 1.1 a one-thread
     # worker is sent a second task to queue, and when the first kills the worker the queued one is
@@ -105,11 +109,12 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
             n = (os.cpu_count() or 1) if workers is None else workers
             if n < 1:
                 raise EngineError(f"workers = {n}: expected at least 1 worker process")
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address="127.0.0.1:0",  # its HTTP server: loopback, a free port
-                                   preload=[__name__],  # dask_setup below, in every worker process
-                                   memory_limit=memory_limit, silence_logs=logging.ERROR)
-            client = Client(cluster)
+            with _stop_signals_held():
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address="127.0.0.1:0",  # its HTTP server: loopback, a free port
+                                       preload=[__name__],  # dask_setup below, in every worker process
+                                       memory_limit=memory_limit, silence_logs=logging.ERROR)
+                client = Client(cluster)
             description = f"a LocalCluster of {n} worker process{'es' if n > 1 else ''}"
         else:
             try:
@@ -128,12 +133,30 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
             if cluster is not None:
                 scratch = _stop_workers_now(cluster)
             raise
-        finally:
-            client.close()
     finally:
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
             _purge_scratch(scratch)
+
+
+@contextmanager
+def _stop_signals_held() -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP while a LocalCluster starts (a second or two): one raised
+    half-way through its start leaves nannies Dask can neither use nor close (its exit hook then
+    prints a traceback). A signal that came meanwhile is delivered when the block ends, and the
+    cluster, now whole, is closed by the usual clean-up. Main thread only (the only one Python
+    runs signal handlers in); elsewhere, and without ``pthread_sigmask``, a no-op."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 #: How long a LocalCluster worker is given to stop when the engine's block failed or was
