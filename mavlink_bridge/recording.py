@@ -218,11 +218,13 @@ def _summary_markdown(summary: RunSummary) -> str:
     if plans:
         lines += ["| plan | EE [kbit/J] | secrecy [Mbit] | energy [kJ] | avg speed [m/s] | avg power [W] | converged |",
                   "|---|---:|---:|---:|---:|---:|---|"]
-        for name, p in plans.items():
+        for name, e in plans.items():
+            p = e.metrics
+
             def f(v: float, scale: float = 1.0, fmt: str = ".3f") -> str:
                 return format(v * scale, fmt) if np.isfinite(v) else "-"
             lines.append(f"| {name} | {f(p.ee_bit_per_J, 1e-3)} | {f(p.secrecy_bits, 1e-6)} | {f(p.energy_J, 1e-3)} | "
-                         f"{f(p.avg_speed_mps, 1, '.2f')} | {f(p.avg_power_W, 1, '.2f')} | {p.converged} |")
+                         f"{f(p.avg_speed_mps, 1, '.2f')} | {f(p.avg_power_W, 1, '.2f')} | {e.converged} |")
         lines.append("")
     if summary.bound is not None:
         lines += [f"Bound: worst-case secrecy <= {summary.bound.secrecy_se_max:.3f} bit/s/Hz, "

@@ -26,10 +26,11 @@ airframe, re-plan and calibration records here (the bridge is uavrelay's output 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Mapping
 
 from planner.errors import InputError
+from planner.evaluate import PlanMetrics
 from planner.records import RecordError, from_json, omitted, to_json
 from flight_sim.validation import (DecelerationProfile, DragFit, ElectricalFit, FlightEntry, Ranking,
                                    ThrustFit)
@@ -59,37 +60,40 @@ class EnergyModelRecord:
 
 @dataclass(frozen=True)
 class PlanEntry:
-    """One ``plans`` entry: the evaluator's figures (:class:`planner.evaluate.PlanMetrics`) of a
-    plan under its own scenario; ``ee_bit_per_J`` and ``energy_J`` under its own energy model,
-    ``energy_by_model_J`` under the paper's (``paper``) and the no-recovery (``floored``) model.
-    ``ratio_to_bound`` (its EE over the scenario's EE cap; not for a plan of another scenario),
-    ``energy_model`` (a flight-aware plan) and ``cached`` (``plan`` and ``validate``: it came from
-    the plan cache, and ``seconds`` is the original planning time) are absent when None."""
+    """One ``plans`` entry: the evaluator's figures of a plan under its own scenario
+    (``metrics``, :class:`planner.evaluate.PlanMetrics`: ``ee_bit_per_J`` and ``energy_J`` under its
+    own energy model), and how its optimisation ended. ``ratio_to_bound`` (its EE over the
+    scenario's EE cap; not for a plan of another scenario), ``energy_model`` (a flight-aware plan)
+    and ``cached`` (``plan`` and ``validate``: it came from the plan cache, and ``seconds`` is the
+    original planning time) are absent when None.
 
-    ee_bit_per_J: float
-    secrecy_bits: float
-    energy_J: float
-    energy_bound_J: float
-    energy_floored_J: float
-    avg_speed_mps: float
-    avg_accel_mps2: float
-    avg_power_W: float
-    user_rate_bps: float
-    adversary_rate_bps: float
-    secrecy_rate_bps: float
-    icc_max_violation_bits: float
-    speed_violation_mps: float
-    accel_violation_mps2: float
-    kinematics_residual: float
-    power_violation_W: float
+    In the file the metrics are the entry's own keys (flat, as CONTRACT.md lists them), except
+    ``energy_paper_J``, which is ``energy_by_model_J["paper"]`` beside ``["floored"]``.
+    """
+
+    metrics: PlanMetrics
     converged: bool
     status: str
     iterations: int
     seconds: float
-    energy_by_model_J: Mapping[str, float]
     energy_model: EnergyModelRecord | None = omitted()
     ratio_to_bound: float | None = omitted()
     cached: bool | None = omitted()
+
+    def _json_out(self, data: dict) -> dict:
+        metrics = data.pop("metrics")
+        paper = metrics.pop("energy_paper_J")
+        return {**metrics, **{k: data.pop(k) for k in ("converged", "status", "iterations", "seconds")},
+                "energy_by_model_J": {"paper": paper, "floored": metrics["energy_floored_J"]}, **data}
+
+    @classmethod
+    def _json_in(cls, data: dict, where: str) -> dict:
+        by_model = data.pop("energy_by_model_J", None)
+        if not isinstance(by_model, Mapping) or set(by_model) != {"paper", "floored"}:
+            raise SummaryError(f"{where}.energy_by_model_J: expected {{\"paper\": J, \"floored\": J}}, got {by_model!r:.60}")
+        names = [f.name for f in fields(PlanMetrics) if f.name != "energy_paper_J"]
+        metrics = {k: data.pop(k) for k in names if k in data}
+        return {"metrics": {**metrics, "energy_paper_J": by_model["paper"]}, **data}
 
 
 @dataclass(frozen=True)

@@ -121,7 +121,7 @@ def test_summary_document_and_blueprint(run, rrd):
     _, _, _, summary = run
     _, text = read_column(rrd, "/summary", "TextDocument:text")
     doc = str(text[0])
-    assert "| algorithm1 |" in doc and f"{summary.plans['algorithm1'].ee_bit_per_J / 1e3:.3f}" in doc
+    assert "| algorithm1 |" in doc and f"{summary.plans['algorithm1'].metrics.ee_bit_per_J / 1e3:.3f}" in doc
     _, media = read_column(rrd, "/summary", "TextDocument:media_type")
     assert str(media[0]) == "text/markdown"
     c = read_recording(rrd)

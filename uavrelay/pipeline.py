@@ -164,7 +164,7 @@ def _plan_into(out: RunDirectory, scenario: Scenario, algorithms: tuple[str, ...
         plan_entries[name] = entry
         out.write_summary(replace(run.summary, plans=dict(plan_entries)))
         rep.done(name, (f"cached {keys[name][:12]}: " if cached else "")
-                 + f"EE {entry.ee_bit_per_J:.1f} bit/J, {entry.iterations} iterations, "
+                 + f"EE {entry.metrics.ee_bit_per_J:.1f} bit/J, {entry.iterations} iterations, "
                    f"{entry.seconds:.1f} s{' when planned' if cached else ''}, "
                    f"{'converged' if entry.converged else 'NOT converged: ' + entry.status}")
 
@@ -552,7 +552,7 @@ def _calibrate_into(out: RunDirectory, scenario: Scenario, *, aircraft: str, ite
             status = f"failed: log fit: {exc}"
             fit = None
         record = CalibrationRecord(
-            iteration=k, c1_kg_per_m=float(c1), c2_kg_m3_per_s4=float(c2), plan_ee_bit_per_J=plans[name].ee_bit_per_J,
+            iteration=k, c1_kg_per_m=float(c1), c2_kg_m3_per_s4=float(c2), plan_ee_bit_per_J=plans[name].metrics.ee_bit_per_J,
             plan_iterations=plan.iterations, plan_seconds=plan.seconds, status=status,
             track_error_rms_m=res.track_error_rms_m, flown_ee_bit_per_J=flown_ee,
             own_model_error_pct=entry.own_model_error_pct, fitted=None)

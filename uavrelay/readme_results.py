@@ -201,9 +201,10 @@ def plans_table(r: Results) -> str:
         if e.energy_model is not None:
             own.append(name)
         ratio = "-" if e.energy_model is not None else _fmt(_ratio(e, s), 1.0, ".3f")
-        rows.append([name, _fmt(e.avg_speed_mps, 1.0, ".2f"), _fmt(e.avg_accel_mps2, 1.0, ".2f"),
-                     f"{_fmt(e.user_rate_bps, 1e-6, '.2f')} / {_fmt(e.adversary_rate_bps, 1e-6, '.2f')}",
-                     _fmt(e.avg_power_W, 1.0, ".1f"), _fmt(e.ee_bit_per_J, 1e-3, ".3f"),
+        m = e.metrics
+        rows.append([name, _fmt(m.avg_speed_mps, 1.0, ".2f"), _fmt(m.avg_accel_mps2, 1.0, ".2f"),
+                     f"{_fmt(m.user_rate_bps, 1e-6, '.2f')} / {_fmt(m.adversary_rate_bps, 1e-6, '.2f')}",
+                     _fmt(m.avg_power_W, 1.0, ".1f"), _fmt(m.ee_bit_per_J, 1e-3, ".3f"),
                      ratio, f"{e.iterations}, {_fmt(e.seconds, 1.0, '.1f')}"])
     cap = _num(s.bound.ee_max_bit_per_J) if s.bound is not None else None
     for p in PAPER_TABLE_I.values():
@@ -241,7 +242,7 @@ def baselines_paragraph(r: Results) -> str:
     from planner.scenario import load_scenario
 
     z = circular_optimum(load_scenario("zeng2017"))
-    robust, naive = _plan_entry(r, "algorithm1").ee_bit_per_J, _plan_entry(r, "non_robust").ee_bit_per_J
+    robust, naive = _plan_entry(r, "algorithm1").metrics.ee_bit_per_J, _plan_entry(r, "non_robust").metrics.ee_bit_per_J
     gain = 100.0 * (robust / naive - 1.0)
     verb = "buys" if gain >= 0 else "costs"
     return _wrap("The paper's \"circular\" row is Zeng & Zhang's *non-secure* single-user optimum: our "
@@ -450,7 +451,7 @@ def flight_aware_block(r: Results) -> str:
         gain = head.gain_pct
         verdict = ("**Planning with the energy the airframe will really spend pays in flight.**" if gain > 0 else
                    "**Planning with the energy the airframe will really spend does not pay in flight here.**")
-        plan_ee = _need(_plan_entry(r, head.plan).ee_bit_per_J, f"summary.plans.{head.plan}.ee_bit_per_J")
+        plan_ee = _need(_plan_entry(r, head.plan).metrics.ee_bit_per_J, f"summary.plans.{head.plan}.ee_bit_per_J")
         text = (f"{verdict} On `{ac}` in {mode} mode the flight-aware plan `{head.plan}` flies at "
                 f"{head.aware_flown_ee_bit_per_J:.0f} bit/J (planned: {plan_ee:.0f}) against {head.paper_flown_ee_bit_per_J:.0f} "
                 f"bit/J for the paper-model plan ({gain:+.0f} %)" + (f", and {gains}." if gains else "."))

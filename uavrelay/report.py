@@ -124,7 +124,7 @@ def _ratio(entry: PlanEntry, summary: RunSummary) -> float | None:
     r = _num(entry.ratio_to_bound)
     if r is not None:
         return r
-    ee, cap = _num(entry.ee_bit_per_J), _num(summary.bound.ee_max_bit_per_J) if summary.bound is not None else None
+    ee, cap = _num(entry.metrics.ee_bit_per_J), _num(summary.bound.ee_max_bit_per_J) if summary.bound is not None else None
     return ee / cap if ee is not None and cap else None
 
 
@@ -133,7 +133,7 @@ def plans_table(summary: RunSummary) -> str:
     headers = ["plan", *(c.header for c in PLAN_COLUMNS), "EE / bound", "converged (iterations)"]
     rows = []
     for name, e in (summary.plans or {}).items():
-        rows.append([name, *(_fmt(getattr(e, c.key), c.scale, c.fmt) for c in PLAN_COLUMNS),
+        rows.append([name, *(_fmt(getattr(e.metrics, c.key), c.scale, c.fmt) for c in PLAN_COLUMNS),
                      _fmt(_ratio(e, summary), 1.0, ".3f"), f"{'yes' if e.converged else 'no'} ({e.iterations})"])
     return _table(headers, rows)
 
@@ -148,7 +148,7 @@ def paper_table(summary: RunSummary) -> str:
         if e is None:
             rows.append([f"{name}: not computed in this run", *([NA] * len(PLAN_COLUMNS))])
         else:
-            rows.append([f"{name}: uavrelay", *(_fmt(getattr(e, c.key), c.scale, c.fmt) for c in PLAN_COLUMNS)])
+            rows.append([f"{name}: uavrelay", *(_fmt(getattr(e.metrics, c.key), c.scale, c.fmt) for c in PLAN_COLUMNS)])
     return _table(headers, rows)
 
 
@@ -167,7 +167,7 @@ def bound_section(summary: RunSummary) -> str:
         f"{paper / (cap / 1e3):.1f} times this bound.",
         "",
     ]
-    rows = [[name, _fmt(e.ee_bit_per_J, 1e-3, ".3f"), _fmt(_ratio(e, summary), 1.0, ".3f")]
+    rows = [[name, _fmt(e.metrics.ee_bit_per_J, 1e-3, ".3f"), _fmt(_ratio(e, summary), 1.0, ".3f")]
             for name, e in (summary.plans or {}).items()]
     lines.append(_table(["plan", "EE [kbit/J]", "EE / bound"], rows))
     return "\n".join(lines)
@@ -296,7 +296,7 @@ def _replan_sentence(summary: RunSummary, aircraft: str, prim: FlightEntry) -> s
     plan, mode, paper_plan = rp.plan, prim.mode, prim.plan
     own = summary.plan(plan)
     text = (f"Re-planned with its identified c1 = {c1:.4g} kg/m, c2 = {c2:.4g} kg m^3/s^4 and v_min = {vmin:.1f} m/s, "
-            f"Algorithm 1 ({plan}) promises {_fmt(own.ee_bit_per_J if own is not None else None, 1.0, '.0f')} bit/J")
+            f"Algorithm 1 ({plan}) promises {_fmt(own.metrics.ee_bit_per_J if own is not None else None, 1.0, '.0f')} bit/J")
     e = summary.find_flight(f"{plan}-{aircraft}-{mode}")
     if e is None:
         return text + f"; it was not flown in {mode} mode."
@@ -600,7 +600,7 @@ def replanned_section(summary: RunSummary) -> str | None:
         rows.append([ac, plan if plan else NA, rp.scenario if rp.scenario is not None else NA, _fmt(rp.c1_kg_per_m, 1.0, ".4e"),
                      _fmt(rp.c2_kg_m3_per_s4, 1.0, ".1f"), _fmt(vmin, 1.0, ".2f"),
                      _fmt(vmin / stall if vmin is not None and stall else None, 1.0, ".2f"), _fmt(rp.v_max_mps, 1.0, ".2f"),
-                     _fmt(own.ee_bit_per_J if own is not None else None, 1.0, ".1f") if plan else NA,
+                     _fmt(own.metrics.ee_bit_per_J if own is not None else None, 1.0, ".1f") if plan else NA,
                      _fmt(_flown_ee(summary, ac, mode, plan), 1.0, ".1f") if plan else NA,
                      status])
     notes = []

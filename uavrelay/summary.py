@@ -28,14 +28,7 @@ def plan_entry(traj: Trajectory, metrics: PlanMetrics | None = None, ee_max_bit_
     m = evaluate(traj) if metrics is None else metrics
     model = traj.scenario.energy_model
     return PlanEntry(
-        ee_bit_per_J=m.ee_bit_per_J, secrecy_bits=m.secrecy_bits, energy_J=m.energy_J,
-        energy_bound_J=m.energy_bound_J, energy_floored_J=m.energy_floored_J, avg_speed_mps=m.avg_speed_mps,
-        avg_accel_mps2=m.avg_accel_mps2, avg_power_W=m.avg_power_W, user_rate_bps=m.user_rate_bps,
-        adversary_rate_bps=m.adversary_rate_bps, secrecy_rate_bps=m.secrecy_rate_bps,
-        icc_max_violation_bits=m.icc_max_violation_bits, speed_violation_mps=m.speed_violation_mps,
-        accel_violation_mps2=m.accel_violation_mps2, kinematics_residual=m.kinematics_residual,
-        power_violation_W=m.power_violation_W, converged=traj.converged, status=traj.status,
-        iterations=traj.iterations, seconds=traj.seconds, energy_by_model_J=dict(m.energy_by_model_J),
+        metrics=m, converged=traj.converged, status=traj.status, iterations=traj.iterations, seconds=traj.seconds,
         # a flight-aware plan says what it was priced with (CONTRACT.md)
         energy_model=None if model.recovers_all else EnergyModelRecord(
             eta=model.eta, c1_kg_per_m=model.c1_kg_per_m, c2_kg_m3_per_s4=model.c2_kg_m3_per_s4,

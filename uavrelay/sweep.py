@@ -603,9 +603,9 @@ def run_case(case: SweepCase) -> CaseResult:
             rows.append(row)
             return
         row.update(status="ok", reason=None if entry.converged else entry.status, converged=entry.converged,
-                   ee_bit_per_J=entry.ee_bit_per_J, secrecy_bits=entry.secrecy_bits, energy_J=entry.energy_J,
-                   energy_paper_J=entry.energy_by_model_J["paper"],
-                   energy_floored_J=entry.energy_by_model_J["floored"], ratio_to_bound=entry.ratio_to_bound,
+                   ee_bit_per_J=entry.metrics.ee_bit_per_J, secrecy_bits=entry.metrics.secrecy_bits,
+                   energy_J=entry.metrics.energy_J, energy_paper_J=entry.metrics.energy_paper_J,
+                   energy_floored_J=entry.metrics.energy_floored_J, ratio_to_bound=entry.ratio_to_bound,
                    plan_seconds=time.perf_counter() - t0)
         rows.append(row)
         plans[name] = traj
