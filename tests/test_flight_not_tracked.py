@@ -17,6 +17,7 @@ import pytest
 from planner.scenario import load_scenario
 from flight_sim.fly import MISSION_LIMIT_RMS_M, NOT_TRACKED, TRACKING_LIMIT_RMS_M, fly, racetrack_trajectory
 from flight_sim.validation import ee_ranking, energy_breakdown, flight_entry
+from planner.records import to_json
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +46,7 @@ def test_a_plan_below_the_stall_speed_is_flown_but_not_tracked(aerosonde_flight,
     assert r.energy_error_pct is not None and r.energy_error_floored_pct is not None
     b = energy_breakdown(r, racetrack.scenario)
     assert b.total.measured_J["thrust_power"] == pytest.approx(r.measured_energy_J["thrust_power"], rel=0.01)
-    entry = json.loads(json.dumps(flight_entry(r, "racetrack", "aerosonde", "tracking", breakdown=b), allow_nan=False))
+    entry = json.loads(json.dumps(to_json(flight_entry(r, "racetrack", "aerosonde", "tracking", breakdown=b)), allow_nan=False))
     assert entry["status"] == r.status and "breakdown" in entry
 
 
