@@ -141,7 +141,7 @@ def _sum_segments(name: str, segs: list[dict], total_s: float) -> dict:
 
 
 def breakdown_entry(scale: float = 1.0, credited_scale: float = 1.0, total_s: float = 120.0, brake_scale: float = 1.0) -> dict:
-    """A breakdown dict as :meth:`flight_sim.validation.EnergyBreakdown.as_dict` writes it
+    """A breakdown as summary.json holds it (flight_sim.validation.EnergyBreakdown, written by planner.records)
     (``brake_scale``: the brake's energy relative to a paper-model plan's, e.g. 0.003 for a
     flight-aware plan that hardly brakes)."""
     k, c, kb = scale, credited_scale, scale * brake_scale
@@ -164,7 +164,7 @@ def breakdown_entry(scale: float = 1.0, credited_scale: float = 1.0, total_s: fl
 
 def stall_check_entry(plan: str, stall_speed_mps: float, min_speed_mps: float, fraction_below: float,
                       fraction_below_turning: float | None = None, margin: float = 1.3, slots: int = 200, dt_s: float = 0.6) -> dict:
-    """A stall check dict as :meth:`flight_sim.validation.StallCheck.as_dict` writes it."""
+    """A stall check as summary.json holds it (flight_sim.validation.StallCheck, written by planner.records)."""
     turning = fraction_below if fraction_below_turning is None else fraction_below_turning
     below = list(range(round(fraction_below * slots)))
     below_turning = list(range(round(turning * slots)))
