@@ -138,8 +138,10 @@ def bench_algorithm1(cases: list[tuple[str, int, float]]) -> dict[str, dict[str,
 
 def bench_growth(ns: list[int]) -> None:
     print("== one trajectory step (P2) under both paths, fresh process per N (reference: compiled per solve for N > DPP_REUSE_MAX_SLOTS)")
-    rows = {path: [run_step_subprocess(n, False if path == "reference" else None, path == "fast") for n in ns]
-            for path in ("reference", "fast")}
+    rows: dict[str, list[dict]] = {"reference": [], "fast": []}
+    for n in ns:  # the two paths one after the other at each N, so that the machine's load hits both alike
+        for path, rs in rows.items():
+            rs.append(run_step_subprocess(n, False if path == "reference" else None, path == "fast"))
     print(f"{'N':>6} {'path':<10} {'first [s]':>10} {'step [s]':>9} {'x N=%d' % ns[0]:>8} {'Clarabel %':>10} {'peak MB':>8}  attempts  status")
     for i, n in enumerate(ns):
         for path, rs in rows.items():

@@ -45,7 +45,9 @@ CLARABEL_ATTEMPTS: tuple[dict[str, float], ...] = (
 #: interior-point iterations are as many (its termination checks the true residuals, so "optimal"
 #: means the same tolerances) but each is cheaper: measured on P2 at the start of `paper`, 0.67 ->
 #: 0.47 s at N = 200 and 2.6 -> 1.6 s at N = 800 (44 and 33 iterations both ways). If it does not
-#: end "optimal" the reference attempts follow.
+#: end "optimal" the reference attempts follow, and a problem where it fails more often than not
+#: keeps refinement on from then on (P2 at N = 1600 ended "almost solved" at the start of `paper`:
+#: 3 s lost before the 4 s attempt that works).
 NO_REFINEMENT = {"iterative_refinement_enable": False}
 
 
@@ -104,7 +106,9 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     ``accept_inaccurate=True`` stops at the first usable attempt ("optimal_inaccurate" included),
     for callers that repair and judge the point exactly themselves (P1).
     ``conic``: the problem's :class:`ConicForm` (the fast path: no cvxpy compile per solve;
-    ``reuse`` is then not used). Either way the solution lands in ``problem``'s variables.
+    ``reuse`` is then not used). Either way the solution lands in ``problem``'s variables. A conic
+    form whose attempts without iterative refinement (:data:`NO_REFINEMENT`) have failed more often
+    than they ended "optimal" skips them from then on (``ConicForm.needs_refinement``).
     Clarabel's time is also added to :func:`clarabel_seconds`'s running total.
     """
     t0 = time.perf_counter()
@@ -113,9 +117,14 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     status = "not_solved"
     n = 0
     for opts in attempts:
+        unrefined = conic is not None and not opts.get("iterative_refinement_enable", True)
+        if unrefined and conic.needs_refinement:
+            continue
         n += 1
         status, seconds = _solve_once(problem, opts, reuse, conic)
         solver_s += seconds
+        if unrefined:
+            conic.unrefined_outcomes[status == "optimal"] += 1
         if status == "optimal" or (accept_inaccurate and status == "optimal_inaccurate"):
             _CLARABEL_SECONDS[0] += solver_s
             return SolveOutcome(status, solver_s, time.perf_counter() - t0, n)
@@ -211,7 +220,14 @@ class ConicForm:
             Solver.NEQ_CONSTR: cmap[NonNeg] + cmap[SOC] + cmap.get(PSD, []) + cmap.get(SvecPSD, []) + cmap[ExpCone]
             + cmap[PowCone3D],
         }
+        #: [failed, "optimal"] counts of the solves without iterative refinement (solve_clarabel's)
+        self.unrefined_outcomes = [0, 0]
         self.build_seconds = time.perf_counter() - t0
+
+    @property
+    def needs_refinement(self) -> bool:
+        """Whether solves without iterative refinement have failed here more often than not."""
+        return self.unrefined_outcomes[0] > self.unrefined_outcomes[1]
 
     def data(self) -> tuple[sp.csc_matrix, np.ndarray, float, sp.csc_matrix, np.ndarray]:
         """Clarabel's ``(P, q, offset, A, b)`` at the parameters' current values."""
