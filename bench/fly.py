@@ -23,10 +23,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the racetrack is test support
 
 from planner.scenario import load_scenario  # noqa: E402
 
-from flight_sim.fly import fly, racetrack_trajectory  # noqa: E402
+from flight_sim.fly import fly  # noqa: E402
+from racetracks import racetrack_trajectory  # noqa: E402
 from flight_sim.jsbsim_boundary import M_TO_FT, JSBSimModel, run_in_worker  # noqa: E402
 
 

@@ -25,12 +25,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # the lossy proxy is test support
 
 from planner.scenario import Home  # noqa: E402
 from mavlink_bridge.link import mavlink2, open_link, recv_until  # noqa: E402
 from mavlink_bridge.mission_items import Flavour, build_mission, change_speed_item, waypoint_item  # noqa: E402
 from mavlink_bridge.mission_protocol import download_mission, upload_mission  # noqa: E402
-from mavlink_bridge.udp_proxy import LossyUdpProxy  # noqa: E402
+from lossy_proxy import LossyUdpProxy  # noqa: E402
 
 
 def free_udp_port() -> int:

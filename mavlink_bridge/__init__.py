@@ -30,7 +30,6 @@ Imports planner (Home, Trajectory, WaypointPlan, thin_trajectory) and flight_sim
 - ``run_summary``: ``RunSummary``, the typed ``summary.json`` (plans, bound, flights, airframes,
   re-plans, rankings, calibration) and its one JSON codec (``to_json_text`` / ``from_json_text``,
   format ``uavrelay.summary/1`` checked); what the report, figures, recording and bench read.
-- ``udp_proxy``: a seeded lossy loopback UDP proxy (bench/mission.py's lossy links; the tests use it too).
 
 Quick use::
 

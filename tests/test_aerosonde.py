@@ -194,7 +194,8 @@ def test_closed_throttle_windmills_and_speed_brake_adds_its_drag():
 def test_the_shared_autopilot_flies_the_aerosonde(ident):
     """Same systems, same control properties: a racetrack at Aerosonde speeds (22 to 28 m/s,
     turns of 120 m radius: 22 deg of bank) flown in tracking mode by flight_sim.fly."""
-    from flight_sim.fly import fly, racetrack_trajectory
+    from flight_sim.fly import fly
+    from racetracks import racetrack_trajectory
     from planner.scenario import load_scenario
 
     plan = racetrack_trajectory(load_scenario("paper"), straight_m=300.0, radius_m=120.0,
@@ -220,7 +221,8 @@ def test_a_turn_too_tight_for_the_aerosonde_is_flown_degraded_not_stalled():
     tracked (measured: 321 m RMS from the schedule). Bounds: alpha below the stall angle (23.6
     deg, the peak of the published lift model) and a bounded height loss (measured: alpha 19.3
     deg, at most 17 m below the commanded 100 m)."""
-    from flight_sim.fly import fly, racetrack_trajectory
+    from flight_sim.fly import fly
+    from racetracks import racetrack_trajectory
     from planner.scenario import load_scenario
 
     plan = racetrack_trajectory(load_scenario("paper"), straight_m=150.0, radius_m=25.0,

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from planner.scenario import load_scenario
-from flight_sim.fly import fly, racetrack_trajectory
+from flight_sim.fly import fly
+from racetracks import racetrack_trajectory
 from flight_sim.jsbsim_boundary import MODELS_ROOT, FlightModelError, JSBSimModel, run_in_worker
 
 

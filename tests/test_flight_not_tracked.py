@@ -15,7 +15,8 @@ import json
 import pytest
 
 from planner.scenario import load_scenario
-from flight_sim.fly import MISSION_LIMIT_RMS_M, NOT_TRACKED, TRACKING_LIMIT_RMS_M, fly, racetrack_trajectory
+from flight_sim.fly import MISSION_LIMIT_RMS_M, NOT_TRACKED, TRACKING_LIMIT_RMS_M, fly
+from racetracks import racetrack_trajectory
 from flight_sim.validation import ee_ranking, energy_breakdown, flight_entry
 from planner.records import to_json
 

@@ -21,7 +21,8 @@ import pytest
 from planner.scenario import load_scenario
 from planner.waypoints import Waypoint, WaypointPlan, thin_trajectory
 from flight_sim.flight_log import COLUMNS, FlightLog
-from flight_sim.fly import fly, racetrack_trajectory
+from flight_sim.fly import fly
+from racetracks import racetrack_trajectory
 from flight_sim.validation import energy_breakdown
 
 

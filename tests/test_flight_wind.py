@@ -28,7 +28,8 @@ from planner.trajectory import Trajectory
 from planner.waypoints import Waypoint, WaypointPlan
 from flight_sim.energy_meter import model_energy_on_track_J, predict_energies, trapezoid_J
 from flight_sim.flown_track import FlownTrack
-from flight_sim.fly import fly, racetrack_trajectory
+from flight_sim.fly import fly
+from racetracks import racetrack_trajectory
 from flight_sim.validation import airframe_scenario, flight_entry
 
 SPEED = 16.0

@@ -25,7 +25,7 @@ from mavlink_bridge.geodesy import latlon_to_enu
 from mavlink_bridge.link import mavlink2, open_link, recv_until
 from mavlink_bridge.mission_items import MavCmd, MavFrame, MissionItem, mission_from_plan, mission_waypoints_enu
 from mavlink_bridge.mission_protocol import download_items, upload_mission
-from mavlink_bridge.udp_proxy import LossyUdpProxy
+from lossy_proxy import LossyUdpProxy
 from mavlink_bridge.vehicle import SimulatedVehicle, live_autopilot, serve
 from planner.scenario import Home
 from planner.waypoints import Waypoint, WaypointPlan

@@ -437,7 +437,8 @@ def test_a_flight_across_the_antimeridian_tracks_as_well_as_anywhere_else():
     0.85 m: the guidance's longitude difference jumped by 360 deg. Now the three are the same
     flight to well under a centimetre (the tangent planes at the three homes differ only by the
     longitude, and the latitude is the same). 12 s of flight, about 2 s of wall time."""
-    from flight_sim.fly import fly, racetrack_trajectory
+    from flight_sim.fly import fly
+    from racetracks import racetrack_trajectory
 
     base = load_scenario("paper")
     results = {}

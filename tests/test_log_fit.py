@@ -27,7 +27,8 @@ import pyarrow.parquet as pq
 import pytest
 from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 
-from flight_sim.fly import fly, racetrack_trajectory
+from flight_sim.fly import fly
+from racetracks import racetrack_trajectory
 from flight_sim.log_fit import (LogFitError, fit_log, flight_log_series, load_factor_sq, read_parquet_series, run_mass,
                                 usable_samples)
 from mavlink_bridge.tlog import write_tlog

@@ -16,7 +16,7 @@ from mavlink_bridge.mission_protocol import (
     MissionTransferError, TransferSettings, describe_mission_result, download_items, download_mission, item_to_message,
     upload_mission,
 )
-from mavlink_bridge.udp_proxy import LossyUdpProxy
+from lossy_proxy import LossyUdpProxy
 from mavlink_bridge.vehicle import SimulatedVehicle
 
 HOME = Home(47.397742, 8.545594, 488.0)

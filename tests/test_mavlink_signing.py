@@ -15,7 +15,7 @@ from mavlink_bridge.mission_protocol import MissionTransferError, TransferSettin
 from mavlink_bridge.signing import (
     SIGNING_KEY_ENV, SigningKeyError, key_fingerprint, key_from_passphrase, load_signing_key, parse_signing_key,
 )
-from mavlink_bridge.udp_proxy import LossyUdpProxy
+from lossy_proxy import LossyUdpProxy
 from mavlink_bridge.vehicle import SimulatedVehicle
 from uavrelay.cli import main as cli_main
 

@@ -16,7 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from flight_sim.fly import FlightResult, fly, racetrack_trajectory
+from flight_sim.fly import FlightResult, fly
+from racetracks import racetrack_trajectory
 from flight_sim.flight_log import COLUMNS, FlightLog
 from flight_sim.validation import (
     SEGMENTS,
