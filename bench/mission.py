@@ -2,7 +2,7 @@
 
 The simulated vehicle runs in its own process (``mavlink_bridge.vehicle.serve``, as ``uavrelay
 serve`` runs it); the ground side is this process, using the uploader/downloader the CLI uses.
-Loss comes from ``mavlink_bridge.udp_proxy.LossyUdpProxy`` (seeded, each datagram dropped with
+Loss comes from ``tests/lossy_proxy.py``'s ``LossyUdpProxy`` (seeded, each datagram dropped with
 probability 0.2 in each direction). Each case runs ``--repeats`` times; the median is printed
 with its ratio to the clean run measured in the same invocation.
 
