@@ -155,7 +155,7 @@ def start_viewer(target: str | Path, *, web: bool = False, port: int | None = No
             raise RecordingError(f"--port: 127.0.0.1:{p} is in use by another program; choose another with --port N")
     kw: dict[str, Any] = {"start_new_session": True, **popen_kw}
     if sys.platform.startswith("linux"):  # the kernel sends the viewer SIGTERM when uavrelay dies, however it ends
-        kw.setdefault("preexec_fn", functools.partial(die_with_parent, os.getpid(), sig=signal.SIGTERM, ignore_sigint=False))
+        kw.setdefault("preexec_fn", functools.partial(die_with_parent, os.getpid(), sig=signal.SIGTERM, parent_handles_signals=False))
     return subprocess.Popen(viewer_command(rrd, web=web, ports=ports), **kw), ports
 
 

@@ -26,7 +26,7 @@ _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 _ORPHAN_POLL_S = 0.5
 
 
-def die_with_parent(parent_pid: int | None = None, *, sig: int = signal.SIGKILL, ignore_sigint: bool = True) -> None:
+def die_with_parent(parent_pid: int | None = None, *, sig: int = signal.SIGKILL, parent_handles_signals: bool = True) -> None:
     """Call first thing in a worker process: it then dies when the process that started it dies,
     however that one ends (SIGKILL included), so no worker outlives the command.
 
@@ -36,12 +36,15 @@ def die_with_parent(parent_pid: int | None = None, *, sig: int = signal.SIGKILL,
     The parent may have died before that call: ``parent_pid``, the pid that started this
     process, is then compared with :func:`os.getppid` and the worker exits at once if they
     differ (None: not checked, for a worker whose parent is a fork server). Elsewhere a daemon
-    thread polls :func:`os.getppid` every 0.5 s. ``ignore_sigint``: a terminal's Ctrl-C reaches
-    the whole process group; the parent decides what it means and stops its workers, so a
-    worker does not report a KeyboardInterrupt of its own.
+    thread polls :func:`os.getppid` every 0.5 s. ``parent_handles_signals``: SIGINT, SIGTERM and
+    SIGHUP are ignored here. A terminal's Ctrl-C, or a service manager's stop, reaches the whole
+    process group; the parent decides what it means and stops its workers (or they die with
+    it), so a worker neither reports a KeyboardInterrupt of its own nor dies first and is
+    reported as a failed task.
     """
-    if ignore_sigint:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if parent_handles_signals:
+        for stop in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(stop, signal.SIG_IGN)
     armed = False
     if sys.platform.startswith("linux"):
         try:
@@ -111,5 +114,20 @@ def plan_in_parallel(tasks: Mapping[str, tuple[PlanFn, Scenario]], jobs: int = 1
             raise RunFailure(f"a planning worker process died ({exc}); spawned workers re-import the main "
                                "module, so run from a file or the uavrelay command, not from stdin, or use one job") from None
         except BaseException:  # one plan failed or Ctrl-C: do not wait for the others
+            _kill_workers(pool)
             pool.shutdown(wait=False, cancel_futures=True)
             raise
+
+
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    """Kill ``pool``'s worker processes: ``shutdown(wait=False)`` alone lets each finish its
+    running plan, and the interpreter's exit then waits for them (minutes for a long SCA loop)."""
+    kill = getattr(pool, "kill_workers", None)  # Python 3.14
+    if kill is not None:
+        kill()
+        return
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            proc.kill()
+        except (OSError, ValueError):  # already gone
+            pass

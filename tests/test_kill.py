@@ -193,11 +193,14 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> Lab:
 @pytest.fixture(scope="module")
 def runs(lab: Lab) -> dict[str, object]:
     """The whole sequence, in order: signals while planning (empty plan cache), a rerun to the end
-    (it fills the cache), signals while flying (plans from the cache), a last rerun."""
+    (it fills the cache), signals while flying (plans from the cache), a last rerun. SIGINT and
+    SIGTERM go to the command alone or (``group``, as a terminal's Ctrl-C or a service manager's
+    stop) to every process of it."""
     rng = random.Random(SEED)
     done: dict[str, object] = {}
     done["SIGKILL planning"] = _signal_at(lab, "sigkill-planning", signal.SIGKILL, *_planning(rng))
     done["SIGINT planning"] = _signal_at(lab, "sigint-planning", signal.SIGINT, *_planning(rng))
+    done["SIGTERM planning"] = _signal_at(lab, "sigterm-planning", signal.SIGTERM, *_planning(rng), group=True)
     done["rerun"] = _rerun(lab)
     done["rerun temporary"] = _temporary(lab)
     done["SIGTERM flying"] = _signal_at(lab, "sigterm-flying", signal.SIGTERM, *_flying(rng))
@@ -232,7 +235,7 @@ def test_no_temporary_file_is_left(runs, lab: Lab) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("what", ["SIGINT planning", "SIGTERM flying", "SIGINT flying"])
+@pytest.mark.parametrize("what", ["SIGINT planning", "SIGTERM planning", "SIGTERM flying", "SIGINT flying"])
 def test_interrupt_is_one_line_and_exit_128_plus_signal(runs, what: str) -> None:
     o = runs[what]
     name = what.split()[0]
@@ -372,3 +375,55 @@ def test_a_signal_during_a_finalizer_still_stops_the_command(tmp_path: Path, sig
     assert proc.returncode == 128 + sig, err
     assert err.strip().splitlines() == [f"uavrelay validate: interrupted ({signal.Signals(sig).name})"], err
     assert stop_s < 2.0, stop_s
+
+
+SLOW_PLANS = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+from slow_plan import slow
+from planner.parallel import plan_in_parallel
+
+if __name__ == "__main__":
+    print("ready", file=sys.stderr, flush=True)
+    try:
+        for _ in plan_in_parallel({"a": (slow, None), "b": (slow, None)}, jobs=2):
+            pass
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr, flush=True)
+"""
+
+
+def test_an_interrupted_planning_pool_does_not_wait_for_its_running_plans(tmp_path: Path) -> None:
+    """plan_in_parallel's own process pool (the Python API's, without an executor): Ctrl-C kills
+    the running plans instead of letting the interpreter's exit wait for them (57 s here before)."""
+    import select
+
+    (tmp_path / "slow_plan.py").write_text("import time\n\ndef slow(scenario):\n    time.sleep(60.0)\n")
+    script = tmp_path / "plans.py"
+    script.write_text(SLOW_PLANS)
+    proc = subprocess.Popen([sys.executable, str(script), str(tmp_path)], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    workers: set[tuple[int, int]] = set()
+    try:
+        ready, _, _ = select.select([proc.stderr], [], [], 60.0)
+        assert ready and proc.stderr.readline().strip() == "ready"
+        end = time.monotonic() + 60.0
+        while len(workers) < 3 and time.monotonic() < end:  # two workers and the resource tracker
+            workers |= _members(proc.pid, workers)
+            time.sleep(0.05)
+        time.sleep(1.0)
+        workers |= _members(proc.pid, workers)
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=90.0)
+        stop_s = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.stderr.read().strip() == "interrupted"
+    assert stop_s < 5.0, stop_s
+    end = time.monotonic() + GONE_S
+    while _alive(workers) and time.monotonic() < end:
+        time.sleep(0.1)
+    assert len(workers) >= 3 and not _alive(workers), (workers, _alive(workers))
