@@ -161,7 +161,8 @@ def _signal_at(lab: Lab, what: str, sig: int, ready, delay_s: float, *, group: b
 def _planning(rng: random.Random):
     """Planning: the bound is out and both Dask workers are up, then 0-2 s into their solves."""
     def ready(text: str, seen: set) -> bool:
-        return "bound:" in text and len(seen) >= 3  # the two workers and multiprocessing's resource tracker
+        # running: the command, its two workers and multiprocessing's resource tracker
+        return "bound:" in text and len(_alive(seen)) >= 4
     return ready, rng.uniform(0.0, 2.0)
 
 
