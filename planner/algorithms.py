@@ -217,8 +217,14 @@ def algorithm1(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
 
 def algorithm2(scenario: Scenario, initial: Trajectory | None = None, *, tol: float = 1e-4,
                max_iterations: int = DEFAULT_MAX_ITERATIONS, stop_window: int = DEFAULT_STOP_WINDOW, robust_form: RobustForm = "cone",
-               progress: Progress | None = None, fast: bool = DEFAULT_FAST) -> Trajectory:
-    """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count; ``fast`` as algorithm1's)."""
+               progress: Progress | None = None, fast: bool = False) -> Trajectory:
+    """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count).
+
+    ``fast`` as algorithm1's, but off by default: on `paper` (N = 200) the fast path ended at
+    1.4e-3 less secrecy than the reference path (47 iterations against 35; its variants ended
+    between -3.8e-3 and +1.1e-3: the SCA's end point depends on the path at that level), so this
+    algorithm keeps today's path unless asked (bench/plan.py measures Algorithm 1 only).
+    """
     t0 = time.perf_counter()
     return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,
                 max_iterations=max_iterations, stop_window=stop_window, robust_form=robust_form, progress=progress, t_start=t0,

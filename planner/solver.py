@@ -85,11 +85,15 @@ class SolveOutcome:
 #: :class:`ConicForm` (the fast path) stops before it and re-orders the numbers instead.
 DPP_REUSE_MAX_SLOTS = 100
 
-#: Whether P1 and P2 (and so Algorithms 1 and 2 and the baselines) solve through their compiled
+#: Whether P1 and P2 (and so Algorithm 1, non_robust, zeng_ee and the geometric baselines' powers;
+#: Algorithm 2 keeps the reference path, see its docstring) solve through their compiled
 #: :class:`ConicForm` by default (the fast path) or compile through cvxpy at every solve (the
-#: reference path, which planned tests/data/algorithm1_paper_small_reference.json bit for bit).
-#: Both solve the same problem with the same Clarabel settings; the decision and its measurement
-#: are in bench/plan.py (the two paths side by side).
+#: reference path, ``fast=False``, which planned tests/data/algorithm1_paper_small_reference.json
+#: bit for bit). Decision, measured by bench/plan.py (both paths side by side in one run, `paper`):
+#: the fast path's exact EE is equal or higher: Algorithm 1 +2.2e-3 (N = 200), +5.8e-4 (N = 800),
+#: +1.4e-3 (eta = 0); non_robust +8.4e-4, zeng_ee +1e-8, circular +8e-7, out_and_back +5e-7; its
+#: wall time 0.53-0.59 x on `paper` (0.27-0.44 x to reach the reference's final EE: the fast run
+#: goes on for more iterations to a higher EE), 0.97 x with eta = 0.
 DEFAULT_FAST = True
 
 
@@ -192,9 +196,21 @@ class ConicForm:
     reference path) and hands the result back through cvxpy's own inversion, so the solution
     lands in ``problem``'s variables, ``problem.value``, ``status`` and ``solver_stats``
     exactly as after ``problem.solve``. Explicit zeros are kept (``keep_zeros``): the pattern is
-    the same every solve. Same problem, same solver: only the data path differs (the equality
-    rows come out in the same order but the constants are folded differently), so the optimum
-    agrees with the reference path's to the solver's tolerance (tests/test_conic_step.py).
+    the same every solve. Same problem, same solver: only the data path differs (the reference
+    path folds the parameters in as constants, cvxpy ``ignore_dpp``, so its numbers are rounded
+    in another order), and the optimum agrees with the reference path's to the solver's
+    tolerance (tests/test_conic_step.py), not bit for bit.
+
+    Measured (bench/plan.py, `paper`): 0.1 s and about 1 MB to build at N = 200, 1 s at N = 800,
+    5 s and 0.1 GB at N = 1600, against the reference path's 0.1-0.4 s compile per solve (or the DPP
+    re-use's 13 s and 1.8 GB once at N = 200); per solve, the numbers cost 3-7 ms at N = 200.
+    Not used, and why: Clarabel's data update (``DefaultSolver.update``) would save only its
+    setup (about 7 ms of a 0.3 s solve at N = 200), and an updated solver is what made cvxpy's
+    ``warm_start`` end "almost solved" (see CLARABEL_ATTEMPTS); Clarabel 0.11 has no warm start
+    (an interior-point method: no API to start from a point); its multithreaded factorisation
+    (``direct_solve_method="faer"``, ``max_threads=2``) was slower than the default QDLDL here
+    (P2 at the start, N = 200: 0.94 s against 0.63 s; N = 800: 3.0 s against 2.6-2.9 s), so both
+    cores are used by planning independent plans at once (planner.parallel), as before.
     """
 
     def __init__(self, problem: cp.Problem) -> None:
