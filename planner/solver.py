@@ -91,9 +91,11 @@ DPP_REUSE_MAX_SLOTS = 100
 #: reference path, ``fast=False``, which planned tests/data/algorithm1_paper_small_reference.json
 #: bit for bit). Decision, measured by bench/plan.py (both paths side by side in one run, `paper`):
 #: the fast path's exact EE is equal or higher: Algorithm 1 +2.2e-3 (N = 200), +5.8e-4 (N = 800),
-#: +1.4e-3 (eta = 0); non_robust +8.4e-4, zeng_ee +1e-8, circular +8e-7, out_and_back +5e-7; its
-#: wall time 0.53-0.59 x on `paper` (0.27-0.44 x to reach the reference's final EE: the fast run
-#: goes on for more iterations to a higher EE), 0.97 x with eta = 0.
+#: +1.4e-3 (eta = 0); non_robust +8.4e-4, zeng_ee +1e-8, circular +8e-7, out_and_back +5e-7. Its
+#: Algorithm 1 wall time (two runs, a loaded and a quiet machine): 0.53-0.80 x at N = 200,
+#: 0.59-0.62 x at N = 800, 0.97-1.04 x with eta = 0; per SCA iteration 0.31-0.47 x, 0.64-0.67 x,
+#: 0.85-0.91 x; it reaches the reference's final EE at 0.27-0.41 x, 0.44-0.48 x, 0.73-0.86 x of
+#: the reference's time, then goes on for more iterations to its higher EE (36 against 21 at N = 200).
 DEFAULT_FAST = True
 
 
