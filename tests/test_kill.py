@@ -327,6 +327,21 @@ def test_a_killed_writers_temporary_file_goes_with_the_next_write(tmp_path: Path
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live.name, "report.md"])
 
 
+
+def _signal_and_wait(proc: subprocess.Popen, sig: int, timeout_s: float) -> float:
+    """Send ``sig`` to ``proc`` and wait for it to end; the seconds that took."""
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    proc.wait(timeout=timeout_s)
+    return time.monotonic() - sent
+
+
+def _reap(proc: subprocess.Popen) -> None:
+    """Kill ``proc`` if it still runs (a failed test leaves no process behind)."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+
 FINALIZER_RUN = """
 import sys, time
 from uavrelay import cli
@@ -364,14 +379,9 @@ def test_a_signal_during_a_finalizer_still_stops_the_command(tmp_path: Path, sig
         ready, _, _ = select.select([proc.stderr], [], [], 60.0)
         assert ready and proc.stderr.readline().strip() == "ready"
         time.sleep(1.0)
-        sent = time.monotonic()
-        proc.send_signal(sig)
-        proc.wait(timeout=30.0)
-        stop_s = time.monotonic() - sent
+        stop_s = _signal_and_wait(proc, sig, 30.0)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _reap(proc)
     err = proc.stderr.read()
     assert proc.returncode == 128 + sig, err
     assert err.strip().splitlines() == [f"uavrelay validate: interrupted ({signal.Signals(sig).name})"], err
@@ -414,14 +424,9 @@ def test_an_interrupted_planning_pool_does_not_wait_for_its_running_plans(tmp_pa
             time.sleep(0.05)
         time.sleep(1.0)
         workers |= _members(proc.pid, workers)
-        sent = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=90.0)
-        stop_s = time.monotonic() - sent
+        stop_s = _signal_and_wait(proc, signal.SIGINT, 90.0)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _reap(proc)
     assert proc.stderr.read().strip() == "interrupted"
     assert stop_s < 5.0, stop_s
     end = time.monotonic() + GONE_S
