@@ -136,3 +136,14 @@ def test_loading_lists_the_layout(tmp_path: Path):
     assert run.flight_logs() == {} and run.mission_file() is None
     with pytest.raises(RunDirectoryError, match="not found"):
         RunDirectory(tmp_path / "nothing").require()
+
+
+def test_serve_refuses_to_write_over_the_run_it_flies(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    """``serve RUN --out RUN`` (even with --force) would replace the run whose mission it serves."""
+    from uavrelay.cli import main
+
+    _fake_run(tmp_path, "validate")
+    assert main(["serve", str(tmp_path), "--out", str(tmp_path), "--force", "--duration", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is RUN_DIR itself" in err[0], err
+    assert (tmp_path / "summary.json").is_file() and RunDirectory(tmp_path).owner() == "validate"

@@ -220,6 +220,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     key = _signing_key(args.signing_key)
     wind = _wind(args.wind_ned_mps)
     out = _out_dir(args.out, Path(".")) if args.out else None
+    if out is not None and args.run_dir is not None and out.resolve() == Path(args.run_dir).resolve():
+        raise UsageError(f"--out {out}: is RUN_DIR itself; the vehicle's flight would replace the run it flies "
+                         "(choose another --out)")
     what = f"a replay of {args.run_dir}" if args.replay else f"{args.aircraft} live" + (f" with {args.run_dir}'s mission" if args.run_dir else "")
     print(f"serving {what} on {listen} (speed x{args.speed:g}"
           f"{f', for {args.duration:g} s' if args.duration else ', until Ctrl-C'})", file=sys.stderr)
