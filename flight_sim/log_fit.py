@@ -326,6 +326,8 @@ def read_parquet_series(path: str | Path) -> LogSeries:
     ``thrust_N`` and ``alpha_rad`` when present. Raises
     :class:`LogFitError` naming a missing column, or for a file that is not readable Parquet.
     """
+    import pyarrow as pa
+
     from .flight_log import read_parquet_table
 
     p = Path(path)

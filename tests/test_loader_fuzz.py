@@ -15,7 +15,6 @@ its traceback).
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 from pathlib import Path

@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from pymavlink.dialects.v10 import ardupilotmega as mavlink1
@@ -307,6 +308,13 @@ def test_corrupt_files(tmp_path, flight_parquet):
     broken.write_bytes(flight_parquet.read_bytes()[:5000])
     one_line_exit_2(run_cli("identify", "--log", str(broken), "--mass-kg", "10"), "not a readable Parquet file")
     one_line_exit_2(run_cli("identify", "--log", str(tmp_path / "absent.tlog"), "--mass-kg", "10"), "not found")
+    # A column of text where a number belongs (the reader's own error path: it named pyarrow's module wrongly).
+    table = pq.read_table(flight_parquet)
+    texts = table.set_column(table.column_names.index("airspeed_mps"), "airspeed_mps",
+                             pa.array(["fast"] * table.num_rows))
+    wordy = tmp_path / "wordy.parquet"
+    pq.write_table(texts, wordy)
+    one_line_exit_2(run_cli("identify", "--log", str(wordy), "--mass-kg", "10"), "column 'airspeed_mps' is not numeric")
 
 
 def test_too_few_samples_and_missing_battery(flight_parquet, tmp_path):

@@ -7,7 +7,6 @@ Positions come back as float32, so they are compared with a float32 tolerance (r
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket

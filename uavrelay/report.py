@@ -27,7 +27,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Sequence
 
 from flight_sim.validation import EnergyBreakdown, FlightEntry, PlanEE, SegmentEnergy, StallCheck
 from mavlink_bridge.run_directory import RunContents, RunDirectory
