@@ -53,7 +53,7 @@ FILE_NAMES = {
     "flight_log": "flight.parquet", "flight_entry": "flight.json", "tlog": "flight.tlog",
     "mission_plan": "mission.plan", "mission_waypoints": "mission.waypoints",
     "mission_energy": "mission_energy.csv", "recording": "recording.rrd", "report": "report.md",
-    "results": "results.parquet", "sweep_report": "sweep_report.md",
+    "results": "results.parquet", "sweep_report": "sweep_report.md", "sweep_spec": "sweep.toml",
 }
 DIR_NAMES = {"plans": "plans", "flights": "flights", "figures": "figures", "cases": "cases"}
 #: Parameter files of the mission export (mavlink_bridge.mission_export.params_file_name): ArduPilot's, PX4's.
@@ -122,6 +122,8 @@ class RunDirectory:
     def results_path(self) -> Path: return self.root / FILE_NAMES["results"]
     @property
     def sweep_report_path(self) -> Path: return self.root / FILE_NAMES["sweep_report"]
+    @property
+    def sweep_spec_path(self) -> Path: return self.root / FILE_NAMES["sweep_spec"]
     @property
     def plans_dir(self) -> Path: return self.root / DIR_NAMES["plans"]
     @property

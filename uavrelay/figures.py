@@ -48,6 +48,7 @@ import numpy as np
 from flight_sim.flown_track import FlownTrack
 from flight_sim.validation import FlightEntry
 from flight_sim.modelled_power import as_table, log_column, log_columns, modelled_power_along_flight, planned_power_at
+from mavlink_bridge.run_directory import RunDirectory
 from planner.energy import PowerCoefficients
 from planner.errors import InputError
 from planner.evaluate import PlanMetrics, evaluate
@@ -441,7 +442,7 @@ def paper_figures(scenario: Scenario, plan_fn: PlanFn, out_dir: str | Path, jobs
                                                         name=f"{scenario.name}-peak{p:g}W")
     computed = run_plans(plan_fn, scenarios, jobs, progress, executor=executor)
     for key, traj in computed.items():
-        traj.save(out / "plans" / f"{key}.json")
+        RunDirectory(out).write_plan(key, traj)
     sweep = _sweep_of(scenario, computed, radii_m)
     written = [plot_ee_vs_radius(sweep, out / FIGURE_FILES["ee_vs_radius"]),
                plot_secrecy_vs_radius(sweep, out / FIGURE_FILES["secrecy_vs_radius"])]

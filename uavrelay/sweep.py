@@ -65,6 +65,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from mavlink_bridge.run_directory import RunDirectory
 from planner.errors import InputError
 from planner.files import atomic_path, atomic_write_text, parse_toml_limited, read_text_limited
 from planner.scenario import (MAX_SCENARIO_FILE_BYTES, Scenario, ScenarioError, check_name, load_scenario, scenario_from_dict,
@@ -800,9 +801,10 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, executor: Executor | None
     rep = reporter or SweepReporter()
     cases = list(expand_cases(spec, cache=cache) if cases is None else cases)
     out = Path(out_dir)
+    layout = RunDirectory(out)
     schema = _schema(spec, cases)
-    atomic_write_text(out / "sweep.toml", spec.text or "")
-    case_dir = out / "cases"
+    atomic_write_text(layout.sweep_spec_path, spec.text or "")
+    case_dir = layout.cases_dir
     todo = [c for c in cases if not (case_dir / f"{c.key}.parquet").is_file()]
     resumed = len(cases) - len(todo)
     rep.start(len(cases), resumed, engine)
@@ -862,7 +864,7 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, executor: Executor | None
         elif case.key in failures:
             tables.append(failures[case.key])
     results = pa.concat_tables(tables) if tables else schema.empty_table()
-    results_path = out / "results.parquet"
+    results_path = layout.results_path
     _write_parquet(results_path, results)
     run = SweepRun(out, results_path, len(cases), resumed, len(todo), tuple(sorted(failed_ids)), results.num_rows,
                    time.perf_counter() - t0)

@@ -27,6 +27,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from mavlink_bridge.run_directory import RunDirectory
 from planner.files import atomic_write_text
 
 __all__ = ["SWEEP_FIGURES", "distribution", "sweep_report", "write_sweep_report"]
@@ -307,10 +308,11 @@ def write_sweep_report(out_dir: str | Path, spec: Any, *, engine: str = "", wall
     from .sweep import read_results
 
     out = Path(out_dir)
-    rows = read_results(out / "results.parquet")
-    figures = _figures(rows, spec.columns, out / "figures")
+    layout = RunDirectory(out)
+    rows = read_results(layout.results_path)
+    figures = _figures(rows, spec.columns, layout.figures_dir)
     text = sweep_report(rows, spec.columns, name=spec.name, engine=engine, wall_seconds=wall_seconds,
                         figures=[str(p.relative_to(out)) for p in figures])
-    path = out / "sweep_report.md"
+    path = layout.sweep_report_path
     atomic_write_text(path, text)
     return path
