@@ -95,14 +95,13 @@ potential term and ``a_n``.
 
 Readers: :func:`read_parquet_series` (a uavrelay flight.parquet, or any Parquet with its column
 names), :func:`flight_log_series` (a FlightLog in memory); a MAVLink ``.tlog`` is read by :mod:`mavlink_bridge.tlog_reader` into the same
-:class:`LogSeries`. :func:`run_mass` finds the mass of a log in a uavrelay run directory. numpy,
+:class:`LogSeries`. (uavrelay.pipeline.run_mass finds the mass of a log in a uavrelay run directory.) numpy,
 pyarrow for Parquet and planner.scenario: no JSBSim, no MAVLink here.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -114,8 +113,8 @@ from planner.errors import InputError
 __all__ = [
     "AIRSPEED_FLOOR_MPS", "BANK_LIMIT_DEG", "DEFAULT_GRAVITY_MPS2", "DEFAULT_WINDOW_S", "DEFAULT_BLOCK_S",
     "DEFAULT_BOOTSTRAP", "MIN_WINDOWS",
-    "LogFitError", "LogSeries", "PowerFit", "LogFit", "RunMass",
-    "read_parquet_series", "flight_log_series", "usable_samples", "load_factor_sq", "fit_log", "run_mass",
+    "LogFitError", "LogSeries", "PowerFit", "LogFit",
+    "read_parquet_series", "flight_log_series", "usable_samples", "load_factor_sq", "fit_log",
 ]
 
 AIRSPEED_FLOOR_MPS = 5.0
@@ -745,55 +744,3 @@ class _Job:
             model=pr.model,
             bins=_bins(s, keep, pr.power - float(x.get("k", 1.0)) * self.rate_W, p0 + c1 * v**3 + c2 * pr.n2 / v),
         )
-
-
-# -- the mass of a uavrelay log ---------------------------------------------------------------------
-@dataclass(frozen=True)
-class RunMass:
-    """Mass [kg] and gravity [m/s^2] of the airframe that flew a uavrelay log, and where from."""
-
-    mass_kg: float
-    gravity_mps2: float
-    source: str
-
-
-def run_mass(log_path: str | Path) -> RunMass | None:
-    """The mass and gravity for a log inside a uavrelay run directory (CONTRACT.md "A run
-    directory"), or None when the log is not in one.
-
-    The run directory is the log's directory (``DIR/flight.parquet``, ``DIR/flight.tlog``), or the
-    one above ``flights/`` (``DIR/flights/NAME.parquet``). Mass: the flown airframe's, from
-    ``summary.json`` (``airframes[AIRCRAFT].mass_kg``, the airframe named by the flight's entry:
-    ``flight`` for the primary flight, the ``flights`` entry named NAME otherwise), else the
-    run's ``scenario.toml`` (``uav.mass_kg``, the planning model's mass). Gravity: the
-    scenario's ``g_mps2``, else :data:`DEFAULT_GRAVITY_MPS2`. A summary or scenario that is
-    there but unreadable is a :class:`LogFitError` (a ScenarioError for a bad scenario).
-    """
-    p = Path(log_path)
-    run = p.parent.parent if p.parent.name == "flights" else p.parent
-    scenario = None
-    if (run / "scenario.toml").is_file():
-        from planner.scenario import load_scenario
-
-        scenario = load_scenario(run / "scenario.toml")
-    g = scenario.g_mps2 if scenario is not None else DEFAULT_GRAVITY_MPS2
-    summary_path = run / "summary.json"
-    if summary_path.is_file():
-        try:
-            summary = json.loads(summary_path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise LogFitError(f"'{summary_path}': not valid JSON ({exc})") from None
-        entry = None
-        if isinstance(summary, dict):
-            if p.parent.name == "flights":
-                entry = next((f for f in summary.get("flights") or [] if isinstance(f, dict) and f.get("name") == p.stem), None)
-            elif p.stem == "flight":
-                entry = summary.get("flight")
-        aircraft = entry.get("aircraft") if isinstance(entry, dict) else None
-        frame = (summary.get("airframes") or {}).get(aircraft) if aircraft else None
-        mass = frame.get("mass_kg") if isinstance(frame, dict) else None
-        if isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0:
-            return RunMass(float(mass), float(g), f"{summary_path} airframes.{aircraft}.mass_kg")
-    if scenario is not None:
-        return RunMass(float(scenario.mass_kg), float(g), f"{run / 'scenario.toml'} uav.mass_kg")
-    return None

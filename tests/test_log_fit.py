@@ -30,7 +30,7 @@ from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 
 from flight_sim.fly import fly
 from racetracks import racetrack_trajectory
-from flight_sim.log_fit import (LogFitError, fit_log, flight_log_series, load_factor_sq, read_parquet_series, run_mass,
+from flight_sim.log_fit import (LogFitError, fit_log, flight_log_series, load_factor_sq, read_parquet_series,
                                 usable_samples)
 from mavlink_bridge.tlog import write_tlog
 from mavlink_bridge.tlog_reader import TlogError, tlog_series
@@ -161,11 +161,18 @@ def test_mass_comes_from_the_run_directory(flight_parquet, tmp_path):
     (run / "flight.parquet").write_bytes(flight_parquet.read_bytes())
     scenario = load_scenario("paper")
     (run / "scenario.toml").write_text(scenario_to_toml(scenario))
+    from synthetic_run import circle_plan, paper_scenario, typed_summary, validation_summary
+    from uavrelay.pipeline import run_mass
+
     found = run_mass(run / "flight.parquet")
     assert found is not None and found.mass_kg == scenario.mass_kg and found.source.endswith("uav.mass_kg")
     # summary.json names the flown airframe's own mass; it wins over the planning model's.
-    (run / "summary.json").write_text(json.dumps({"flight": {"aircraft": "paper_uav"},
-                                                  "airframes": {"paper_uav": {"mass_kg": 9.5}}}))
+    sc = paper_scenario(40)
+    summary = validation_summary({name: circle_plan(sc, algorithm=name) for name in
+                                  ("algorithm1", "circular", "zeng_ee", "flight_aware_paper_uav", "flight_aware_aerosonde")})
+    assert summary["flight"]["aircraft"] == "paper_uav"
+    summary["airframes"]["paper_uav"]["mass_kg"] = 9.5
+    (run / "summary.json").write_text(typed_summary(summary).to_json_text())
     out = tmp_path / "fit.json"
     proc = run_cli("identify", "--log", str(run / "flight.parquet"), "--out", str(out))
     assert proc.returncode == 0, proc.stderr

@@ -139,7 +139,8 @@ def _cmd_identify_log(args: argparse.Namespace) -> int:
     import json
     import math
 
-    from flight_sim.log_fit import DEFAULT_GRAVITY_MPS2, fit_log, run_mass
+    from flight_sim.log_fit import DEFAULT_GRAVITY_MPS2, fit_log
+    from .pipeline import run_mass
     from mavlink_bridge.tlog_reader import log_series
     from planner.files import atomic_write_text
 
@@ -167,6 +168,7 @@ def _cmd_identify_log(args: argparse.Namespace) -> int:
 
 def _cmd_mission(args: argparse.Namespace) -> int:
     from mavlink_bridge import export_mission, upload_mission
+    from mavlink_bridge.run_directory import RunDirectory
 
     from flight_sim.identify import identify
     from mavlink_bridge.mission_export import mission_params
@@ -179,7 +181,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {out}: is a directory, expected the mission file to write")
     upload_url = _url(args.upload, "--upload") if args.upload else None
     key = _signing_key(args.signing_key) if args.upload or args.signing_key else None
-    flight = traj_path.with_name("flight.parquet")
+    flight = RunDirectory(traj_path.parent).flight_log_path  # the run's primary flight, beside its trajectory
     exp = export_mission(traj_path, out, format=args.format, flavour=args.flavour, takeoff=args.takeoff,
                          loop=not args.no_loop, bank_limit_deg=args.bank_limit_deg, tolerance_m=args.tolerance_m,
                          flight=flight if args.format == "geojson" and flight.exists() else None,

@@ -578,3 +578,48 @@ def _calibrate_into(out: RunDirectory, scenario: Scenario, *, aircraft: str, ite
 
     out.write_text(out.report_path, calibration_report(summary))
     return CalibrateRun(tuple(records), converged, summary, out.root)
+
+
+# --------------------------------------------------------------------------------------------
+# uavrelay identify --log: the mass of a log that lies in a run directory.
+
+@dataclass(frozen=True)
+class RunMass:
+    """Mass [kg] and gravity [m/s^2] of the airframe that flew a uavrelay log, and where from."""
+
+    mass_kg: float
+    gravity_mps2: float
+    source: str
+
+
+def run_mass(log_path: str | Path) -> RunMass | None:
+    """The mass and gravity for a log inside a uavrelay run directory (CONTRACT.md "A run
+    directory"), or None when the log is not in one.
+
+    The run directory is the log's directory (``DIR/flight.parquet``, ``DIR/flight.tlog``), or the
+    one above ``flights/`` (``DIR/flights/NAME.parquet``). Mass: the flown airframe's, from the
+    typed summary (``airframes[AIRCRAFT].mass_kg`` of the airframe that flew the log's entry:
+    ``flight`` for the primary flight, the ``flights`` entry named NAME otherwise), else the run's
+    ``scenario.toml`` (``uav.mass_kg``, the planning model's mass). Gravity: the scenario's
+    ``g_mps2``, else flight_sim.log_fit's default. A summary or scenario that is there but
+    unreadable is one InputError line.
+    """
+    from flight_sim.log_fit import DEFAULT_GRAVITY_MPS2
+    from planner.scenario import load_scenario
+
+    p = Path(log_path)
+    run = RunDirectory(p.parent.parent if p.parent.name == "flights" else p.parent)
+    scenario = load_scenario(run.scenario_path) if run.scenario_path.is_file() else None
+    g = scenario.g_mps2 if scenario is not None else DEFAULT_GRAVITY_MPS2
+    summary = run.load_summary()
+    if summary is not None:
+        if p.parent.name == "flights":
+            entry = next((f for f in summary.flights or () if f.name == p.stem), None)
+        else:
+            entry = summary.flight if p.stem == "flight" else None
+        frame = (summary.airframes or {}).get(entry.aircraft) if entry is not None else None
+        if frame is not None:
+            return RunMass(float(frame.mass_kg), float(g), f"{run.summary_path} airframes.{entry.aircraft}.mass_kg")
+    if scenario is not None:
+        return RunMass(float(scenario.mass_kg), float(g), f"{run.scenario_path} uav.mass_kg")
+    return None

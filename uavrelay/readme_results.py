@@ -40,6 +40,7 @@ from planner.errors import InputError
 from planner.files import atomic_write_text
 
 from flight_sim.validation import DecelerationProfile, FlightEntry
+from mavlink_bridge.run_directory import RunDirectory
 from mavlink_bridge.run_summary import AirframeRecord, CalibrationRecord, PlanEntry, RunSummary
 
 from .report import (NA, PAPER_TABLE_I, _flown_ee, _fmt, _num, _other_airframes, _ratio, _replan, _table, calibration_table,
@@ -92,7 +93,7 @@ def _need(value: Any, what: str) -> float:
 
 def _read(d: Path, command: str) -> RunSummary:
     """The run's summary, checked by its type (format, keys, types)."""
-    path = d / "summary.json"
+    path = RunDirectory(d).summary_path
     if not path.is_file():
         raise ReadmeResultsError(f"run directory '{d}': no summary.json (run `uavrelay {command} --out {d}` first)")
     return read_summary(path)
