@@ -61,7 +61,7 @@ from planner.files import atomic_path
 from planner.scenario import Scenario
 from planner.trajectory import Trajectory
 
-from .run_directory import FILE_NAMES
+from .run_directory import FILE_NAMES, PRIMARY_FLIGHT
 
 if TYPE_CHECKING:  # the summary types import flight_sim; a recording of plans alone does not need it
     from flight_sim.validation import FlightEntry
@@ -345,7 +345,7 @@ def _flight_entry(summary: RunSummary | None, name: str) -> FlightEntry | None:
     the flight named ``name`` (``PLAN-AIRCRAFT-MODE``, the ``flights/NAME.parquet`` stem)."""
     if summary is None:
         return None
-    return summary.flight if name == "flight" else summary.find_flight(name)
+    return summary.flight if name == PRIMARY_FLIGHT else summary.find_flight(name)
 
 
 _MEASURED = (("thrust", "thrust_power_W"), ("drag", "drag_power_W"), ("shaft", "shaft_power_W"),

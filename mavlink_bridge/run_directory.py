@@ -28,7 +28,7 @@ import shutil
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterator, Mapping
+from typing import TYPE_CHECKING, Any, Iterator, Mapping, TypeVar
 
 from planner.errors import InputError
 from planner.files import atomic_write_text
@@ -38,7 +38,8 @@ from planner.trajectory import Trajectory
 if TYPE_CHECKING:  # the summary type imports flight_sim; loading a run does not need it
     from .run_summary import RunSummary
 
-__all__ = ["RunDirectory", "RunContents", "RunDirectoryError", "RunInUseError", "COMMANDS", "FILE_NAMES", "DIR_NAMES", "PARAM_FILE_NAMES", "OWNER_FILE", "LOCK_FILE", "RUN_FORMAT"]
+__all__ = ["RunDirectory", "RunContents", "RunDirectoryError", "RunInUseError", "COMMANDS", "FILE_NAMES", "DIR_NAMES", "PARAM_FILE_NAMES",
+           "PRIMARY_PLAN", "PRIMARY_FLIGHT", "in_run_order", "OWNER_FILE", "LOCK_FILE", "RUN_FORMAT"]
 
 RUN_FORMAT = "uavrelay.run/1"
 OWNER_FILE = ".uavrelay-run.json"
@@ -58,6 +59,18 @@ FILE_NAMES = {
 DIR_NAMES = {"plans": "plans", "flights": "flights", "figures": "figures", "cases": "cases"}
 #: Parameter files of the mission export (mavlink_bridge.mission_export.params_file_name): ArduPilot's, PX4's.
 PARAM_FILE_NAMES = ("mission.param", "mission.params")
+#: The primary plan (``trajectory.json`` too) and the name of the primary flight's log (``flight.parquet``).
+PRIMARY_PLAN = "algorithm1"
+PRIMARY_FLIGHT = "flight"
+
+_T = TypeVar("_T")
+
+
+def in_run_order(items: Mapping[str, _T], first: str) -> dict[str, _T]:
+    """``items`` in the order a run lists them: ``first`` (the primary plan or flight), then by name.
+    The loader and ``uavrelay validate``'s in-memory results use it alike, so a recording or
+    figure made from either shows its plans and flights in the same order."""
+    return dict(sorted(items.items(), key=lambda kv: (kv[0] != first, kv[0])))
 
 
 class RunDirectoryError(InputError):
@@ -187,18 +200,17 @@ class RunDirectory:
 
     def load_plans(self) -> dict[str, Trajectory]:
         """Every ``plans/NAME.json`` (Algorithm 1 first), else ``trajectory.json`` as ``algorithm1``."""
-        plans = {p.stem: Trajectory.load(p) for p in sorted(self.plans_dir.glob("*.json"))}
+        plans = {p.stem: Trajectory.load(p) for p in self.plans_dir.glob("*.json")}
         if not plans and self.trajectory_path.is_file():
-            plans["algorithm1"] = Trajectory.load(self.trajectory_path)
-        if "algorithm1" in plans:
-            plans = {"algorithm1": plans.pop("algorithm1"), **plans}
-        return plans
+            plans[PRIMARY_PLAN] = Trajectory.load(self.trajectory_path)
+        return in_run_order(plans, PRIMARY_PLAN)
 
     def flight_logs(self) -> dict[str, Path]:
         """``flight.parquet`` as ``flight`` and each ``flights/NAME.parquet`` as ``NAME``."""
-        logs = {"flight": self.flight_log_path} if self.flight_log_path.is_file() else {}
-        logs.update((p.stem, p) for p in sorted(self.flights_dir.glob("*.parquet")))
-        return logs
+        logs = {p.stem: p for p in self.flights_dir.glob("*.parquet")}
+        if self.flight_log_path.is_file():
+            logs[PRIMARY_FLIGHT] = self.flight_log_path
+        return in_run_order(logs, PRIMARY_FLIGHT)
 
     def load_summary(self) -> RunSummary | None:
         """The typed ``summary.json`` (None when the run has none yet); a bad file is one line."""

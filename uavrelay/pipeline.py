@@ -17,7 +17,7 @@ from planner.out_and_back import out_and_back_plan
 from planner.power_step import solve_power_step
 from planner.scenario import Scenario
 from planner.trajectory import IterationRecord, Trajectory
-from mavlink_bridge.run_directory import RunDirectory
+from mavlink_bridge.run_directory import PRIMARY_FLIGHT, PRIMARY_PLAN, RunContents, RunDirectory, in_run_order
 
 from flight_sim.validation import FlightEntry, Ranking
 from mavlink_bridge.run_summary import CalibrationFit, CalibrationRecord, PlanEntry, ReplanRecord, RunSummary
@@ -153,7 +153,7 @@ def _plan_into(out: RunDirectory, scenario: Scenario, algorithms: tuple[str, ...
 
     def finished(name: str, traj: Trajectory, cached: bool) -> None:
         traj = traj.replace(algorithm=name)
-        out.write_plan(name, traj, primary=name == "algorithm1")
+        out.write_plan(name, traj, primary=name == PRIMARY_PLAN)
         if store is not None and not cached and name in keys:
             try:
                 store.put(keys[name], traj)
@@ -186,8 +186,7 @@ def _plan_into(out: RunDirectory, scenario: Scenario, algorithms: tuple[str, ...
 
 # --------------------------------------------------------------------------------------------
 # uavrelay validate: plan, identify the airframes, fly every plan on each in both modes, compare.
-
-PRIMARY_PLAN = "algorithm1"
+# PRIMARY_PLAN (algorithm1) is the run directory's primary plan (mavlink_bridge.run_directory).
 
 
 def flight_aware_plan_name(aircraft: str) -> str:
@@ -300,7 +299,7 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
     failed: list[str] = []
     rankings: dict[str, Ranking] = {}
     primary_entry: FlightEntry | None = None
-    logs: dict[str, Any] = {}  # name -> flight log, as the recording names them ("flight": the primary)
+    logs: dict[str, Any] = {}  # name -> flight log, as the recording names them (PRIMARY_FLIGHT: the primary)
     total = sum(len(p) for p in plans_for.values()) * len(MODES)
     done = 0
     wind_ned = flight_wind_ned_mps(scenario, options)
@@ -317,7 +316,7 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
                 entry = flight_summary(res, traj, plan_name, ident)
                 primary = (plan_name, name, mode) == (PRIMARY_PLAN, PRIMARY_AIRCRAFT, PRIMARY_MODE)
                 res.log.save(out.flight_path(entry.name, primary=primary))
-                logs["flight" if primary else entry.name] = res.log
+                logs[PRIMARY_FLIGHT if primary else entry.name] = res.log
                 if primary:
                     primary_entry = entry
                 entries.append(entry)
@@ -335,18 +334,13 @@ def _validate_into(out: RunDirectory, scenario: Scenario, *, aircraft: tuple[str
     from mavlink_bridge import write_run_outputs as write_mavlink_outputs
 
     # mission_energy.csv from the first airframe's identified electrical power (the mission is the primary plan's)
-    exported = write_mavlink_outputs(out, plan_run.plans[PRIMARY_PLAN], flight=logs.get("flight"),
+    exported = write_mavlink_outputs(out, plan_run.plans[PRIMARY_PLAN], flight=logs.get(PRIMARY_FLIGHT),
                                      energy_model=idents[aircraft[0]].electrical if aircraft else None)
     rep.note(f"mission: {len(exported.mission.items)} items; wrote " + ", ".join(p.name for p in exported.paths))
     from .report import write_run_outputs as write_looking_outputs
 
-    from mavlink_bridge.run_directory import RunContents
-
-    # In the order RunDirectory.load() gives a finished run: Algorithm 1 (the primary flight) first, then by name.
-    first = {PRIMARY_PLAN: 0, "flight": 0}
-    shown = dict(sorted(plan_run.plans.items(), key=lambda kv: (kv[0] not in first, kv[0])))
-    flown = dict(sorted(logs.items(), key=lambda kv: (kv[0] not in first, kv[0])))
-    looked = write_looking_outputs(out, RunContents(scenario, shown, flown, summary), primary=PRIMARY_PLAN)
+    contents = RunContents(scenario, in_run_order(plan_run.plans, PRIMARY_PLAN), in_run_order(logs, PRIMARY_FLIGHT), summary)
+    looked = write_looking_outputs(out, contents, primary=PRIMARY_PLAN)
     rep.note(f"recording, {len(looked.figures)} figures and report.md written "
              f"({looked.recording_s + looked.figures_s + looked.report_s:.1f} s)")
     summary = replace(summary, wall_seconds=time.perf_counter() - t_run)  # the whole run, outputs included
@@ -616,7 +610,7 @@ def run_mass(log_path: str | Path) -> RunMass | None:
         if p.parent.name == "flights":
             entry = next((f for f in summary.flights or () if f.name == p.stem), None)
         else:
-            entry = summary.flight if p.stem == "flight" else None
+            entry = summary.flight if p.stem == PRIMARY_FLIGHT else None
         frame = (summary.airframes or {}).get(entry.aircraft) if entry is not None else None
         if frame is not None:
             return RunMass(float(frame.mass_kg), float(g), f"{run.summary_path} airframes.{entry.aircraft}.mass_kg")

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from flight_sim.validation import EnergyBreakdown, FlightEntry, PlanEE, SegmentEnergy, StallCheck
-from mavlink_bridge.run_directory import RunContents, RunDirectory
+from mavlink_bridge.run_directory import PRIMARY_FLIGHT, RunContents, RunDirectory
 from mavlink_bridge.run_summary import PlanEntry, ReplanRecord, RunSummary
 from planner.files import atomic_write_text
 
@@ -979,9 +979,9 @@ def write_run_outputs(run: RunDirectory, contents: RunContents, *, primary: str 
     t1 = time.perf_counter()
     figs = run_figures(run.figures_dir, scenario, plans, primary=primary)
     primary_flight = summary.flight if summary is not None else None
-    if "flight" in flights:
+    if PRIMARY_FLIGHT in flights:
         plan = plans.get(primary_flight.plan if primary_flight is not None else primary)
-        figs.append(plot_power_along_flight(flights["flight"], scenario, run.figures_dir / "flight_power.png", plan=plan,
+        figs.append(plot_power_along_flight(flights[PRIMARY_FLIGHT], scenario, run.figures_dir / "flight_power.png", plan=plan,
                                             identified=primary_flight.identified.coefficients if primary_flight else None))
     if summary is not None and summary.all_flights:
         figs.append(plot_energy_predicted_vs_measured(summary.all_flights, run.figures_dir / "flight_energy.png"))
