@@ -122,6 +122,19 @@ class TlogTelemetry:
     mission: tuple[MissionItem, ...] = ()
 
 
+#: TlogTelemetry field -> (the message field it comes from, its row key in read_tlog); the battery's
+#: voltage and current come from BATTERY_STATUS or SYS_STATUS, whichever the log has (read_tlog).
+_SERIES: dict[str, tuple[str, str]] = {
+    "airspeed_mps": ("VFR_HUD.airspeed", "airspeed"), "throttle": ("VFR_HUD.throttle", "throttle"),
+    "alt_m": ("VFR_HUD.alt", "alt"), "roll_rad": ("ATTITUDE.roll", "roll"), "pitch_rad": ("ATTITUDE.pitch", "pitch"),
+    "yaw_rad": ("ATTITUDE.yaw", "yaw"), "vn_mps": ("GLOBAL_POSITION_INT.vx", "vn"),
+    "ve_mps": ("GLOBAL_POSITION_INT.vy", "ve"), "vd_mps": ("GLOBAL_POSITION_INT.vz", "vd"),
+    "lat_deg": ("GLOBAL_POSITION_INT.lat", "lat"), "lon_deg": ("GLOBAL_POSITION_INT.lon", "lon"),
+    "rel_alt_m": ("GLOBAL_POSITION_INT.relative_alt", "rel_alt"), "amsl_alt_m": ("GLOBAL_POSITION_INT.alt", "amsl_alt"),
+}
+_BATTERY_ROWS = ("bs_voltage", "bs_current", "ss_voltage", "ss_current")
+
+
 def _series(field: str, rows: list[tuple[float, float]]) -> TimeSeries | None:
     """Rows (t, value) as a TimeSeries, sorted, repeated time stamps dropped (first kept)."""
     if not rows:
@@ -155,9 +168,7 @@ def read_tlog(path: str | Path) -> TlogTelemetry:
     conn.mav.robust_parsing = True
     conn.WIRE_PROTOCOL_VERSION = "2.0"
     conn.first_byte = False
-    rows: dict[str, list[tuple[float, float]]] = {k: [] for k in (
-        "airspeed", "throttle", "alt", "roll", "pitch", "yaw", "vn", "ve", "vd", "lat", "lon", "rel_alt", "amsl_alt",
-        "bs_voltage", "bs_current", "ss_voltage", "ss_current")}
+    rows: dict[str, list[tuple[float, float]]] = {k: [] for k in (*(key for _, key in _SERIES.values()), *_BATTERY_ROWS)}
     missions = _Missions()
     frames = bad = 0
     vehicle: int | None = None
@@ -201,21 +212,8 @@ def read_tlog(path: str | Path) -> TlogTelemetry:
                         ("SYS_STATUS.voltage_battery", "SYS_STATUS.current_battery"))
     return TlogTelemetry(
         file=str(p), system_id=vehicle, frames=frames, bad_frames=bad,
-        airspeed_mps=_series("VFR_HUD.airspeed", rows["airspeed"]),
-        throttle=_series("VFR_HUD.throttle", rows["throttle"]),
-        alt_m=_series("VFR_HUD.alt", rows["alt"]),
-        roll_rad=_series("ATTITUDE.roll", rows["roll"]),
-        vn_mps=_series("GLOBAL_POSITION_INT.vx", rows["vn"]),
-        ve_mps=_series("GLOBAL_POSITION_INT.vy", rows["ve"]),
-        vd_mps=_series("GLOBAL_POSITION_INT.vz", rows["vd"]),
-        voltage_V=_series(v_field, rows[v_key]),
-        current_A=_series(i_field, rows[i_key]),
-        pitch_rad=_series("ATTITUDE.pitch", rows["pitch"]),
-        yaw_rad=_series("ATTITUDE.yaw", rows["yaw"]),
-        lat_deg=_series("GLOBAL_POSITION_INT.lat", rows["lat"]),
-        lon_deg=_series("GLOBAL_POSITION_INT.lon", rows["lon"]),
-        rel_alt_m=_series("GLOBAL_POSITION_INT.relative_alt", rows["rel_alt"]),
-        amsl_alt_m=_series("GLOBAL_POSITION_INT.alt", rows["amsl_alt"]),
+        **{name: _series(field, rows[key]) for name, (field, key) in _SERIES.items()},
+        voltage_V=_series(v_field, rows[v_key]), current_A=_series(i_field, rows[i_key]),
         mission=missions.items(),
     )
 
