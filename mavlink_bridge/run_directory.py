@@ -242,6 +242,13 @@ class RunDirectory:
         return next((p for p in self.mission_paths() if p.is_file()), None)
 
     # ---- ownership ------------------------------------------------------------------------
+    def writable(self) -> RunDirectory:
+        """This directory, or a one-line error when a regular file stands where it would be
+        (checked by :meth:`claim`, and by the CLI before a command starts its work)."""
+        if self.root.exists() and not self.root.is_dir():
+            raise RunDirectoryError(f"--out {self.root}: is a file, expected a directory (a new one, or a run directory to replace)")
+        return self
+
     @property
     def owner_path(self) -> Path:
         return self.root / OWNER_FILE
@@ -272,9 +279,7 @@ class RunDirectory:
         lock is held until the block ends."""
         if command not in COMMANDS:
             raise ValueError(f"RunDirectory.claim: unknown command {command!r}")
-        run = cls(Path(root))
-        if run.root.exists() and not run.root.is_dir():
-            raise RunDirectoryError(f"--out {run.root}: is a file, expected a directory (a new one, or a run directory to replace)")
+        run = cls(Path(root)).writable()
         try:
             run.root.mkdir(parents=True, exist_ok=True)
             lock = open(run.root / LOCK_FILE, "a+")

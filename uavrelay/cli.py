@@ -288,10 +288,9 @@ def _claim(out: Path, command: str, force: bool):
 
 def _out_dir(value: str | None, default: Path) -> Path:
     """The run directory ``--out`` names (or ``default``): an existing regular file there is bad input."""
-    out = Path(value) if value else default
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: is a file, expected a directory (a new one, or a run directory to replace)")
-    return out
+    from mavlink_bridge.run_directory import RunDirectory
+
+    return RunDirectory(Path(value) if value else default).writable().root
 
 
 def _url(value: str, option: str) -> str:
