@@ -72,6 +72,10 @@ def dask_setup(worker: Any) -> None:
 
     parent = multiprocessing.parent_process()
     die_with_parent(parent.pid if parent is not None else None)
+    # A task's error reaches the caller as its exception (a failed row, a one-line error); what the
+    # worker would log itself is shutdown chatter when its command stops (a heartbeat to a closed
+    # scheduler, with a traceback), which would break the command's one-line rule.
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
     if hasattr(signal, "pthread_sigmask"):  # started by a thread that held them (_stop_signals_held)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
 
@@ -99,6 +103,8 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
     address = scheduler or os.environ.get(SCHEDULER_ENV) or None
     cluster = client = None
     scratch: set[str] = set()  # the scratch directories of workers killed by _stop_workers_now
+    dask_log = logging.getLogger("distributed")
+    log_level: int | None = None  # Dask's own log level while its workers are killed on purpose
     # worker-saturation 1: a worker holds only the task it runs (with the default 1.1 a one-thread
     # worker is sent a second task to queue, and when the first kills the worker the queued one is
     # counted as having died with it, so it could fail too)
@@ -131,14 +137,22 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None, m
             yield engine
         except BaseException:  # a failure or a signal (uavrelay.cli.Interrupted): do not wait for running tasks
             if cluster is not None:
+                # The workers are killed on purpose: the scheduler's "task marked as failed because
+                # 2 workers died" is not an error to print beside the command's own one line.
+                log_level = dask_log.level
+                dask_log.setLevel(logging.CRITICAL)
                 scratch = _stop_workers_now(cluster)
             raise
     finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
-            _purge_scratch(scratch)
+        try:
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+                _purge_scratch(scratch)
+        finally:
+            if log_level is not None:
+                dask_log.setLevel(log_level)
 
 
 @contextmanager
