@@ -6,12 +6,13 @@
 The reference path compiles P1 and P2 through cvxpy at every solve (``fast=False``); the fast
 path (the default, planner.solver.DEFAULT_FAST) solves through their compiled conic forms
 (planner.solver.ConicForm), P2 first without Clarabel's iterative refinement and P1 with
-Clarabel's default regularisation (planner.power_step.P1_FAST_ATTEMPTS). Prints
+Clarabel's default regularisation (planner.power_step.P1_FAST_ATTEMPTS), and accelerates the SCA
+with extrapolated linearisation points (planner.algorithms.EXTRAPOLATE_COS). Prints
 (1) Algorithm 1 under both paths on `paper` (N = 200) and N = 800, and the flight-aware model
 (eta = 0) at N = 200: wall time, iterations, the share of wall time inside Clarabel (Clarabel's
 own solve time, summed by planner.solver.clarabel_seconds), Clarabel's interior-point iterations
 (planner.solver.clarabel_iterations: solver work that the machine's load does not disturb) and
-time per iteration, exact EE, and the ratios fast /
+time per iteration, how many accepted iterates came from an extrapolated point, exact EE, and the ratios fast /
 reference measured in the same run (also the time the fast run took to first reach the
 reference run's final EE, from its history); (2) one trajectory step (P2) for N = 100 ... 1600
 under both paths, each N in a fresh process so that its peak memory (ru_maxrss) is its own: the
@@ -100,6 +101,7 @@ def _algorithm1_run(s, fast: bool) -> dict:
     wall = time.perf_counter() - t0
     return {"wall_s": wall, "inside_s": solver.clarabel_seconds() - c0, "iterations": plan.iterations - 1,
             "ipm": solver.clarabel_iterations() - i0,
+            "extrapolated": sum("extrapolated" in h.status for h in plan.history),
             "ee": evaluate(plan).ee_bit_per_J, "status": plan.status,
             "history": [(h.ee_bit_per_J, h.seconds) for h in plan.history], "plan": plan}
 
@@ -111,13 +113,14 @@ def bench_algorithm1(cases: list[tuple[str, int, float]]) -> dict[str, dict[str,
 
     print("== Algorithm 1: today's reference path (cvxpy compile per solve) and the fast path (compiled conic form)")
     results = {}
-    print(f"{'case':<20} {'path':<10} {'wall [s]':>9} {'its':>4} {'s/it':>6} {'in Clarabel':>11} {'IPM its':>8} "
+    print(f"{'case':<20} {'path':<10} {'wall [s]':>9} {'its':>4} {'ext':>4} {'s/it':>6} {'in Clarabel':>11} {'IPM its':>8} "
           f"{'ms/IPM it':>9} {'exact EE [bit/J]':>17}  stop")
     for label, n, eta in cases:
         s = load_scenario("paper").with_changes(slots=n, recovery_efficiency=eta)
         runs = results[label] = {"reference": _algorithm1_run(s, False), "fast": _algorithm1_run(s, True)}
         for path, r in runs.items():
-            print(f"{label:<20} {path:<10} {r['wall_s']:>9.2f} {r['iterations']:>4} {r['wall_s'] / max(r['iterations'], 1):>6.2f} "
+            print(f"{label:<20} {path:<10} {r['wall_s']:>9.2f} {r['iterations']:>4} {r['extrapolated']:>4} "
+                  f"{r['wall_s'] / max(r['iterations'], 1):>6.2f} "
                   f"{100 * r['inside_s'] / r['wall_s']:>10.0f}% {r['ipm']:>8} {1e3 * r['inside_s'] / max(r['ipm'], 1):>9.2f} "
                   f"{r['ee']:>17.3f}  {r['status'][:44]}")
         ref, fast = runs["reference"], runs["fast"]

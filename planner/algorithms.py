@@ -19,6 +19,12 @@ accepted: P2 is re-solved with tighter Clarabel tolerances, and if that does not
 algorithm stops at the best iterate (a stationary point within the solver's accuracy: not the
 global optimum, MODEL.md item 9). Every iterate is recorded (planner.trajectory.IterationRecord).
 
+The fast path (``fast=True``, the default but for Algorithm 2) accelerates the SCA: where its
+last two steps point the same way and shrink, the next P2 is linearised at a point ahead of the
+iterate along the last step (EXTRAPOLATE_COS), the candidate is judged exactly as any other, and
+the usual step follows if it does not improve. Its tail otherwise creeps: the same step, a little
+shorter, iteration after iteration.
+
 Algorithm 2 is the same with ``lambda = 0`` (worst-case secrecy only; energy does not count).
 
 Baselines:
@@ -64,6 +70,20 @@ FEASIBILITY_TOL = 1e-5
 #: usual 1e-8 at the end); a candidate it rejects is re-solved with the usual attempts.
 LOOSE_GAIN: float | None = 1e-3
 LOOSE_GAP = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6}
+#: The fast path's extrapolation (an accelerated SCA). In its tail the SCA creeps: on `paper`
+#: (N = 200) successive accepted steps of (q, v) had cosines of 0.95-0.999 and length ratios
+#: r = 0.8-0.99, a geometric series whose sum lies far ahead of the iterate. After two standard
+#: steps d_{k-1}, d_k (x_k = x_{k-1} + d_k) with cosine above EXTRAPOLATE_COS and r < 1, the next
+#: P2 is linearised at the point ahead y = x_k + beta d_k (q, v and a alike, so y obeys the
+#: linear kinematics), beta = min(EXTRAPOLATE_SHARE r / (1 - r), EXTRAPOLATE_MAX): a share of
+#: the series' remaining sum. Every bound in P2 is a global bound, valid at any linearisation
+#: point (tangents of convex functions, Zeng's slack by Cauchy-Schwarz), so the step from y is
+#: a feasible trajectory whose exact EE is at least its surrogate's; it is judged exactly like
+#: any candidate, and if it does not improve on x_k (P2's bounds are tight at y, not at x_k) the
+#: usual step at x_k follows in the same iteration. Measured by bench/plan.py, see DEFAULT_FAST.
+EXTRAPOLATE_COS = 0.9
+EXTRAPOLATE_SHARE = 0.5
+EXTRAPOLATE_MAX = 16.0
 #: Relative slack when comparing exact objectives (below Clarabel's accuracy).
 _ACCEPT_SLACK = 1e-9
 
@@ -111,11 +131,13 @@ def _with_powers(traj: Trajectory, fixed: tuple[np.ndarray, np.ndarray] | None, 
 
 
 def _propose(problem: TrajectoryStepProblem, cur: Trajectory, lam: float, attempts: tuple[dict[str, float], ...],
-             objective: Objective, fixed_powers: tuple[np.ndarray, np.ndarray] | None, fast: bool = DEFAULT_FAST
-             ) -> tuple[_Judged | None, float, str]:
-    """One P2 solve at ``cur`` then P1: (judged candidate or None, surrogate EE lower bound, status)."""
-    end = cur.v_mps[-1] + cur.scenario.dt_s * cur.a_mps2[-1]  # used by non-periodic missions only
-    step = problem.solve(cur.q_m, cur.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts, end_mps=end, a_mps2=cur.a_mps2,
+             objective: Objective, fixed_powers: tuple[np.ndarray, np.ndarray] | None, fast: bool = DEFAULT_FAST,
+             at: Trajectory | None = None) -> tuple[_Judged | None, float, str]:
+    """One P2 solve with ``cur``'s powers, linearised at ``at`` (default ``cur``'s kinematics), then
+    P1: (judged candidate or None, surrogate EE lower bound, status)."""
+    at = cur if at is None else at
+    end = at.v_mps[-1] + cur.scenario.dt_s * at.a_mps2[-1]  # used by non-periodic missions only
+    step = problem.solve(at.q_m, at.v_mps, cur.p_b_W, cur.p_u_W, lam, attempts=attempts, end_mps=end, a_mps2=at.a_mps2,
                          fast=fast)
     if step.status not in ("optimal", "optimal_inaccurate"):
         return None, math.nan, step.status
@@ -123,6 +145,30 @@ def _propose(problem: TrajectoryStepProblem, cur: Trajectory, lam: float, attemp
     moved = cur.replace(q_m=step.q_m, v_mps=step.v_mps, a_mps2=step.a_mps2)
     lower = s.bandwidth_Hz * s.dt_s * step.secrecy_lb / step.energy_ub_J
     return _judge(_with_powers(moved, fixed_powers, fast), objective), lower, step.status
+
+
+def _steps(before: Trajectory, after: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The step ``after - before`` in (q [m], v [m/s], a [m/s^2])."""
+    return after.q_m - before.q_m, after.v_mps - before.v_mps, after.a_mps2 - before.a_mps2
+
+
+def _extrapolated(cur: Trajectory, step: tuple[np.ndarray, ...], previous: tuple[np.ndarray, ...] | None
+                  ) -> tuple[Trajectory, float] | None:
+    """The point ahead of ``cur`` at which the next P2 is linearised, and its beta, or None.
+
+    ``step`` is the standard step that reached ``cur``, ``previous`` the standard step before it
+    (each ``(dq [m], dv [m/s], da [m/s^2])``); the rule is EXTRAPOLATE_COS's: their directions and
+    lengths are compared in (q, v), and the point ahead is ``cur + beta step``, q, v and a alike."""
+    if previous is None:
+        return None
+    d1, d0 = (np.concatenate([step[0].ravel(), step[1].ravel()]), np.concatenate([previous[0].ravel(), previous[1].ravel()]))
+    n1, n0 = float(np.linalg.norm(d1)), float(np.linalg.norm(d0))
+    if not (n1 > 0 and n0 > 0 and n1 < n0) or float(d1 @ d0) <= EXTRAPOLATE_COS * n1 * n0:
+        return None
+    r = n1 / n0
+    beta = min(EXTRAPOLATE_SHARE * r / (1.0 - r), EXTRAPOLATE_MAX)
+    dq, dv, da = step
+    return cur.replace(q_m=cur.q_m + beta * dq, v_mps=cur.v_mps + beta * dv, a_mps2=cur.a_mps2 + beta * da), beta
 
 
 def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objective, tol: float, max_iterations: int,
@@ -133,8 +179,9 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
     ``t_start``: ``time.perf_counter()`` when the caller began (so that the plan's ``seconds``
     include building the start trajectory). History ``seconds`` are per iteration; iteration 0
     (the start with P1's powers) includes building the start. ``fast``: P1 and P2 through their
-    compiled conic forms (planner.solver.ConicForm) or, if False, through cvxpy's compile per
-    solve (the reference path).
+    compiled conic forms (planner.solver.ConicForm), P2's tolerance schedule (LOOSE_GAIN) and the
+    extrapolated linearisation points (EXTRAPOLATE_COS; such an iterate's status says
+    "extrapolated"), or, if False, cvxpy's compile per solve at the iterate (the reference path).
     """
     if not tol > 0:
         raise InputError(f"{name}: tol = {tol!r}, expected > 0 (a relative change of the objective)")
@@ -166,24 +213,39 @@ def _sca(scenario: Scenario, start: Trajectory, *, name: str, objective: Objecti
     history = [record(0, best, math.nan, time.perf_counter() - t_start, "initial")]
     accepted = [best.value]  # the objective of every accepted iterate, for the stop rule
     converged, status = False, f"max_iterations ({max_iterations}) reached"
+
+    def improves(got: _Judged | None) -> bool:
+        return got is not None and _feasible(got.metrics) and got.value >= best.value * (1 - _ACCEPT_SLACK)
+
+    ahead: tuple[Trajectory, float] | None = None  # the next P2's extrapolated linearisation point
+    last_step: tuple[np.ndarray, ...] | None = None  # the last standard step (q, v, a)
     for k in range(1, max_iterations + 1):
         t_it = time.perf_counter()
         lam = best.slot_sum / best.metrics.energy_J if objective in ("ee", "user_ee") else 0.0
         cand, lower, step_status = None, math.nan, "not solved"
         gain = (accepted[-1] - accepted[-2]) / max(abs(accepted[-2]), 1e-300) if len(accepted) > 1 else math.inf
         schedule = loose if fast and LOOSE_GAIN is not None and gain > LOOSE_GAIN else tight
-        for attempts in schedule:  # then once more, tighter
-            got, lower, step_status = _propose(problem, best.traj, lam, attempts, objective, fixed_powers, fast)
-            if got is not None and _feasible(got.metrics) and got.value >= best.value * (1 - _ACCEPT_SLACK):
-                cand = got
-                break
+        if ahead is not None:
+            got, lower, step_status = _propose(problem, best.traj, lam, schedule[0], objective, fixed_powers, fast, at=ahead[0])
+            if improves(got):
+                cand, step_status = got, f"{step_status}, extrapolated (beta {ahead[1]:.2f})"
+            ahead = None
         if cand is None:
-            usable = step_status in ("optimal", "optimal_inaccurate")
-            why = "no exact improvement" if usable else step_status
-            status = f"stopped at iteration {k}: {why}; kept the best iterate"
-            converged = usable  # a stationary point within the solver's accuracy
-            history.append(record(k, best, math.nan, time.perf_counter() - t_it, f"rejected: {why}"))
-            break
+            for attempts in schedule:  # then once more, tighter
+                got, lower, step_status = _propose(problem, best.traj, lam, attempts, objective, fixed_powers, fast)
+                if improves(got):
+                    cand = got
+                    break
+            if cand is None:
+                usable = step_status in ("optimal", "optimal_inaccurate")
+                why = "no exact improvement" if usable else step_status
+                status = f"stopped at iteration {k}: {why}; kept the best iterate"
+                converged = usable  # a stationary point within the solver's accuracy
+                history.append(record(k, best, math.nan, time.perf_counter() - t_it, f"rejected: {why}"))
+                break
+            if fast:
+                step = _steps(best.traj, cand.traj)
+                ahead, last_step = _extrapolated(cand.traj, step, last_step), step
         best = cand
         accepted.append(best.value)
         history.append(record(k, best, lower, time.perf_counter() - t_it, step_status))
@@ -220,10 +282,12 @@ def algorithm2(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
                progress: Progress | None = None, fast: bool = False) -> Trajectory:
     """Algorithm 2: maximise the exact worst-case secrecy [bit] (energy does not count).
 
-    ``fast`` as algorithm1's, but off by default: on `paper` (N = 200) the fast path ended at
-    1.4e-3 less secrecy than the reference path (47 iterations against 35; its variants ended
-    between -3.8e-3 and +1.1e-3: the SCA's end point depends on the path at that level), so this
-    algorithm keeps today's path unless asked (bench/plan.py measures Algorithm 1 only).
+    ``fast`` as algorithm1's, but off by default: on `paper` (N = 200) the fast path without
+    extrapolation ended at 1.4e-3 less secrecy than the reference path (47 iterations against 35;
+    its variants ended between -3.8e-3 and +1.1e-3: the SCA's end point depends on the path at
+    that level); with it, +3.1e-4 in 36 iterations and the same wall time (15.9 s both), within
+    that spread and no faster, so this algorithm keeps today's path unless asked (bench/plan.py
+    measures Algorithm 1 only).
     """
     t0 = time.perf_counter()
     return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,

@@ -89,13 +89,19 @@ DPP_REUSE_MAX_SLOTS = 100
 #: Algorithm 2 keeps the reference path, see its docstring) solve through their compiled
 #: :class:`ConicForm` by default (the fast path) or compile through cvxpy at every solve (the
 #: reference path, ``fast=False``, which planned tests/data/algorithm1_paper_small_reference.json
-#: bit for bit). Decision, measured by bench/plan.py (both paths side by side in one run, `paper`):
-#: the fast path's exact EE is equal or higher: Algorithm 1 +2.2e-3 (N = 200), +5.8e-4 (N = 800),
-#: +1.4e-3 (eta = 0); non_robust +8.4e-4, zeng_ee +1e-8, circular +8e-7, out_and_back +5e-7. Its
-#: Algorithm 1 wall time (two runs, a loaded and a quiet machine): 0.53-0.80 x at N = 200,
-#: 0.59-0.62 x at N = 800, 0.97-1.04 x with eta = 0; per SCA iteration 0.31-0.47 x, 0.64-0.67 x,
-#: 0.85-0.91 x; it reaches the reference's final EE at 0.27-0.41 x, 0.44-0.48 x, 0.73-0.86 x of
-#: the reference's time, then goes on for more iterations to its higher EE (36 against 21 at N = 200).
+#: bit for bit). The fast path also selects P2's tolerance schedule and the extrapolated
+#: linearisation points of the SCA (planner.algorithms.LOOSE_GAIN, EXTRAPOLATE_COS). Decision,
+#: measured by ``python bench/plan.py`` (both paths side by side in one run, `paper`, a quiet
+#: machine): Algorithm 1's wall time 0.47 x the reference's at N = 200 (4.6 against 9.9 s; 22
+#: iterations, 7 of them extrapolated, against 21), 0.35 x at N = 800 (27.8 against 79.9 s; 21
+#: against 37) and 0.25 x with eta = 0 (12.5 against 50.5 s; 45 against 87), with 87-94 % of it
+#: inside Clarabel, and a higher exact EE: +2.4e-3, +1.2e-3, +2.8e-3. On variants of `paper` at
+#: N = 60-150 (wind, eta = 0.5, v_min = 15 m/s, an open mission, a longer horizon) and on
+#: `zeng2017`: 0.12-0.62 x the wall time, EE -3.7e-5 (v_min = 15 m/s) to +5.3e-2 (the open
+#: mission, both at the 100-iteration cap). Without the extrapolation the fast path's cheaper
+#: steps (0.31-0.47 x per iteration) went on for more iterations to a higher EE: 0.53-0.80 x at
+#: N = 200. non_robust: 0.47 x, +5.2e-4 (7.2 against 15.2 s); the geometric baselines' powers
+#: (P1 only): circular +8e-7, out_and_back +5e-7.
 DEFAULT_FAST = True
 
 

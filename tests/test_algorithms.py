@@ -128,3 +128,58 @@ def test_open_mission_ends_within_the_speed_limits():
     m = evaluate(plan)
     assert m.speed_violation_mps < 1e-5 and m.flight_violation < 1e-5
     assert m.ee_bit_per_J > plan.history[0].ee_bit_per_J
+
+
+def _two_steps(paper):
+    """The start and the iterate one P2 step on (their step is consistent with the kinematics)."""
+    from planner.initial import initial_trajectory
+
+    start = initial_trajectory(paper)
+    one = algorithm1(paper, start, max_iterations=1)
+    return one, tuple(after - before for after, before in
+                      ((one.q_m, start.q_m), (one.v_mps, start.v_mps), (one.a_mps2, start.a_mps2)))
+
+
+def test_extrapolated_point_follows_a_shrinking_aligned_step(paper):
+    # The point ahead is x_k + beta d_k with beta a share of the geometric series' remaining sum,
+    # and it obeys the linear kinematics (so P2 can be linearised there); misaligned or growing
+    # steps, or no previous step, give no point ahead.
+    from planner.algorithms import EXTRAPOLATE_MAX, EXTRAPOLATE_SHARE, _extrapolated
+
+    cur, step = _two_steps(paper)
+    longer = tuple(d / 0.8 for d in step)  # the previous step, 1.25 x as long, same direction
+    ahead, beta = _extrapolated(cur, step, longer)
+    assert beta == pytest.approx(min(EXTRAPOLATE_SHARE * 0.8 / 0.2, EXTRAPOLATE_MAX))
+    np.testing.assert_allclose(ahead.q_m, cur.q_m + beta * step[0])
+    np.testing.assert_allclose(ahead.a_mps2, cur.a_mps2 + beta * step[2])
+    assert evaluate(ahead).kinematics_residual < 1e-9 and evaluate(cur).kinematics_residual < 1e-9
+    assert np.allclose(ahead.q_m[0], paper.start_m)  # the start is held by both steps
+    assert _extrapolated(cur, step, None) is None
+    assert _extrapolated(cur, step, tuple(d * 0.8 for d in step)) is None  # growing steps
+    assert _extrapolated(cur, step, tuple(-d / 0.8 for d in step)) is None  # reversing steps
+    turned = (np.stack([-step[0][:, 1], step[0][:, 0]], axis=1) / 0.8, np.stack([-step[1][:, 1], step[1][:, 0]], axis=1) / 0.8,
+              step[2])
+    assert _extrapolated(cur, step, turned) is None  # a step at right angles to the last one
+
+
+def test_extrapolation_needs_less_solver_work_for_no_less_ee(monkeypatch):
+    # The fast path's extrapolated linearisation points against the same path without them on
+    # `paper` at N = 100: no lower exact EE (1e-6), fewer Clarabel interior-point iterations in all
+    # (solver work, not wall time), and the accepted extrapolated iterates say so in their status.
+    import planner.algorithms as algorithms
+    from planner.solver import clarabel_iterations
+
+    s = load_scenario("paper").with_changes(slots=100)
+    runs = {}
+    for name, cos in (("plain", 1.0), ("extrapolated", algorithms.EXTRAPOLATE_COS)):
+        monkeypatch.setattr(algorithms, "EXTRAPOLATE_COS", cos)  # cosine 1.0: never aligned enough
+        before = clarabel_iterations()
+        plan = algorithm1(s, fast=True)
+        runs[name] = (plan, clarabel_iterations() - before)
+    (plain, plain_work), (fast, fast_work) = runs["plain"], runs["extrapolated"]
+    assert not any("extrapolated" in h.status for h in plain.history)
+    assert sum("extrapolated" in h.status for h in fast.history) >= 2
+    assert evaluate(fast).ee_bit_per_J >= evaluate(plain).ee_bit_per_J * (1 - 1e-6)
+    assert fast_work < plain_work
+    m = evaluate(fast)
+    assert m.flight_violation < 1e-6 and m.power_violation_W <= 1e-9 and m.icc_max_violation_bits <= 1e-6
