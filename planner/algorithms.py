@@ -81,6 +81,9 @@ LOOSE_GAP = {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6}
 #: a feasible trajectory whose exact EE is at least its surrogate's; it is judged exactly like
 #: any candidate, and if it does not improve on x_k (P2's bounds are tight at y, not at x_k) the
 #: usual step at x_k follows in the same iteration. Measured by bench/plan.py, see DEFAULT_FAST.
+#: Aligned steps that grow (r >= 1; the flight-aware `aerosonde` plan, creeping along v_min) are
+#: not extrapolated: beta = 1 or 2 there cut that plan's time by up to 34 % but cost `paper`
+#: with eta = 0 35-70 % more (more iterations to a higher EE: the stop rule's trade, not a gain).
 EXTRAPOLATE_COS = 0.9
 EXTRAPOLATE_SHARE = 0.5
 EXTRAPOLATE_MAX = 16.0

@@ -46,8 +46,8 @@ CLARABEL_ATTEMPTS: tuple[dict[str, float], ...] = (
 #: means the same tolerances) but each is cheaper: measured on P2 at the start of `paper`, 0.67 ->
 #: 0.47 s at N = 200 and 2.6 -> 1.6 s at N = 800 (44 and 33 iterations both ways). If it does not
 #: end "optimal" the reference attempts follow, and a problem where it fails more often than not
-#: keeps refinement on from then on (P2 at N = 1600 ended "almost solved" at the start of `paper`:
-#: 3 s lost before the 4 s attempt that works).
+#: skips it from then on (P2 at N = 1600 ended "almost solved" at the start of `paper`: 3 s lost
+#: before the 4 s attempt that works), as any other attempt (:func:`solve_clarabel`).
 NO_REFINEMENT = {"iterative_refinement_enable": False}
 
 
@@ -118,9 +118,12 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     ``accept_inaccurate=True`` stops at the first usable attempt ("optimal_inaccurate" included),
     for callers that repair and judge the point exactly themselves (P1).
     ``conic``: the problem's :class:`ConicForm` (the fast path: no cvxpy compile per solve;
-    ``reuse`` is then not used). Either way the solution lands in ``problem``'s variables. A conic
-    form whose attempts without iterative refinement (:data:`NO_REFINEMENT`) have failed more often
-    than they ended "optimal" skips them from then on (``ConicForm.needs_refinement``).
+    ``reuse`` is then not used). Either way the solution lands in ``problem``'s variables. On a
+    conic form, an attempt (but the last) whose settings have failed there more often than they
+    succeeded is skipped from then on (``ConicForm.skips``): measured on the flight-aware
+    `aerosonde` plan of ``validate``, P2 took three attempts in a third of its iterations (no
+    refinement and Clarabel's defaults both short of "optimal", 1e-10 tolerances "optimal"), 0.9-1.2 s
+    where one attempt takes 0.3-0.4 s.
     Clarabel's time is also added to :func:`clarabel_seconds`'s running total.
     """
     t0 = time.perf_counter()
@@ -128,16 +131,16 @@ def solve_clarabel(problem: cp.Problem, attempts: tuple[dict[str, float], ...] =
     best: dict[str, float] | None = None
     status = "not_solved"
     n = 0
-    for opts in attempts:
-        unrefined = conic is not None and not opts.get("iterative_refinement_enable", True)
-        if unrefined and conic.needs_refinement:
+    for i, opts in enumerate(attempts):
+        if conic is not None and i < len(attempts) - 1 and conic.skips(opts):
             continue
         n += 1
         status, seconds = _solve_once(problem, opts, reuse, conic)
         solver_s += seconds
-        if unrefined:
-            conic.unrefined_outcomes[status == "optimal"] += 1
-        if status == "optimal" or (accept_inaccurate and status == "optimal_inaccurate"):
+        done = status == "optimal" or (accept_inaccurate and status == "optimal_inaccurate")
+        if conic is not None:
+            conic.count(opts, done)
+        if done:
             _CLARABEL_SECONDS[0] += solver_s
             return SolveOutcome(status, solver_s, time.perf_counter() - t0, n)
         if status == "optimal_inaccurate":
@@ -244,14 +247,18 @@ class ConicForm:
             Solver.NEQ_CONSTR: cmap[NonNeg] + cmap[SOC] + cmap.get(PSD, []) + cmap.get(SvecPSD, []) + cmap[ExpCone]
             + cmap[PowCone3D],
         }
-        #: [failed, "optimal"] counts of the solves without iterative refinement (solve_clarabel's)
-        self.unrefined_outcomes = [0, 0]
+        #: [failed, succeeded] counts of solve_clarabel's solves, per attempt's settings
+        self.outcomes: dict[tuple, list[int]] = {}
         self.build_seconds = time.perf_counter() - t0
 
-    @property
-    def needs_refinement(self) -> bool:
-        """Whether solves without iterative refinement have failed here more often than not."""
-        return self.unrefined_outcomes[0] > self.unrefined_outcomes[1]
+    def count(self, opts: dict[str, float], succeeded: bool) -> None:
+        """Record how a solve with settings ``opts`` ended (for :meth:`skips`)."""
+        self.outcomes.setdefault(tuple(sorted(opts.items())), [0, 0])[succeeded] += 1
+
+    def skips(self, opts: dict[str, float]) -> bool:
+        """Whether solves with settings ``opts`` have failed here more often than they succeeded."""
+        failed, succeeded = self.outcomes.get(tuple(sorted(opts.items())), (0, 0))
+        return failed > succeeded
 
     def data(self) -> tuple[sp.csc_matrix, np.ndarray, float, sp.csc_matrix, np.ndarray]:
         """Clarabel's ``(P, q, offset, A, b)`` at the parameters' current values."""

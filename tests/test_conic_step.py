@@ -126,3 +126,24 @@ def test_plan_cache_keys_say_which_path_planned():
     reference, fast = plan_key("algorithm1", partial(algorithm1, fast=False), s), plan_key("algorithm1", partial(algorithm1, fast=True), s)
     assert reference != fast
     assert plan_key("algorithm1", algorithm1, s) != reference  # the default (fast) is not the reference's entry
+
+
+def test_conic_form_skips_an_attempt_that_fails_more_often_than_not():
+    # solve_clarabel on a conic form: an attempt whose settings failed there more often than they
+    # ended "optimal" is skipped from then on, but the last attempt always runs. Two interior-point
+    # iterations cannot reach Clarabel's tolerances: that attempt fails every time it is tried.
+    s = _scenario()
+    traj, lam = _start(s)
+    prob = TrajectoryStepProblem(s)
+    args = (traj.q_m, traj.v_mps, traj.p_b_W, traj.p_u_W, lam)
+    starved = {**CLARABEL_ATTEMPTS[0], "max_iter": 2}
+    first = prob.solve(*args, attempts=(starved, CLARABEL_ATTEMPTS[0]), fast=True)
+    assert first.status == "optimal" and first.attempts == 2  # tried, failed, then the default
+    again = prob.solve(*args, attempts=(starved, CLARABEL_ATTEMPTS[0]), fast=True)
+    assert again.status == "optimal" and again.attempts == 1  # skipped
+    assert again.objective == pytest.approx(first.objective, rel=REL)
+    alone = prob.solve(*args, attempts=(starved,), fast=True)
+    assert alone.attempts == 1 and alone.status != "optimal"  # the last attempt is never skipped
+    # the reference path (no conic form) keeps trying every attempt
+    ref = prob.solve(*args, attempts=(starved, CLARABEL_ATTEMPTS[0]), fast=False)
+    assert ref.status == "optimal" and ref.attempts == 2
