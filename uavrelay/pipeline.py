@@ -145,7 +145,10 @@ def _plan_into(out: RunDirectory, scenario: Scenario, algorithms: tuple[str, ...
             continue
         if (hit := store.get(keys[name])) is not None:
             hits[name] = hit
-    misses = {name: task for name, task in tasks.items() if name not in hits}
+    # The extra tasks (validate's flight-aware plans: the most SCA iterations) are submitted first,
+    # so that the workers end together instead of one long plan running alone at the end.
+    misses = {name: task for name, task in sorted(tasks.items(), key=lambda kv: kv[0] not in (extra or {}))
+              if name not in hits}
     if misses:
         rep.start(f"planning {', '.join(misses)} " + ("on the engine" if executor is not None
                                                        else f"in {min(jobs, len(misses))} worker process(es)"))
