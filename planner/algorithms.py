@@ -288,9 +288,10 @@ def algorithm2(scenario: Scenario, initial: Trajectory | None = None, *, tol: fl
     ``fast`` as algorithm1's, but off by default: on `paper` (N = 200) the fast path without
     extrapolation ended at 1.4e-3 less secrecy than the reference path (47 iterations against 35;
     its variants ended between -3.8e-3 and +1.1e-3: the SCA's end point depends on the path at
-    that level); with it, +3.1e-4 in 36 iterations and the same wall time (15.9 s both), within
-    that spread and no faster, so this algorithm keeps today's path unless asked (bench/plan.py
-    measures Algorithm 1 only).
+    that level); with it, +3.1e-4 in 36 iterations and the same wall time (15.9 s both), and with
+    the skipping of attempts that fail (planner.solver.solve_clarabel) -2.3e-3 in 51 iterations
+    (22.7 s against 17.5 s): within that spread and no faster, so this algorithm keeps today's path
+    unless asked (bench/plan.py measures Algorithm 1 only).
     """
     t0 = time.perf_counter()
     return _sca(scenario, initial_trajectory(scenario, initial), name="algorithm2", objective="secrecy", tol=tol,
