@@ -92,10 +92,11 @@ DPP_REUSE_MAX_SLOTS = 100
 #: bit for bit). The fast path also selects P2's tolerance schedule and the extrapolated
 #: linearisation points of the SCA (planner.algorithms.LOOSE_GAIN, EXTRAPOLATE_COS). Decision,
 #: measured by ``python bench/plan.py`` (both paths side by side in one run, `paper`, a quiet
-#: machine): Algorithm 1's wall time 0.47 x the reference's at N = 200 (4.6 against 9.9 s; 22
-#: iterations, 7 of them extrapolated, against 21), 0.35 x at N = 800 (27.8 against 79.9 s; 21
-#: against 37) and 0.25 x with eta = 0 (12.5 against 50.5 s; 45 against 87), with 87-94 % of it
-#: inside Clarabel, and a higher exact EE: +2.4e-3, +1.2e-3, +2.8e-3. On variants of `paper` at
+#: machine, four runs): Algorithm 1's wall time 0.43-0.47 x the reference's at N = 200 (4.6-4.9
+#: against 9.7-11.3 s; 22 iterations, 7 of them extrapolated, against 21), 0.31-0.35 x at N = 800
+#: (26.0-27.8 against 79.9-83.9 s; 21 against 37) and 0.25-0.27 x with eta = 0 (12.5-13.2 against
+#: 49.4-50.5 s; 45 against 87), with 86-94 % of it inside Clarabel, and a higher exact EE: +2.4e-3,
+#: +1.2e-3, +2.8e-3. On variants of `paper` at
 #: N = 60-150 (wind, eta = 0.5, v_min = 15 m/s, an open mission, a longer horizon) and on
 #: `zeng2017`: 0.12-0.62 x the wall time, EE -3.7e-5 (v_min = 15 m/s) to +5.3e-2 (the open
 #: mission, both at the 100-iteration cap). Without the extrapolation the fast path's cheaper
