@@ -131,13 +131,13 @@ def test_open_mission_ends_within_the_speed_limits():
 
 
 def _two_steps(paper):
-    """The start and the iterate one P2 step on (their step is consistent with the kinematics)."""
+    """The iterate one P2 step on from the start, and that step (consistent with the kinematics)."""
+    from planner.algorithms import _steps
     from planner.initial import initial_trajectory
 
     start = initial_trajectory(paper)
     one = algorithm1(paper, start, max_iterations=1)
-    return one, tuple(after - before for after, before in
-                      ((one.q_m, start.q_m), (one.v_mps, start.v_mps), (one.a_mps2, start.a_mps2)))
+    return one, _steps(start, one)
 
 
 def test_extrapolated_point_follows_a_shrinking_aligned_step(paper):
